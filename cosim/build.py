@@ -1,0 +1,201 @@
+"""Build the project's FMUs with pythonfmu and fix what pythonfmu gets wrong in them.
+
+pythonfmu 0.7 writes ``ModelStructure/Outputs`` without dependencies and no
+``ModelStructure/InitialUnknowns`` at all, which FMI 2.0 requires for every output with
+``initial="calculated"``. :func:`fix_model_description` rewrites the model description: each
+output lists the inputs it depends on directly (taken from the FMU module's
+``OUTPUT_DEPENDENCIES``; absent means no direct feedthrough, ``dependencies=""``), and every
+output is an initial unknown.
+
+Each FMU ships in ``resources/`` its script module, the packages it imports (``plant`` or
+``controller``, always ``params``) and the shell helper ``fmu_shell.py``. A host needs a
+Python 3.11 with numpy, exudyn (plant only) and optionally numba; see README "Running our FMUs
+elsewhere".
+
+A build is skipped when the FMU exists and the SHA-256 of everything that goes into it is the
+one recorded beside it (``NAME.fmu.sha256``), so ``make run`` is fast when nothing changed.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib.util
+import logging
+import shutil
+import sys
+import tempfile
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+from xml.etree import ElementTree as ET
+
+log = logging.getLogger(__name__)
+
+ROOT = Path(__file__).resolve().parent.parent
+RUNTIME_DIR = Path(__file__).resolve().parent / "fmu_runtime"
+DEFAULT_FMU_DIR = ROOT / "build" / "fmu"
+
+
+class BuildError(RuntimeError):
+    """An FMU could not be built."""
+
+
+@dataclass(frozen=True)
+class FmuSpec:
+    """What goes into one FMU.
+
+    Attributes
+    ----------
+    script : Path
+        Module holding exactly one ``Fmi2Slave`` subclass (its class name is the model
+        identifier and the FMU file name).
+    packages : tuple of Path
+        Package folders shipped in ``resources/``.
+    """
+
+    script: Path
+    packages: tuple[Path, ...]
+
+    @property
+    def inputs(self) -> list[Path]:
+        files = [self.script, RUNTIME_DIR / "fmu_shell.py", Path(__file__)]
+        for pkg in self.packages:
+            files += sorted(p for p in pkg.rglob("*") if p.is_file() and _shipped(p))
+        return files
+
+
+def _shipped(p: Path) -> bool:
+    return "__pycache__" not in p.parts and p.suffix in {".py", ".toml"}
+
+
+#: every FMU the project builds, by short name
+FMU_SPECS: dict[str, FmuSpec] = {
+    "plant": FmuSpec(ROOT / "plant" / "quadruped_plant_fmu.py",
+                     (ROOT / "plant", ROOT / "params")),
+}
+
+
+def register(name: str, spec: FmuSpec) -> None:
+    """Add an FMU to :data:`FMU_SPECS` (used by the controller package and by tests)."""
+    FMU_SPECS[name] = spec
+
+
+def _digest(spec: FmuSpec) -> str:
+    h = hashlib.sha256()
+    for f in spec.inputs:
+        h.update(str(f.relative_to(ROOT) if f.is_relative_to(ROOT) else f).encode())
+        h.update(f.read_bytes())
+    return h.hexdigest()
+
+
+def _module_attr(script: Path, name: str, default):
+    spec = importlib.util.spec_from_file_location(f"_quadcosim_build_{script.stem}", script)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return getattr(mod, name, default)
+
+
+def fix_model_description(xml_bytes: bytes, output_dependencies: dict[str, list[str]]) -> bytes:
+    """Return the model description with complete ``Outputs`` and ``InitialUnknowns``.
+
+    Parameters
+    ----------
+    xml_bytes : bytes
+        ``modelDescription.xml`` as written by pythonfmu.
+    output_dependencies : dict
+        Output name -> names of the inputs it depends on directly. Outputs not listed depend on
+        no input.
+    """
+    root = ET.fromstring(xml_bytes)
+    variables = root.find("ModelVariables").findall("ScalarVariable")
+    index = {v.get("name"): i + 1 for i, v in enumerate(variables)}
+    outputs = [v for v in variables if v.get("causality") == "output"]
+    for name, deps in output_dependencies.items():
+        if name not in index:
+            raise BuildError(f"OUTPUT_DEPENDENCIES names {name!r}, which is no variable")
+        for d in deps:
+            if d not in index:
+                raise BuildError(f"OUTPUT_DEPENDENCIES: {name!r} depends on unknown {d!r}")
+    structure = root.find("ModelStructure")
+    for child in list(structure):
+        structure.remove(child)
+    if outputs:
+        out_node = ET.SubElement(structure, "Outputs")
+        init_node = ET.SubElement(structure, "InitialUnknowns")
+        for v in outputs:
+            name = v.get("name")
+            deps = " ".join(str(index[d]) for d in output_dependencies.get(name, []))
+            attrs = {"index": str(index[name]), "dependencies": deps}
+            ET.SubElement(out_node, "Unknown", attrs)
+            ET.SubElement(init_node, "Unknown", {"index": str(index[name])})
+    ET.indent(root)
+    return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
+
+
+def build_fmu(spec: FmuSpec, dest_dir: Path = DEFAULT_FMU_DIR, force: bool = False) -> Path:
+    """Build one FMU into ``dest_dir``; skipped if up to date. Returns the FMU path.
+
+    The stamp ``dest_dir/.SCRIPT.sha256`` holds the digest of all inputs and the FMU file name.
+    """
+    from pythonfmu.builder import FmuBuilder
+
+    dest_dir = Path(dest_dir)
+    dest_dir.mkdir(parents=True, exist_ok=True)
+    digest = _digest(spec)
+    sys.path.insert(0, str(RUNTIME_DIR))  # the script imports fmu_shell as a top-level module
+    try:
+        stamp = dest_dir / f".{spec.script.stem}.sha256"
+        if not force and stamp.exists():
+            recorded, _, fmu_name = stamp.read_text().strip().partition(" ")
+            if recorded == digest and (dest_dir / fmu_name).exists():
+                log.info("%s is up to date", dest_dir / fmu_name)
+                return dest_dir / fmu_name
+        deps = _module_attr(spec.script, "OUTPUT_DEPENDENCIES", {})
+        with tempfile.TemporaryDirectory(prefix="quadcosim_build_") as tmp:
+            tmp = Path(tmp)
+            project = [RUNTIME_DIR / "fmu_shell.py"]
+            for pkg in spec.packages:
+                clean = tmp / "src" / pkg.name
+                shutil.copytree(pkg, clean, ignore=shutil.ignore_patterns(
+                    "__pycache__", spec.script.name))
+                project.append(clean)
+            script = tmp / "src" / spec.script.name
+            if not script.exists():
+                shutil.copy2(spec.script, script)
+            try:
+                raw = FmuBuilder.build_FMU(
+                    script, dest=tmp, project_files=project,
+                    canHandleVariableCommunicationStepSize=True,
+                )
+            except Exception as exc:
+                raise BuildError(f"pythonfmu failed to build {spec.script}: {exc}") from exc
+            raw = Path(raw)
+            target = dest_dir / raw.name
+            with zipfile.ZipFile(raw) as zin, zipfile.ZipFile(
+                target, "w", compression=zipfile.ZIP_DEFLATED
+            ) as zout:
+                for item in sorted(zin.infolist(), key=lambda i: i.filename):
+                    data = zin.read(item.filename)
+                    if item.filename == "modelDescription.xml":
+                        data = fix_model_description(data, deps)
+                    zout.writestr(item.filename, data)
+        stamp.write_text(f"{digest} {target.name}\n")
+        log.info("built %s", target)
+        return target
+    finally:
+        sys.path.remove(str(RUNTIME_DIR))
+
+
+def build_all(dest_dir: Path = DEFAULT_FMU_DIR, force: bool = False) -> dict[str, Path]:
+    """Build every FMU of :data:`FMU_SPECS`; returns ``{short name: path}``."""
+    _register_controllers()
+    return {name: build_fmu(spec, dest_dir, force) for name, spec in FMU_SPECS.items()}
+
+
+def _register_controllers() -> None:
+    """Controller FMUs declare themselves in ``controller/fmus.py`` (if present)."""
+    path = ROOT / "controller" / "fmus.py"
+    if path.exists():
+        for name, script in _module_attr(path, "FMU_SCRIPTS", {}).items():
+            register(name, FmuSpec(ROOT / "controller" / script,
+                                   (ROOT / "controller", ROOT / "params")))

@@ -1,0 +1,128 @@
+"""Helpers that make a pythonfmu ``Fmi2Slave`` a thin, fast shell around a plain-Python core.
+
+An FMU class declares its variables as *blocks*: a name, a length, a causality and a type.
+Values live in one numpy array per block, so ``fmi2GetReal``/``fmi2SetReal`` over many value
+references cost a dictionary look-up per reference, not a Python getter call per variable.
+
+FMU modules ship this file in their resources (see :mod:`cosim.build`); it must not import
+anything outside the standard library, numpy and pythonfmu.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability
+from pythonfmu.enums import Fmi2Initial
+from pythonfmu.variables import Boolean, Integer, Real, String
+
+
+@dataclass(frozen=True)
+class Block:
+    """A vector of FMI scalars named ``name[1]..name[n]`` (or ``name`` when ``n is None``)."""
+
+    name: str
+    n: int | None
+    causality: str  # "input", "output", "parameter", "local"
+    kind: str = "Real"  # "Real", "Boolean", "Integer"
+    description: str = ""
+    unit: str = ""
+
+
+_CAUSALITY = {
+    "input": Fmi2Causality.input,
+    "output": Fmi2Causality.output,
+    "parameter": Fmi2Causality.parameter,
+    "local": Fmi2Causality.local,
+}
+_TYPES = {"Real": (Real, float), "Boolean": (Boolean, bool), "Integer": (Integer, np.int64)}
+
+
+class BlockSlave(Fmi2Slave):
+    """Base class: registers :class:`Block` variables backed by numpy arrays.
+
+    Subclasses call :meth:`add_block` in ``__init__`` (cheap: no heavy imports) and read/write
+    ``self.values[name]`` (a numpy array, or a 1-element array for scalars) in their methods.
+    String parameters are added with :meth:`add_string`.
+    """
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__(**kwargs)
+        self.values: dict[str, np.ndarray] = {}
+        self._slots: dict[int, tuple[np.ndarray, int]] = {}
+        self._strings: dict[str, str] = {}
+        self.failed: str | None = None
+
+    def add_block(self, block: Block, start) -> None:
+        cls, dtype = _TYPES[block.kind]
+        n = 1 if block.n is None else block.n
+        arr = np.zeros(n, dtype=dtype)
+        arr[:] = start
+        self.values[block.name] = arr
+        causality = _CAUSALITY[block.causality]
+        extra = {}
+        if block.causality == "parameter":
+            extra = {"variability": Fmi2Variability.fixed, "initial": Fmi2Initial.exact}
+        elif block.causality == "output":
+            extra = {"variability": Fmi2Variability.discrete if block.kind != "Real"
+                     else Fmi2Variability.continuous}
+        elif block.causality == "input" and block.kind != "Real":
+            extra = {"variability": Fmi2Variability.discrete}
+        for i in range(n):
+            name = block.name if block.n is None else f"{block.name}[{i + 1}]"
+            var = cls(name, causality=causality, description=block.description or None,
+                      getter=(lambda a=arr, k=i: a[k]),
+                      setter=(lambda v, a=arr, k=i: a.__setitem__(k, v)), **extra)
+            if block.unit and block.kind == "Real":
+                var.unit = block.unit if hasattr(var, "unit") else None
+            self.register_variable(var, nested=False)
+            self._slots[var.value_reference] = (arr, i)
+
+    def add_string(self, name: str, start: str, description: str = "") -> None:
+        self._strings[name] = start
+        var = String(name, causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed,
+                     initial=Fmi2Initial.exact, description=description or None,
+                     getter=lambda: self._strings[name],
+                     setter=lambda v: self._strings.__setitem__(name, v))
+        self.register_variable(var, nested=False)
+
+    # fast vectorised accessors (pythonfmu calls these with lists of value references)
+    def _get(self, vrs, conv):
+        slots = self._slots
+        try:
+            return [conv(slots[vr][0][slots[vr][1]]) for vr in vrs]
+        except KeyError as exc:
+            raise TypeError(f"value reference {exc} is not a variable of this type") from None
+
+    def _set(self, vrs, values, conv):
+        slots = self._slots
+        for vr, v in zip(vrs, values, strict=True):
+            arr, i = slots[vr]
+            arr[i] = conv(v)
+
+    def get_real(self, vrs):
+        return self._get(vrs, float)
+
+    def get_boolean(self, vrs):
+        return self._get(vrs, bool)
+
+    def get_integer(self, vrs):
+        return self._get(vrs, int)
+
+    def set_real(self, vrs, values):
+        self._set(vrs, values, float)
+
+    def set_boolean(self, vrs, values):
+        self._set(vrs, values, bool)
+
+    def set_integer(self, vrs, values):
+        self._set(vrs, values, int)
+
+    def fail(self, message: str, fatal: bool = False) -> bool:
+        """Log ``message`` as an FMI error and remember that this instance has failed."""
+        from pythonfmu.enums import Fmi2Status
+
+        self.failed = message
+        self.log(message, Fmi2Status.fatal if fatal else Fmi2Status.error)
+        return False

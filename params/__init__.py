@@ -1,0 +1,271 @@
+"""Parameters as data: the TOML files in this folder and the one loader that reads them.
+
+Every parameter file is a set of ``[section]`` tables whose entries are inline tables::
+
+    [body]
+    mass = { value = 10.0, unit = "kg", doc = "main body mass (thesis param.mainBody.m)" }
+
+The schema of a file is a frozen dataclass owned by the part that uses it
+(``plant.params.MechParams``, ``controller.params.RaibertParams``, ...). Each leaf field is
+declared with :func:`param`, which records its unit, its constraint and (for vectors) its
+length. :func:`load` rejects unknown sections and keys, missing keys, wrong types, wrong units
+and values that break a constraint, always with a :class:`ParameterError` that names the file,
+the key, the value and what was expected.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from collections.abc import Callable, Mapping
+from pathlib import Path
+from typing import Any, TypeVar
+
+PARAMS_DIR = Path(__file__).resolve().parent
+
+T = TypeVar("T")
+
+#: constraint name -> (predicate on a float, words for the error message)
+_CHECKS: dict[str, tuple[Callable[[float], bool], str]] = {
+    "any": (lambda v: math.isfinite(v), "a finite number"),
+    "positive": (lambda v: math.isfinite(v) and v > 0.0, "a finite number > 0"),
+    "nonnegative": (lambda v: math.isfinite(v) and v >= 0.0, "a finite number >= 0"),
+    "unit_interval": (lambda v: 0.0 <= v <= 1.0, "a number in [0, 1]"),
+}
+
+
+class ParameterError(ValueError):
+    """A parameter file or override is wrong; the message names file, key, value, expectation."""
+
+
+def param(
+    unit: str,
+    check: str = "positive",
+    length: int | None = None,
+    kind: type = float,
+    choices: tuple[str, ...] | None = None,
+) -> Any:
+    """Declare a leaf parameter of a schema dataclass.
+
+    Parameters
+    ----------
+    unit : str
+        SI unit the file must state (``"-"`` for dimensionless).
+    check : str
+        One of ``any``, ``positive``, ``nonnegative``, ``unit_interval``; applied to every
+        element of a vector.
+    length : int, optional
+        Vector length; ``None`` for a scalar.
+    kind : type
+        ``float`` (ints are accepted and converted), ``int``, ``bool`` or ``str``.
+    choices : tuple of str, optional
+        Allowed values of a ``str`` parameter.
+    """
+    if check not in _CHECKS:
+        raise ValueError(f"unknown check {check!r}")
+    return dataclasses.field(
+        metadata={"unit": unit, "check": check, "length": length, "kind": kind,
+                  "choices": choices}
+    )
+
+
+def _is_section(f: dataclasses.Field) -> bool:
+    return "unit" not in f.metadata
+
+
+def _convert_leaf(where: str, f: dataclasses.Field, raw: Any) -> Any:
+    md = f.metadata
+    kind, length, check = md["kind"], md["length"], md["check"]
+    if kind is bool:
+        if not isinstance(raw, bool):
+            raise ParameterError(f"{where} = {raw!r}: expected true or false")
+        return raw
+    if kind is str:
+        if not isinstance(raw, str) or (md["choices"] and raw not in md["choices"]):
+            raise ParameterError(f"{where} = {raw!r}: expected one of {md['choices']}")
+        return raw
+    if kind is int:
+        if not isinstance(raw, int) or isinstance(raw, bool):
+            raise ParameterError(f"{where} = {raw!r}: expected an integer")
+        pred, words = _CHECKS[check]
+        if not pred(float(raw)):
+            raise ParameterError(f"{where} = {raw!r}: expected {words}")
+        return raw
+
+    def number(x: Any, label: str) -> float:
+        if isinstance(x, bool) or not isinstance(x, int | float):
+            raise ParameterError(f"{label} = {x!r}: expected a number")
+        v = float(x)
+        pred, words = _CHECKS[check]
+        if not pred(v):
+            raise ParameterError(f"{label} = {x!r}: expected {words} ({md['unit']})")
+        return v
+
+    if length is None:
+        return number(raw, where)
+    if not isinstance(raw, list | tuple) or len(raw) != length:
+        raise ParameterError(f"{where} = {raw!r}: expected a list of {length} numbers")
+    return tuple(number(x, f"{where}[{i}]") for i, x in enumerate(raw))
+
+
+def _build(cls: type[T], table: Mapping[str, Any], where: str, source: str) -> T:
+    if not isinstance(table, Mapping):
+        raise ParameterError(f"{source}: [{where}] must be a table, got {table!r}")
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    unknown = sorted(set(table) - set(fields))
+    if unknown:
+        raise ParameterError(
+            f"{source}: unknown key(s) {', '.join(repr(k) for k in unknown)} in "
+            f"[{where or 'top level'}]; expected keys: {', '.join(fields)}"
+        )
+    missing = [k for k in fields if k not in table]
+    if missing:
+        raise ParameterError(
+            f"{source}: missing key(s) {', '.join(missing)} in [{where or 'top level'}]"
+        )
+    values: dict[str, Any] = {}
+    for name, f in fields.items():
+        key = f"{where}.{name}" if where else name
+        raw = table[name]
+        if _is_section(f):
+            values[name] = _build(f.type if isinstance(f.type, type) else _resolve(cls, f),
+                                  raw, key, source)
+            continue
+        label = f"{source}: {key}"
+        if not isinstance(raw, Mapping) or "value" not in raw:
+            raise ParameterError(
+                f"{label} = {raw!r}: expected an inline table "
+                f"{{ value = ..., unit = \"{f.metadata['unit']}\", doc = \"...\" }}"
+            )
+        extra = sorted(set(raw) - {"value", "unit", "doc"})
+        if extra:
+            raise ParameterError(f"{label}: unknown field(s) {extra}; expected value, unit, doc")
+        unit = raw.get("unit", None)
+        if unit != f.metadata["unit"]:
+            raise ParameterError(
+                f"{label}: unit {unit!r}, expected {f.metadata['unit']!r} (SI units throughout)"
+            )
+        values[name] = _convert_leaf(label, f, raw["value"])
+    try:
+        return cls(**values)
+    except ParameterError as exc:  # raised by a schema's __post_init__ cross-checks
+        raise ParameterError(f"{source}: {exc}") from None
+
+
+def _resolve(cls: type, f: dataclasses.Field) -> type:
+    import typing
+
+    hints = typing.get_type_hints(cls)
+    return hints[f.name]
+
+
+def load(path: str | Path, schema: type[T]) -> T:
+    """Read ``path`` into an instance of the frozen dataclass ``schema``.
+
+    Raises
+    ------
+    ParameterError
+        For a missing or unreadable file and for every content problem.
+    """
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ParameterError(f"{path}: parameter file not found") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ParameterError(f"{path}: not valid TOML: {exc}") from None
+    return _build(schema, data, "", str(path))
+
+
+def flatten(obj: Any, prefix: str = "") -> dict[str, Any]:
+    """Map a loaded schema instance to ``{"section.key": value}`` (vectors stay tuples)."""
+    out: dict[str, Any] = {}
+    for f in dataclasses.fields(obj):
+        v = getattr(obj, f.name)
+        key = f"{prefix}{f.name}"
+        if dataclasses.is_dataclass(v):
+            out.update(flatten(v, key + "."))
+        else:
+            out[key] = v
+    return out
+
+
+def leaf_metadata(schema: type, prefix: str = "") -> dict[str, Mapping[str, Any]]:
+    """``{"section.key": field metadata}`` for every leaf of a schema class."""
+    import typing
+
+    hints = typing.get_type_hints(schema)
+    out: dict[str, Mapping[str, Any]] = {}
+    for f in dataclasses.fields(schema):
+        key = f"{prefix}{f.name}"
+        if _is_section(f):
+            out.update(leaf_metadata(hints[f.name], key + "."))
+        else:
+            out[key] = f.metadata
+    return out
+
+
+def docs(path: str | Path) -> dict[str, str]:
+    """``{"section.key": doc string}`` as written in a parameter file (for FMU descriptions)."""
+    data = tomllib.loads(Path(path).read_text(encoding="utf-8"))
+    out: dict[str, str] = {}
+
+    def walk(table: Mapping[str, Any], prefix: str) -> None:
+        for k, v in table.items():
+            if isinstance(v, Mapping) and "value" in v:
+                out[prefix + k] = str(v.get("doc", ""))
+            elif isinstance(v, Mapping):
+                walk(v, prefix + k + ".")
+
+    walk(data, "")
+    return out
+
+
+def replace(obj: T, overrides: Mapping[str, Any], source: str = "override") -> T:
+    """Return a copy of ``obj`` with ``{"section.key": value}`` overrides applied and checked.
+
+    A vector element can be set alone as ``"section.key[i]"`` (0-based).
+    """
+    import typing
+
+    grouped: dict[str, Any] = {}
+    for key, value in overrides.items():
+        grouped[key] = value
+    result = obj
+    for key, value in grouped.items():
+        result = _replace_one(result, key, value, source, typing)
+    return result
+
+
+def _replace_one(obj: Any, key: str, value: Any, source: str, typing: Any) -> Any:
+    head, _, rest = key.partition(".")
+    index = None
+    if not rest and head.endswith("]") and "[" in head:
+        head, idx = head[:-1].split("[", 1)
+        index = int(idx)
+    fields = {f.name: f for f in dataclasses.fields(obj)}
+    if head not in fields:
+        raise ParameterError(
+            f"{source}: unknown parameter {key!r}; expected one of {', '.join(fields)}"
+        )
+    f = fields[head]
+    if _is_section(f):
+        if not rest:
+            raise ParameterError(f"{source}: {key!r} is a section, not a parameter")
+        return dataclasses.replace(
+            obj, **{head: _replace_one(getattr(obj, head), rest, value, source, typing)}
+        )
+    if rest:
+        raise ParameterError(f"{source}: {head!r} has no sub-parameter {rest!r}")
+    if index is not None:
+        current = list(getattr(obj, head))
+        if not 0 <= index < len(current):
+            raise ParameterError(f"{source}: index {index} out of range for {head!r}")
+        current[index] = value
+        value = current
+    new = _convert_leaf(f"{source}: {key}", f, value)
+    try:
+        return dataclasses.replace(obj, **{head: new})
+    except ParameterError as exc:
+        raise ParameterError(f"{source}: {exc}") from None

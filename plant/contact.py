@@ -1,0 +1,223 @@
+"""Foot kinematics and the thesis's soft ground contact (eqs. 2.3-2.6) as one compiled kernel.
+
+The Exudyn kinematic tree computes the rigid-body dynamics; this module supplies the generalized
+forces that act on it: the four foot contacts, the joint torques with joint damping, and an
+external body wrench. It is called by Exudyn at every right-hand-side evaluation of the
+integrator (Exudyn's ``forceUserFunction`` of ``ObjectKinematicTree``), so the contact law is
+evaluated inside the integrator, not once per communication step.
+
+Everything here works on the kinematic tree's coordinate order, which is the thesis layout with
+the three Euler angles reversed (the tree's joints are Px, Py, Pz, Rz, Ry, Rx so that
+``R = Rz(yaw) Ry(pitch) Rx(roll)``)::
+
+    tree = (x, y, z, yaw, pitch, roll, legs...)     thesis q = (x, y, z, roll, pitch, yaw, legs...)
+
+The kernel is compiled with numba when it is installed; without numba the same code runs as
+plain Python (slowly, but with the same results up to the last bits of libm).
+
+Contact law per foot i with world position p = (x, y, z) and velocity v (eq. 2.6: contact if
+z <= 0)::
+
+    f_z = max(0, -k_z z - d_z zdot)                          (2.5)
+    f_x = -k_xy (x - x0) - d_xy xdot,  f_y likewise          (2.3), (2.4)
+
+(x0, y0) is the touchdown point, stored when the foot first reaches z <= 0 (see
+:class:`plant.model.QuadrupedPlant`) and released when it lifts off. Until the anchor is stored
+(at most one integrator step after touchdown) the horizontal spring displacement is taken as
+zero and only the damper acts.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+try:  # numba is a declared dependency; the fallback keeps the plant usable on any host
+    from numba import njit
+
+    HAVE_NUMBA = True
+except ImportError:  # pragma: no cover - exercised only on hosts without numba
+    HAVE_NUMBA = False
+
+    def njit(*args, **kwargs):  # type: ignore[no-redef]
+        if args and callable(args[0]):
+            return args[0]
+        return lambda f: f
+
+
+#: tree-order indices of the base coordinates
+TX, TY, TZ, TYAW, TPITCH, TROLL = 0, 1, 2, 3, 4, 5
+#: permutation between thesis q and tree coordinates (its own inverse)
+Q_TO_TREE = np.array([0, 1, 2, 5, 4, 3, *range(6, 18)], dtype=np.int64)
+
+#: layout of the geometry vector handed to the kernel
+GEOM_SIZE = 4 * 3 + 3
+
+
+def geometry_vector(hip_offsets, l_hip: float, l_thigh: float, l_shank: float) -> np.ndarray:
+    """Pack the leg geometry for the kernel: 4 hip offsets (body frame, m), then link lengths."""
+    g = np.zeros(GEOM_SIZE)
+    g[:12] = np.asarray(hip_offsets, dtype=float).reshape(12)
+    g[12:15] = (l_hip, l_thigh, l_shank)
+    return g
+
+
+@njit(cache=True, fastmath=False)
+def _rot_zyx(yaw, pitch, roll):
+    cy, sy = math.cos(yaw), math.sin(yaw)
+    cp, sp = math.cos(pitch), math.sin(pitch)
+    cr, sr = math.cos(roll), math.sin(roll)
+    R = np.empty((3, 3))
+    R[0, 0] = cy * cp
+    R[0, 1] = cy * sp * sr - sy * cr
+    R[0, 2] = cy * sp * cr + sy * sr
+    R[1, 0] = sy * cp
+    R[1, 1] = sy * sp * sr + cy * cr
+    R[1, 2] = sy * sp * cr - cy * sr
+    R[2, 0] = -sp
+    R[2, 1] = cp * sr
+    R[2, 2] = cp * cr
+    return R
+
+
+@njit(cache=True, fastmath=False)
+def _matvec(R, v):
+    return np.array((
+        R[0, 0] * v[0] + R[0, 1] * v[1] + R[0, 2] * v[2],
+        R[1, 0] * v[0] + R[1, 1] * v[1] + R[1, 2] * v[2],
+        R[2, 0] * v[0] + R[2, 1] * v[1] + R[2, 2] * v[2],
+    ))
+
+
+@njit(cache=True, fastmath=False)
+def _cross(a, b):
+    return np.array(
+        (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+    )
+
+
+@njit(cache=True, fastmath=False)
+def foot_jacobians(qt, geom, pos, jac):
+    """World foot positions and their Jacobians with respect to the tree coordinates.
+
+    Parameters
+    ----------
+    qt : ndarray, shape (18,)
+        Tree coordinates.
+    geom : ndarray, shape (15,)
+        From :func:`geometry_vector`.
+    pos : ndarray, shape (4, 3)
+        Output: foot positions, world frame (m).
+    jac : ndarray, shape (4, 3, 9)
+        Output: for each foot the 3x9 Jacobian columns (x, y, z, yaw, pitch, roll, HAA, HFE,
+        KFE of that leg); all other columns are zero.
+    """
+    yaw, pitch, roll = qt[TYAW], qt[TPITCH], qt[TROLL]
+    R = _rot_zyx(yaw, pitch, roll)
+    cy, sy = math.cos(yaw), math.sin(yaw)
+    cp, sp = math.cos(pitch), math.sin(pitch)
+    # world axes of the Euler joints: yaw about z, pitch about Rz e_y, roll about Rz Ry e_x
+    a_yaw = np.array((0.0, 0.0, 1.0))
+    a_pitch = np.array((-sy, cy, 0.0))
+    a_roll = np.array((cy * cp, sy * cp, -sp))
+    l_hip, l_thigh, l_shank = geom[12], geom[13], geom[14]
+    base = np.array((qt[TX], qt[TY], qt[TZ]))
+    for i in range(4):
+        haa, hfe, kfe = qt[6 + 3 * i], qt[7 + 3 * i], qt[8 + 3 * i]
+        ca, sa = math.cos(haa), math.sin(haa)
+        c1, s1 = math.cos(hfe), math.sin(hfe)
+        c12, s12 = math.cos(hfe + kfe), math.sin(hfe + kfe)
+        # leg vectors in the body frame; Rx(haa) applied to planar (x, z) vectors of the leg
+        hip_b = np.array((geom[3 * i], geom[3 * i + 1], geom[3 * i + 2]))
+        # HFE joint, knee and foot relative to the HAA joint in the body frame
+        hfe_b = np.array((0.0, l_hip * sa, -l_hip * ca))
+        th_x, th_z = -l_thigh * s1, -l_thigh * c1
+        sh_x, sh_z = -l_shank * s12, -l_shank * c12
+        knee_b = hfe_b + np.array((th_x, -sa * th_z, ca * th_z))
+        foot_b = knee_b + np.array((sh_x, -sa * sh_z, ca * sh_z))
+        p_haa = base + _matvec(R, hip_b)
+        p_hfe = p_haa + _matvec(R, hfe_b)
+        p_kfe = p_haa + _matvec(R, knee_b)
+        p_foot = p_haa + _matvec(R, foot_b)
+        pos[i, 0], pos[i, 1], pos[i, 2] = p_foot[0], p_foot[1], p_foot[2]
+        r = p_foot - base
+        a_haa = np.array((R[0, 0], R[1, 0], R[2, 0]))
+        a_y = _matvec(R, np.array((0.0, ca, sa)))  # HFE and KFE axis: Rx(haa) e_y in the world frame
+        cols = (
+            _cross(a_yaw, r), _cross(a_pitch, r), _cross(a_roll, r),
+            _cross(a_haa, p_foot - p_haa), _cross(a_y, p_foot - p_hfe), _cross(a_y, p_foot - p_kfe),
+        )
+        for k in range(3):
+            for j in range(3):
+                jac[i, k, j] = 1.0 if k == j else 0.0
+            for j in range(6):
+                jac[i, k, 3 + j] = cols[j][k]
+
+
+@njit(cache=True, fastmath=False)
+def generalized_forces(qt, qt_t, geom, contact, anchors, anchored, torques, joint_damping,
+                       wrench, out_q, out_pos, out_vel, out_grf):
+    """Generalized forces (tree order) of contact, joint torques, joint damping and a body wrench.
+
+    Parameters
+    ----------
+    qt, qt_t : ndarray, shape (18,)
+        Tree coordinates and velocities.
+    geom : ndarray, shape (15,)
+        Leg geometry (:func:`geometry_vector`).
+    contact : ndarray, shape (4,)
+        k_z, d_z, k_xy, d_xy.
+    anchors : ndarray, shape (4, 2)
+        Stored touchdown points (x0, y0), world frame (m).
+    anchored : ndarray of bool, shape (4,)
+        Whether a touchdown point is stored for each foot.
+    torques : ndarray, shape (12,)
+        Joint torques (N m), joint order of the thesis.
+    joint_damping : float
+        Viscous joint friction (N m s/rad).
+    wrench : ndarray, shape (6,)
+        External force (N) and torque (N m) on the body at its CoG, world frame.
+    out_q : ndarray, shape (18,)
+        Output: generalized forces in tree order.
+    out_pos, out_vel, out_grf : ndarray, shape (4, 3)
+        Output: foot positions, foot velocities and ground reaction forces on the feet, world
+        frame.
+    """
+    k_z, d_z, k_xy, d_xy = contact[0], contact[1], contact[2], contact[3]
+    jac = np.empty((4, 3, 9))
+    foot_jacobians(qt, geom, out_pos, jac)
+    for j in range(18):
+        out_q[j] = 0.0
+    for i in range(4):
+        cols = (0, 1, 2, 3, 4, 5, 6 + 3 * i, 7 + 3 * i, 8 + 3 * i)
+        v = np.zeros(3)
+        for k in range(3):
+            s = 0.0
+            for j in range(9):
+                s += jac[i, k, j] * qt_t[cols[j]]
+            v[k] = s
+        out_vel[i, 0], out_vel[i, 1], out_vel[i, 2] = v[0], v[1], v[2]
+        z = out_pos[i, 2]
+        f = np.zeros(3)
+        if z <= 0.0:  # eq. 2.6
+            f[2] = max(0.0, -k_z * z - d_z * v[2])  # eq. 2.5
+            dx = out_pos[i, 0] - anchors[i, 0] if anchored[i] else 0.0
+            dy = out_pos[i, 1] - anchors[i, 1] if anchored[i] else 0.0
+            f[0] = -k_xy * dx - d_xy * v[0]  # eq. 2.3
+            f[1] = -k_xy * dy - d_xy * v[1]  # eq. 2.4
+        out_grf[i, 0], out_grf[i, 1], out_grf[i, 2] = f[0], f[1], f[2]
+        for j in range(9):
+            out_q[cols[j]] += jac[i, 0, j] * f[0] + jac[i, 1, j] * f[1] + jac[i, 2, j] * f[2]
+    for j in range(12):
+        out_q[6 + j] += torques[j] - joint_damping * qt_t[6 + j]
+    # body wrench: force on the translational joints, torque projected on the Euler joint axes
+    yaw, pitch = qt[TYAW], qt[TPITCH]
+    cy, sy = math.cos(yaw), math.sin(yaw)
+    cp, sp = math.cos(pitch), math.sin(pitch)
+    out_q[TX] += wrench[0]
+    out_q[TY] += wrench[1]
+    out_q[TZ] += wrench[2]
+    out_q[TYAW] += wrench[5]
+    out_q[TPITCH] += -sy * wrench[3] + cy * wrench[4]
+    out_q[TROLL] += cy * cp * wrench[3] + sy * cp * wrench[4] - sp * wrench[5]

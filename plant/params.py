@@ -1,0 +1,128 @@
+"""Schema of ``params/mech.toml``: the plant's mechanical, contact and integrator parameters."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import params as _params
+from params import PARAMS_DIR, ParameterError, param
+from params.contract import LEG_SIGNS, N_Q
+
+DEFAULT_MECH_FILE = PARAMS_DIR / "mech.toml"
+
+
+def _check_inertia(name: str, inertia: tuple[float, float, float]) -> None:
+    """Principal moments of a rigid body obey the triangle inequality I_a <= I_b + I_c."""
+    a, b, c = inertia
+    for i, (x, y, z) in enumerate(((a, b, c), (b, a, c), (c, a, b))):
+        if x > y + z:
+            raise ParameterError(
+                f"{name}.inertia = {list(inertia)}: entry {i} ({x}) exceeds the sum of the other "
+                f"two ({y} + {z}); principal inertias of a rigid body must satisfy the triangle "
+                "inequality"
+            )
+
+
+@dataclass(frozen=True)
+class Body:
+    mass: float = param("kg")
+    inertia: tuple[float, float, float] = param("kg m^2", length=3)
+    length: float = param("m")
+    width: float = param("m")
+    height: float = param("m")
+
+    def __post_init__(self) -> None:
+        _check_inertia("body", self.inertia)
+
+
+@dataclass(frozen=True)
+class Link:
+    mass: float = param("kg")
+    inertia: tuple[float, float, float] = param("kg m^2", length=3)
+    length: float = param("m")
+    com: float = param("m", check="nonnegative")
+
+
+@dataclass(frozen=True)
+class Joint:
+    damping: float = param("N m s/rad", check="nonnegative")
+
+
+@dataclass(frozen=True)
+class Contact:
+    k_z: float = param("N/m", check="nonnegative")
+    d_z: float = param("N s/m", check="nonnegative")
+    k_xy: float = param("N/m", check="nonnegative")
+    d_xy: float = param("N s/m", check="nonnegative")
+
+
+@dataclass(frozen=True)
+class Environment:
+    gravity: float = param("m/s^2", check="nonnegative")
+
+
+@dataclass(frozen=True)
+class Integrator:
+    method: str = param("-", kind=str, choices=("RK4",))
+    inner_step: float = param("s")
+
+
+@dataclass(frozen=True)
+class Initial:
+    q: tuple[float, ...] = param("m, rad", check="any", length=N_Q)
+    dq: tuple[float, ...] = param("m/s, rad/s", check="any", length=N_Q)
+
+
+@dataclass(frozen=True)
+class MechParams:
+    """All plant parameters; see ``params/mech.toml`` for meaning, units and sources."""
+
+    body: Body
+    hip: Link
+    thigh: Link
+    shank: Link
+    joint: Joint
+    contact: Contact
+    environment: Environment
+    integrator: Integrator
+    initial: Initial
+
+    @property
+    def leg_mass(self) -> float:
+        """Mass of one leg (hip + thigh + shank), kg."""
+        return self.hip.mass + self.thigh.mass + self.shank.mass
+
+    @property
+    def total_mass(self) -> float:
+        """Mass of the whole robot, kg."""
+        return self.body.mass + 4 * self.leg_mass
+
+    @property
+    def hip_offsets(self) -> tuple[tuple[float, float, float], ...]:
+        """HAA joint positions in the body frame, legs FL, FR, RL, RR (m)."""
+        return tuple(
+            (sx * self.body.length / 2, sy * self.body.width / 2, 0.0) for sx, sy in LEG_SIGNS
+        )
+
+
+def validate_mech(mech: MechParams, source: str) -> None:
+    """Cross-checks that a single entry cannot express; raises ParameterError naming ``source``."""
+    for name in ("hip", "thigh", "shank"):
+        link: Link = getattr(mech, name)
+        try:
+            _check_inertia(name, link.inertia)
+        except ParameterError as exc:
+            raise ParameterError(f"{source}: {exc}") from None
+        if link.com > link.length:
+            raise ParameterError(
+                f"{source}: {name}.com = {link.com}: the CoG must lie on the link, expected "
+                f"<= {name}.length = {link.length} m"
+            )
+
+
+def load_mech(path: str | Path = DEFAULT_MECH_FILE) -> MechParams:
+    """Load and check a mechanical parameter file (default ``params/mech.toml``)."""
+    mech = _params.load(path, MechParams)
+    validate_mech(mech, str(path))
+    return mech

@@ -1,0 +1,141 @@
+"""FMI 2.0 co-simulation shell of :class:`plant.model.QuadrupedPlant` (built by ``quadcosim build``).
+
+Variables (SPEC §4; vectors are 1-based scalars ``name[i]``):
+
+* inputs  ``T[1..12]`` joint torques (N m); ``F_ext[1..3]`` (N) and ``M_ext[1..3]`` (N m),
+  an external force and torque on the body at its CoG, world frame (pushes).
+* outputs ``q[1..18]``, ``dq[1..18]`` (thesis layout), ``contact[1..4]`` (Boolean, FL FR RL RR),
+  ``grf[1..12]`` ground reaction forces on the feet and ``p_foot[1..12]`` foot positions, world
+  frame, (x, y, z) per leg.
+* parameters: every entry of ``params/mech.toml`` as ``section.key`` (vectors ``section.key[i]``),
+  including the initial state ``initial.q[1..18]``, ``initial.dq[1..18]``.
+
+No output depends directly on an input (the plant is a state-space system without feedthrough);
+:mod:`cosim.build` writes that into ``ModelStructure``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from fmu_shell import Block, BlockSlave
+from pythonfmu.default_experiment import DefaultExperiment
+
+import params as _params
+from params.contract import N_JOINTS, N_LEGS, N_Q
+from plant.params import DEFAULT_MECH_FILE, MechParams
+
+#: output name -> inputs it depends on directly (none: no feedthrough)
+OUTPUT_DEPENDENCIES: dict[str, list[str]] = {}
+
+IO_BLOCKS = (
+    Block("T", N_JOINTS, "input", description="joint torque, joints FL..RR x (HAA, HFE, KFE)",
+          unit="N.m"),
+    Block("F_ext", 3, "input", description="external force on the body CoG, world frame",
+          unit="N"),
+    Block("M_ext", 3, "input", description="external torque on the body, world frame",
+          unit="N.m"),
+    Block("q", N_Q, "output", description="generalized coordinates (thesis §2.5 layout)"),
+    Block("dq", N_Q, "output", description="generalized velocities (thesis §2.5 layout)"),
+    Block("contact", N_LEGS, "output", kind="Boolean",
+          description="foot in contact (z <= 0, eq. 2.6), legs FL, FR, RL, RR"),
+    Block("grf", 3 * N_LEGS, "output", description="ground reaction force on each foot, world "
+          "frame, (fx, fy, fz) per leg FL, FR, RL, RR", unit="N"),
+    Block("p_foot", 3 * N_LEGS, "output", description="foot position, world frame, (x, y, z) "
+          "per leg FL, FR, RL, RR", unit="m"),
+)
+
+
+class QuadrupedPlant(BlockSlave):
+    """The Exudyn quadruped plant as an FMI 2.0 co-simulation slave."""
+
+    author = "quadcosim"
+    description = "Exudyn quadruped (StarlETH-like, thesis ETH 2011) with soft foot contact"
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=10.0, step_size=1e-3)
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__(**kwargs)
+        mech_file = self._mech_file()
+        defaults = _params.flatten(_params.load(mech_file, MechParams))
+        docs = _params.docs(mech_file)
+        meta = _params.leaf_metadata(MechParams)
+        self._param_names: list[str] = []
+        self._vector_params: set[str] = set()
+        for key, value in defaults.items():
+            if isinstance(value, str):
+                self.add_string(key, value, docs.get(key, ""))
+            else:
+                n = len(value) if isinstance(value, tuple) else None
+                if n is not None:
+                    self._vector_params.add(key)
+                self.add_block(Block(key, n, "parameter", description=docs.get(key, ""),
+                                     unit=meta[key]["unit"]), value)
+            self._param_names.append(key)
+        for block in IO_BLOCKS:
+            self.add_block(block, 0.0)
+        self._core = None
+        self._t0 = 0.0
+
+    def _mech_file(self) -> Path:
+        if self.resources:
+            shipped = Path(self.resources) / "params" / "mech.toml"
+            if shipped.exists():
+                return shipped
+        return DEFAULT_MECH_FILE
+
+    # ------------------------------------------------------------------ FMI calls
+    def setup_experiment(self, start_time, stop_time, tolerance) -> None:
+        self._t0 = float(start_time)
+
+    def exit_initialization_mode(self) -> None:
+        from plant.model import QuadrupedPlant as Core
+
+        overrides: dict[str, object] = {}
+        for key in self._param_names:
+            if key in self._strings:
+                overrides[key] = self._strings[key]
+            elif key in self._vector_params:
+                overrides[key] = [float(x) for x in self.values[key]]
+            else:
+                overrides[key] = float(self.values[key][0])
+        try:
+            base = _params.load(self._mech_file(), MechParams)
+            mech = _params.replace(base, overrides, source=f"FMU {self.instance_name} parameters")
+            from plant.params import validate_mech
+
+            validate_mech(mech, f"FMU {self.instance_name} parameters")
+            self._core = Core(mech)
+            self._core.reset(mech.initial.q, mech.initial.dq, t0=self._t0)
+        except Exception as exc:  # reported through the FMI logger with an Error status
+            self.fail(f"initialization failed: {exc}")
+            raise
+        self._publish()
+
+    def do_step(self, current_time: float, step_size: float) -> bool:
+        core = self._core
+        if self.failed is not None:
+            return self.fail(f"do_step at t = {current_time} s after an earlier failure: "
+                             f"{self.failed}")
+        if core is None:
+            return self.fail("do_step called before initialization")
+        if abs(current_time - core.time) > 1e-9 * max(1.0, abs(current_time)):
+            return self.fail(
+                f"do_step at t = {current_time!r} s but the plant is at t = {core.time!r} s "
+                "(the plant cannot go back or skip time)")
+        v = self.values
+        try:
+            core.set_torques(v["T"])
+            core.set_wrench((*v["F_ext"], *v["M_ext"]))
+            core.step(step_size)
+        except Exception as exc:
+            return self.fail(f"t = {current_time:.6f} s, step {step_size!r} s: {exc}")
+        self._publish()
+        return True
+
+    def _publish(self) -> None:
+        core, v = self._core, self.values
+        v["q"][:] = core.q
+        v["dq"][:] = core.dq
+        v["contact"][:] = core.contact
+        v["grf"][:] = core.grf.reshape(-1)
+        v["p_foot"][:] = core.p_foot.reshape(-1)
