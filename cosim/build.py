@@ -161,6 +161,7 @@ def build_fmu(spec: FmuSpec, dest_dir: Path = DEFAULT_FMU_DIR, force: bool = Fal
                 project.append(clean)
             script = tmp / "src" / spec.script.name
             if not script.exists():
+                script.parent.mkdir(parents=True, exist_ok=True)  # a spec without packages
                 shutil.copy2(spec.script, script)
             try:
                 raw = FmuBuilder.build_FMU(

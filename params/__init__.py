@@ -227,18 +227,13 @@ def replace(obj: T, overrides: Mapping[str, Any], source: str = "override") -> T
 
     A vector element can be set alone as ``"section.key[i]"`` (0-based).
     """
-    import typing
-
-    grouped: dict[str, Any] = {}
-    for key, value in overrides.items():
-        grouped[key] = value
     result = obj
-    for key, value in grouped.items():
-        result = _replace_one(result, key, value, source, typing)
+    for key, value in overrides.items():
+        result = _replace_one(result, key, value, source, key)
     return result
 
 
-def _replace_one(obj: Any, key: str, value: Any, source: str, typing: Any) -> Any:
+def _replace_one(obj: Any, key: str, value: Any, source: str, full: str) -> Any:
     head, _, rest = key.partition(".")
     index = None
     if not rest and head.endswith("]") and "[" in head:
@@ -247,24 +242,24 @@ def _replace_one(obj: Any, key: str, value: Any, source: str, typing: Any) -> An
     fields = {f.name: f for f in dataclasses.fields(obj)}
     if head not in fields:
         raise ParameterError(
-            f"{source}: unknown parameter {key!r}; expected one of {', '.join(fields)}"
+            f"{source}: unknown parameter {full!r}; expected one of {', '.join(fields)}"
         )
     f = fields[head]
     if _is_section(f):
         if not rest:
-            raise ParameterError(f"{source}: {key!r} is a section, not a parameter")
+            raise ParameterError(f"{source}: {full!r} is a section, not a parameter")
         return dataclasses.replace(
-            obj, **{head: _replace_one(getattr(obj, head), rest, value, source, typing)}
+            obj, **{head: _replace_one(getattr(obj, head), rest, value, source, full)}
         )
     if rest:
-        raise ParameterError(f"{source}: {head!r} has no sub-parameter {rest!r}")
+        raise ParameterError(f"{source}: {full!r}: {head!r} has no sub-parameter {rest!r}")
     if index is not None:
         current = list(getattr(obj, head))
         if not 0 <= index < len(current):
-            raise ParameterError(f"{source}: index {index} out of range for {head!r}")
+            raise ParameterError(f"{source}: index {index} out of range for {full!r}")
         current[index] = value
         value = current
-    new = _convert_leaf(f"{source}: {key}", f, value)
+    new = _convert_leaf(f"{source}: {full}", f, value)
     try:
         return dataclasses.replace(obj, **{head: new})
     except ParameterError as exc:

@@ -143,7 +143,8 @@ def foot_jacobians(qt, geom, pos, jac):
         pos[i, 0], pos[i, 1], pos[i, 2] = p_foot[0], p_foot[1], p_foot[2]
         r = p_foot - base
         a_haa = np.array((R[0, 0], R[1, 0], R[2, 0]))
-        a_y = _matvec(R, np.array((0.0, ca, sa)))  # HFE and KFE axis: Rx(haa) e_y in the world frame
+        # HFE and KFE axis: Rx(haa) e_y in the world frame
+        a_y = _matvec(R, np.array((0.0, ca, sa)))
         cols = (
             _cross(a_yaw, r), _cross(a_pitch, r), _cross(a_roll, r),
             _cross(a_haa, p_foot - p_haa), _cross(a_y, p_foot - p_hfe), _cross(a_y, p_foot - p_kfe),

@@ -71,6 +71,9 @@ class QuadrupedPlant:
     ----------
     mech : MechParams
         Plant parameters (``plant.params.load_mech()``).
+    energy_sensors : bool
+        Add Exudyn sensors at every link CoG so that :meth:`energy` can use Exudyn's own
+        kinematics for the potential energy (costs about 25 us per step; off by default).
 
     Notes
     -----
@@ -78,8 +81,9 @@ class QuadrupedPlant:
     :meth:`step`; it is called by the constructor with the initial state of ``mech``.
     """
 
-    def __init__(self, mech: MechParams) -> None:
+    def __init__(self, mech: MechParams, energy_sensors: bool = False) -> None:
         self.mech = mech
+        self._energy_sensors = energy_sensors
         self._geom = kc.geometry_vector(
             mech.hip_offsets, mech.hip.length, mech.thigh.length, mech.shank.length
         )
@@ -148,7 +152,16 @@ class QuadrupedPlant:
                 storeInternal=False, writeToFile=False,
                 outputVariableType=exu.OutputVariableType.Position))
             for i, com in enumerate(self._link_coms)
-        ]
+        ] if self._energy_sensors else []
+        shanks = [6 + 3 * leg + 2 for leg in range(N_LEGS)]
+        self._foot_sensors = [
+            [mbs.AddSensor(exu.itemInterface.SensorKinematicTree(
+                objectNumber=self._tree, linkNumber=link,
+                localPosition=[0.0, 0.0, -self.mech.shank.length],
+                storeInternal=False, writeToFile=False, outputVariableType=ovt))
+             for ovt in (exu.OutputVariableType.Position, exu.OutputVariableType.Velocity)]
+            for link in shanks
+        ] if self._energy_sensors else []
         mbs.Assemble()
 
         ss = self._settings = exu.SimulationSettings()
@@ -157,11 +170,11 @@ class QuadrupedPlant:
         ss.timeIntegration.startTime = self._t0
         ss.timeIntegration.endTime = self._t0 + h_in
         ss.timeIntegration.verboseMode = 0
-        ss.timeIntegration.explicitIntegration.dynamicSolverType = exu.DynamicSolverType.RK44
-        ss.timeIntegration.explicitIntegration.computeEndOfStepAccelerations = False
-        ss.solutionSettings.writeSolutionToFile = False
-        ss.solutionSettings.sensorsWritePeriod = 1e30
-        ss.linearSolverType = exu.LinearSolverType.EigenDense
+        ss.timeIntegration.solverType = exu.DynamicSolverType.RK44
+        ss.timeIntegration.explicit.computeEndOfStepAccelerations = False
+        ss.solution.file.write = False
+        ss.solution.sensors.writePeriod = 1e30
+        ss.linearSolver.solverType = exu.LinearSolverType.EigenDense
         self._solver = exu.MainSolverExplicit()
         mbs.systemData.SetTime(self._t0)
         self._solver.InitializeSolver(mbs, ss)
@@ -186,7 +199,8 @@ class QuadrupedPlant:
         jt = exu.JointType
         self._link_coms: list[tuple[float, float, float]] = []
         links = [
-            TreeLink(linkInertia=inertia(0.0, (0.0, 0.0, 0.0), 0.0), jointType=t, parent=i - 1, graphicsDataList=[])
+            TreeLink(linkInertia=inertia(0.0, (0.0, 0.0, 0.0), 0.0), jointType=t,
+                     parent=i - 1, graphicsDataList=[])
             for i, t in enumerate((jt.PrismaticX, jt.PrismaticY, jt.PrismaticZ,
                                    jt.RevoluteZ, jt.RevoluteY))
         ]
@@ -228,18 +242,24 @@ class QuadrupedPlant:
         self._latch_anchors(pos)
         return True
 
-    def _latch_anchors(self, pos: np.ndarray) -> None:
+    def _latch_anchors(self, pos: np.ndarray) -> bool:
+        """Store touchdown points of feet that reached z <= 0; True if any anchor changed."""
+        changed = False
         for i in range(N_LEGS):
             z = pos[i, 2]
             if z <= 0.0 and not self._anchored[i]:
                 z_prev = self._prev_foot[i, 2]
                 # touchdown between the previous and this state: anchor where the path crossed 0
                 s = z_prev / (z_prev - z) if z_prev > 0.0 else 1.0
-                self._anchors[i] = self._prev_foot[i, :2] + s * (pos[i, :2] - self._prev_foot[i, :2])
+                prev = self._prev_foot[i, :2]
+                self._anchors[i] = prev + s * (pos[i, :2] - prev)
                 self._anchored[i] = True
-            elif z > 0.0:
+                changed = True
+            elif z > 0.0 and self._anchored[i]:
                 self._anchored[i] = False
+                changed = True
         self._prev_foot[:] = pos
+        return changed
 
     def _evaluate(self, qt: np.ndarray, qt_t: np.ndarray) -> None:
         """Recompute the kernel outputs (foot kinematics, contact forces) at a given state."""
@@ -320,6 +340,8 @@ class QuadrupedPlant:
             )
             raise PlantDivergedError(self._failed)
         self._evaluate(qt, qt_t)
+        if self._latch_anchors(self._pos):  # touchdown in the last inner step: store it now
+            self._evaluate(qt, qt_t)
 
     @property
     def _time(self) -> float:
@@ -366,8 +388,21 @@ class QuadrupedPlant:
     # ------------------------------------------------------------------ energy
     def link_com_positions(self) -> tuple[np.ndarray, np.ndarray]:
         """World positions of all link CoGs (Exudyn's own kinematics) and the link masses."""
+        if not self._energy_sensors:
+            raise PlantError("construct QuadrupedPlant(..., energy_sensors=True) to use energy()")
         pos = np.array([self._mbs.GetSensorValues(s) for s in self._com_sensors])
         return pos, self._link_masses
+
+    def exudyn_feet(self) -> tuple[np.ndarray, np.ndarray]:
+        """Foot positions and velocities (world frame, shape (4, 3)) from Exudyn's kinematics.
+
+        An independent check of :mod:`plant.contact`'s kernel; needs ``energy_sensors=True``.
+        """
+        if not self._energy_sensors:
+            raise PlantError("construct QuadrupedPlant(..., energy_sensors=True) for this")
+        pos = np.array([self._mbs.GetSensorValues(s[0]) for s in self._foot_sensors])
+        vel = np.array([self._mbs.GetSensorValues(s[1]) for s in self._foot_sensors])
+        return pos, vel
 
     def energy(self) -> dict[str, float]:
         """Kinetic, gravitational, contact-spring and total energy (J).

@@ -1,4 +1,4 @@
-"""FMI 2.0 co-simulation shell of :class:`plant.model.QuadrupedPlant` (built by ``quadcosim build``).
+"""FMI 2.0 co-simulation shell of :class:`plant.model.QuadrupedPlant` (``quadcosim build``).
 
 Variables (SPEC §4; vectors are 1-based scalars ``name[i]``):
 

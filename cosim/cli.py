@@ -1,0 +1,98 @@
+"""The ``quadcosim`` command line (also ``python -m cosim``).
+
+Each sub-command is one function ``cmd_NAME(args) -> int`` registered in :data:`COMMANDS` with
+its argument set-up; ``main`` turns known errors into one clear line on stderr and a non-zero
+exit status.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+from collections.abc import Callable
+from pathlib import Path
+
+from cosim.build import DEFAULT_FMU_DIR
+
+log = logging.getLogger("quadcosim")
+
+#: name -> (help, add_arguments, run)
+COMMANDS: dict[str, tuple[str, Callable[[argparse.ArgumentParser], None],
+                          Callable[[argparse.Namespace], int]]] = {}
+
+
+def command(name: str, help: str, setup: Callable[[argparse.ArgumentParser], None]):
+    """Register a sub-command."""
+
+    def deco(fn: Callable[[argparse.Namespace], int]):
+        COMMANDS[name] = (help, setup, fn)
+        return fn
+
+    return deco
+
+
+def _setup_build(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--out", type=Path, default=DEFAULT_FMU_DIR,
+                   help="folder for the FMUs (default: build/fmu)")
+    p.add_argument("--force", action="store_true", help="rebuild even if up to date")
+
+
+@command("build", "build all FMUs (plant, controllers) into build/fmu/", _setup_build)
+def cmd_build(args: argparse.Namespace) -> int:
+    from cosim.build import build_all
+
+    for name, path in build_all(args.out, force=args.force).items():
+        print(f"{name:10s} {path}")
+    return 0
+
+
+def make_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="quadcosim",
+        description="FMI 2.0 co-simulation of a trotting quadruped (Exudyn plant, Raibert "
+                    "controller, FMPy master).",
+    )
+    parser.add_argument("-v", "--verbose", action="count", default=0,
+                        help="more log output (-v info, -vv debug)")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for name, (help_text, setup, fn) in COMMANDS.items():
+        p = sub.add_parser(name, help=help_text, description=help_text)
+        setup(p)
+        p.set_defaults(func=fn)
+    return parser
+
+
+class UserError(Exception):
+    """An error the user can fix; printed as one line without a traceback."""
+
+
+def main(argv: list[str] | None = None) -> int:
+    _load_commands()
+    args = make_parser().parse_args(argv)
+    level = (logging.WARNING, logging.INFO, logging.DEBUG)[min(args.verbose, 2)]
+    logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
+    try:
+        return int(args.func(args) or 0)
+    except KeyboardInterrupt:
+        print("quadcosim: interrupted", file=sys.stderr)
+        return 130
+    except (UserError, ValueError, FileNotFoundError, RuntimeError) as exc:
+        print(f"quadcosim {args.command}: error: {exc}", file=sys.stderr)
+        return 1
+
+
+def _load_commands() -> None:
+    """Import modules that register further sub-commands (run, plot, validate, info, ...)."""
+    import importlib
+
+    for mod in ("cosim.commands",):
+        try:
+            importlib.import_module(mod)
+        except ModuleNotFoundError as exc:
+            if exc.name != mod:
+                raise
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,206 @@
+"""The plant FMU built with pythonfmu, run with FMPy: validity, equivalence, isolation, errors."""
+
+from __future__ import annotations
+
+import zipfile
+from pathlib import Path
+from xml.etree import ElementTree as ET
+
+import numpy as np
+import pytest
+from fmpy import extract, read_model_description
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+from fmpy.fmi2 import defaultCallbacks as DEFAULT_CALLBACKS
+from fmpy.validation import validate_fmu
+
+from cosim.build import FMU_SPECS, FmuSpec, build_fmu
+from params.contract import CONTACT_NAMES, DQ_NAMES, Q_NAMES, T_NAMES
+from plant.model import QuadrupedPlant
+from plant.params import load_mech
+
+HERE = Path(__file__).parent
+MECH = load_mech()
+
+
+@pytest.fixture(scope="module")
+def plant_fmu() -> Path:
+    return build_fmu(FMU_SPECS["plant"])
+
+
+class Slave:
+    """A minimal FMPy co-simulation driver for these tests; FMU log messages are collected."""
+
+    def __init__(self, path: Path, name: str, starts: dict[str, float] | None = None):
+        self.md = read_model_description(path)
+        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
+        self.messages: list[tuple[int, str]] = []
+
+        def logger(env, instance, status, category, message):
+            self.messages.append((status, message.decode()))
+
+        self._cb = fmi2CallbackFunctions()
+        self._cb.logger = fmi2CallbackLoggerTYPE(logger)
+        self._cb.allocateMemory = DEFAULT_CALLBACKS.allocateMemory
+        self._cb.freeMemory = DEFAULT_CALLBACKS.freeMemory
+        self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=extract(path),
+                             modelIdentifier=self.md.coSimulation.modelIdentifier,
+                             instanceName=name)
+        self.fmu.instantiate(callbacks=self._cb, loggingOn=True)
+        self.fmu.setupExperiment(startTime=0.0)
+        self.fmu.enterInitializationMode()
+        for key, value in (starts or {}).items():
+            self.fmu.setReal([self.vr[key]], [value])
+        self.t = 0.0
+        self.n = 0
+
+    def init(self) -> None:
+        self.fmu.exitInitializationMode()
+
+    def real(self, names) -> np.ndarray:
+        return np.array(self.fmu.getReal([self.vr[n] for n in names]))
+
+    def step(self, h: float, torques=None) -> None:
+        if torques is not None:
+            self.fmu.setReal([self.vr[n] for n in T_NAMES], list(map(float, torques)))
+        self.fmu.doStep(currentCommunicationPoint=self.n * h, communicationStepSize=h)
+        self.n += 1
+
+    def close(self) -> None:
+        self.fmu.terminate()
+        self.fmu.freeInstance()
+
+
+def torques_at(k: int, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+    q0 = np.array(MECH.initial.q)
+    return 200.0 * (q0[6:] - q[6:]) - 3.0 * dq[6:] + 2.0 * np.sin(0.01 * k + np.arange(12))
+
+
+def test_fmu_is_valid_and_declares_no_feedthrough(plant_fmu):
+    assert validate_fmu(str(plant_fmu)) == []
+    with zipfile.ZipFile(plant_fmu) as z:
+        root = ET.fromstring(z.read("modelDescription.xml"))
+    outputs = root.find("ModelStructure/Outputs").findall("Unknown")
+    initial = root.find("ModelStructure/InitialUnknowns").findall("Unknown")
+    md = read_model_description(plant_fmu)
+    n_out = sum(v.causality == "output" for v in md.modelVariables)
+    assert len(outputs) == len(initial) == n_out == 18 + 18 + 4 + 12 + 12
+    assert all(u.get("dependencies") == "" for u in outputs)
+    names = {v.name: v for v in md.modelVariables}
+    for n in Q_NAMES + DQ_NAMES:
+        assert names[n].causality == "output" and names[n].type == "Real"
+    for n in CONTACT_NAMES:
+        assert names[n].causality == "output" and names[n].type == "Boolean"
+    for n in T_NAMES:
+        assert names[n].causality == "input" and names[n].type == "Real"
+    # every mech.toml entry is a parameter with the file's value as start
+    assert names["body.mass"].causality == "parameter" and float(names["body.mass"].start) == 10
+    assert float(names["initial.q[3]"].start) == pytest.approx(MECH.initial.q[2])
+    assert names["contact.k_z"].unit == "N/m" or names["contact.k_z"].description
+
+
+def run_fmu(path: Path, steps: int, name: str = "plant", starts=None) -> np.ndarray:
+    s = Slave(path, name, starts)
+    s.init()
+    out = []
+    for k in range(steps):
+        q, dq = s.real(Q_NAMES), s.real(DQ_NAMES)
+        s.step(1e-3, torques_at(k, q, dq))
+        out.append(np.concatenate([s.real(Q_NAMES), s.real(DQ_NAMES)]))
+    s.close()
+    return np.array(out)
+
+
+def test_fmu_and_core_give_the_same_trajectory(plant_fmu):
+    fmu = run_fmu(plant_fmu, 500)
+    core = QuadrupedPlant(MECH)
+    ref = []
+    for k in range(500):
+        core.set_torques(torques_at(k, core.q, core.dq))
+        core.step(1e-3)
+        ref.append(np.concatenate([core.q, core.dq]))
+    np.testing.assert_allclose(fmu, np.array(ref), rtol=0, atol=1e-9)
+    # and the same FMU run twice is bit-identical
+    np.testing.assert_array_equal(fmu, run_fmu(plant_fmu, 500, name="again"))
+
+
+def test_two_instances_with_different_parameters_are_independent(plant_fmu):
+    light = Slave(plant_fmu, "light")
+    heavy = Slave(plant_fmu, "heavy", {"body.mass": 14.0})
+    light.init()
+    heavy.init()
+    q0 = np.array(MECH.initial.q)
+    for _ in range(2000):  # interleaved stepping in one process
+        for s in (light, heavy):
+            q, dq = s.real(Q_NAMES), s.real(DQ_NAMES)
+            s.step(1e-3, 200.0 * (q0[6:] - q[6:]) - 3.0 * dq[6:])
+    grf = {n: s.real([f"grf[{3 * i + 3}]" for i in range(4)]).sum()
+           for n, s in (("light", light), ("heavy", heavy))}
+    assert grf["light"] == pytest.approx(MECH.total_mass * 9.81, rel=0.01)
+    assert grf["heavy"] == pytest.approx((MECH.total_mass + 4.0) * 9.81, rel=0.01)
+    for s in (light, heavy):
+        s.close()
+
+
+def test_a_different_pythonfmu_fmu_in_the_same_process_does_not_collide(plant_fmu, tmp_path):
+    other = build_fmu(FmuSpec(HERE / "fmus" / "neighbour_fmu.py", ()), tmp_path)
+    alone = run_fmu(plant_fmu, 200, name="alone")
+    n = Slave(other, "neighbour")
+    n.init()
+    s = Slave(plant_fmu, "beside")
+    s.init()
+    out = []
+    for k in range(200):
+        q, dq = s.real(Q_NAMES), s.real(DQ_NAMES)
+        s.step(1e-3, torques_at(k, q, dq))
+        n.step(1e-3)
+        out.append(np.concatenate([s.real(Q_NAMES), s.real(DQ_NAMES)]))
+    assert n.real(["y"])[0] == 200.0
+    np.testing.assert_array_equal(np.array(out), alone)
+    n.close()
+    s.close()
+
+
+def _errors(s: Slave) -> list[str]:
+    return [m for status, m in s.messages if status >= 3]
+
+
+def test_bad_parameter_fails_initialization_with_a_message(plant_fmu):
+    s = Slave(plant_fmu, "bad", {"body.mass": -1.0})
+    with pytest.raises(FMICallException) as err:
+        s.init()
+    assert "fmi2ExitInitializationMode" in str(err.value) or "Error" in str(err.value)
+    assert any("body.mass = -1.0: expected a finite number > 0 (kg)" in m for m in _errors(s))
+    s.fmu.freeInstance()
+
+
+def test_bad_step_call_after_failure_and_divergence_are_fmi_errors(plant_fmu):
+    s = Slave(plant_fmu, "steps")
+    s.init()
+    with pytest.raises(FMICallException):
+        s.fmu.doStep(currentCommunicationPoint=0.0, communicationStepSize=1.5e-3)
+    assert any("not an integer multiple of the plant's inner step" in m for m in _errors(s))
+    with pytest.raises(FMICallException):
+        s.fmu.doStep(currentCommunicationPoint=0.0, communicationStepSize=1e-3)
+    assert any("after an earlier failure" in m for m in _errors(s))
+    s.close()
+
+    d = Slave(plant_fmu, "diverge")
+    d.init()
+    with pytest.raises(FMICallException):
+        for _ in range(200):
+            d.step(1e-3, np.full(12, 1e9))
+    assert any("diverged at t = 0.0" in m for m in _errors(d))
+    d.close()
+
+
+def test_fmu_refuses_a_step_that_does_not_start_at_its_time(plant_fmu):
+    s = Slave(plant_fmu, "time")
+    s.init()
+    s.step(1e-3)
+    with pytest.raises(FMICallException):
+        s.fmu.doStep(currentCommunicationPoint=0.5, communicationStepSize=1e-3)
+    assert any("but the plant is at t = 0.001 s" in m for m in _errors(s))
+    s.close()
+
+
