@@ -9,9 +9,9 @@ from xml.etree import ElementTree as ET
 import numpy as np
 import pytest
 from fmpy import extract, read_model_description
+from fmpy import fmi2 as fmpy_fmi2
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
-from fmpy.fmi2 import defaultCallbacks as DEFAULT_CALLBACKS
 from fmpy.validation import validate_fmu
 
 from cosim.build import FMU_SPECS, FmuSpec, build_fmu
@@ -41,8 +41,8 @@ class Slave:
 
         self._cb = fmi2CallbackFunctions()
         self._cb.logger = fmi2CallbackLoggerTYPE(logger)
-        self._cb.allocateMemory = DEFAULT_CALLBACKS.allocateMemory
-        self._cb.freeMemory = DEFAULT_CALLBACKS.freeMemory
+        self._cb.allocateMemory = fmpy_fmi2.defaultCallbacks.allocateMemory
+        self._cb.freeMemory = fmpy_fmi2.defaultCallbacks.freeMemory
         self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=extract(path),
                              modelIdentifier=self.md.coSimulation.modelIdentifier,
                              instanceName=name)
