@@ -64,11 +64,11 @@ def geometry_vector(hip_offsets, l_hip: float, l_thigh: float, l_shank: float) -
 
 
 @njit(cache=True, fastmath=False)
-def _rot_zyx(yaw, pitch, roll):
+def _rot_zyx(yaw, pitch, roll, R):
+    """R = Rz(yaw) Ry(pitch) Rx(roll), written into ``R`` (3, 3)."""
     cy, sy = math.cos(yaw), math.sin(yaw)
     cp, sp = math.cos(pitch), math.sin(pitch)
     cr, sr = math.cos(roll), math.sin(roll)
-    R = np.empty((3, 3))
     R[0, 0] = cy * cp
     R[0, 1] = cy * sp * sr - sy * cr
     R[0, 2] = cy * sp * cr + sy * sr
@@ -78,23 +78,22 @@ def _rot_zyx(yaw, pitch, roll):
     R[2, 0] = -sp
     R[2, 1] = cp * sr
     R[2, 2] = cp * cr
-    return R
 
 
-@njit(cache=True, fastmath=False)
-def _matvec(R, v):
-    return np.array((
-        R[0, 0] * v[0] + R[0, 1] * v[1] + R[0, 2] * v[2],
-        R[1, 0] * v[0] + R[1, 1] * v[1] + R[1, 2] * v[2],
-        R[2, 0] * v[0] + R[2, 1] * v[1] + R[2, 2] * v[2],
-    ))
+@njit(cache=True, fastmath=False, inline="always")
+def _mv(R, x, y, z):
+    """R @ (x, y, z) as a tuple (no allocation)."""
+    return (R[0, 0] * x + R[0, 1] * y + R[0, 2] * z,
+            R[1, 0] * x + R[1, 1] * y + R[1, 2] * z,
+            R[2, 0] * x + R[2, 1] * y + R[2, 2] * z)
 
 
-@njit(cache=True, fastmath=False)
-def _cross(a, b):
-    return np.array(
-        (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
-    )
+@njit(cache=True, fastmath=False, inline="always")
+def _set_cross(jac, i, j, a0, a1, a2, b0, b1, b2):
+    """jac[i, :, j] = a x b."""
+    jac[i, 0, j] = a1 * b2 - a2 * b1
+    jac[i, 1, j] = a2 * b0 - a0 * b2
+    jac[i, 2, j] = a0 * b1 - a1 * b0
 
 
 @njit(cache=True, fastmath=False)
@@ -114,46 +113,43 @@ def foot_jacobians(qt, geom, pos, jac):
         KFE of that leg); all other columns are zero.
     """
     yaw, pitch, roll = qt[TYAW], qt[TPITCH], qt[TROLL]
-    R = _rot_zyx(yaw, pitch, roll)
+    R = np.empty((3, 3))
+    _rot_zyx(yaw, pitch, roll, R)
     cy, sy = math.cos(yaw), math.sin(yaw)
     cp, sp = math.cos(pitch), math.sin(pitch)
-    # world axes of the Euler joints: yaw about z, pitch about Rz e_y, roll about Rz Ry e_x
-    a_yaw = np.array((0.0, 0.0, 1.0))
-    a_pitch = np.array((-sy, cy, 0.0))
-    a_roll = np.array((cy * cp, sy * cp, -sp))
     l_hip, l_thigh, l_shank = geom[12], geom[13], geom[14]
-    base = np.array((qt[TX], qt[TY], qt[TZ]))
+    bx, by, bz = qt[TX], qt[TY], qt[TZ]
     for i in range(4):
         haa, hfe, kfe = qt[6 + 3 * i], qt[7 + 3 * i], qt[8 + 3 * i]
         ca, sa = math.cos(haa), math.sin(haa)
         c1, s1 = math.cos(hfe), math.sin(hfe)
         c12, s12 = math.cos(hfe + kfe), math.sin(hfe + kfe)
-        # leg vectors in the body frame; Rx(haa) applied to planar (x, z) vectors of the leg
-        hip_b = np.array((geom[3 * i], geom[3 * i + 1], geom[3 * i + 2]))
-        # HFE joint, knee and foot relative to the HAA joint in the body frame
-        hfe_b = np.array((0.0, l_hip * sa, -l_hip * ca))
+        # body-frame vectors from the HAA joint: the leg is planar (x, z) in the HAA frame and
+        # Rx(haa) maps (vx, 0, vz) to (vx, -sa vz, ca vz)
         th_x, th_z = -l_thigh * s1, -l_thigh * c1
         sh_x, sh_z = -l_shank * s12, -l_shank * c12
-        knee_b = hfe_b + np.array((th_x, -sa * th_z, ca * th_z))
-        foot_b = knee_b + np.array((sh_x, -sa * sh_z, ca * sh_z))
-        p_haa = base + _matvec(R, hip_b)
-        p_hfe = p_haa + _matvec(R, hfe_b)
-        p_kfe = p_haa + _matvec(R, knee_b)
-        p_foot = p_haa + _matvec(R, foot_b)
-        pos[i, 0], pos[i, 1], pos[i, 2] = p_foot[0], p_foot[1], p_foot[2]
-        r = p_foot - base
-        a_haa = np.array((R[0, 0], R[1, 0], R[2, 0]))
-        # HFE and KFE axis: Rx(haa) e_y in the world frame
-        a_y = _matvec(R, np.array((0.0, ca, sa)))
-        cols = (
-            _cross(a_yaw, r), _cross(a_pitch, r), _cross(a_roll, r),
-            _cross(a_haa, p_foot - p_haa), _cross(a_y, p_foot - p_hfe), _cross(a_y, p_foot - p_kfe),
-        )
-        for k in range(3):
-            for j in range(3):
-                jac[i, k, j] = 1.0 if k == j else 0.0
-            for j in range(6):
-                jac[i, k, 3 + j] = cols[j][k]
+        hfe_b = (0.0, l_hip * sa, -l_hip * ca)
+        knee_b = (th_x, hfe_b[1] - sa * th_z, hfe_b[2] + ca * th_z)
+        foot_b = (knee_b[0] + sh_x, knee_b[1] - sa * sh_z, knee_b[2] + ca * sh_z)
+        h = _mv(R, geom[3 * i], geom[3 * i + 1], geom[3 * i + 2])
+        f = _mv(R, foot_b[0], foot_b[1], foot_b[2])
+        e1 = _mv(R, hfe_b[0], hfe_b[1], hfe_b[2])
+        k = _mv(R, knee_b[0], knee_b[1], knee_b[2])
+        # foot relative to the base (r), the HAA, HFE and KFE joints, world frame
+        r0, r1, r2 = h[0] + f[0], h[1] + f[1], h[2] + f[2]
+        pos[i, 0], pos[i, 1], pos[i, 2] = bx + r0, by + r1, bz + r2
+        for a in range(3):
+            for b in range(3):
+                jac[i, a, b] = 1.0 if a == b else 0.0
+        # Euler joints: yaw about z, pitch about Rz e_y, roll about Rz Ry e_x
+        _set_cross(jac, i, 3, 0.0, 0.0, 1.0, r0, r1, r2)
+        _set_cross(jac, i, 4, -sy, cy, 0.0, r0, r1, r2)
+        _set_cross(jac, i, 5, cy * cp, sy * cp, -sp, r0, r1, r2)
+        # leg joints: HAA about body x; HFE and KFE about Rx(haa) e_y
+        ay = _mv(R, 0.0, ca, sa)
+        _set_cross(jac, i, 6, R[0, 0], R[1, 0], R[2, 0], f[0], f[1], f[2])
+        _set_cross(jac, i, 7, ay[0], ay[1], ay[2], f[0] - e1[0], f[1] - e1[1], f[2] - e1[2])
+        _set_cross(jac, i, 8, ay[0], ay[1], ay[2], f[0] - k[0], f[1] - k[1], f[2] - k[2])
 
 
 @njit(cache=True, fastmath=False)
@@ -192,24 +188,22 @@ def generalized_forces(qt, qt_t, geom, contact, anchors, anchored, torques, join
         out_q[j] = 0.0
     for i in range(4):
         cols = (0, 1, 2, 3, 4, 5, 6 + 3 * i, 7 + 3 * i, 8 + 3 * i)
-        v = np.zeros(3)
         for k in range(3):
-            s = 0.0
+            acc = 0.0
             for j in range(9):
-                s += jac[i, k, j] * qt_t[cols[j]]
-            v[k] = s
-        out_vel[i, 0], out_vel[i, 1], out_vel[i, 2] = v[0], v[1], v[2]
+                acc += jac[i, k, j] * qt_t[cols[j]]
+            out_vel[i, k] = acc
         z = out_pos[i, 2]
-        f = np.zeros(3)
+        fx = fy = fz = 0.0
         if z <= 0.0:  # eq. 2.6
-            f[2] = max(0.0, -k_z * z - d_z * v[2])  # eq. 2.5
+            fz = max(0.0, -k_z * z - d_z * out_vel[i, 2])  # eq. 2.5
             dx = out_pos[i, 0] - anchors[i, 0] if anchored[i] else 0.0
             dy = out_pos[i, 1] - anchors[i, 1] if anchored[i] else 0.0
-            f[0] = -k_xy * dx - d_xy * v[0]  # eq. 2.3
-            f[1] = -k_xy * dy - d_xy * v[1]  # eq. 2.4
-        out_grf[i, 0], out_grf[i, 1], out_grf[i, 2] = f[0], f[1], f[2]
+            fx = -k_xy * dx - d_xy * out_vel[i, 0]  # eq. 2.3
+            fy = -k_xy * dy - d_xy * out_vel[i, 1]  # eq. 2.4
+        out_grf[i, 0], out_grf[i, 1], out_grf[i, 2] = fx, fy, fz
         for j in range(9):
-            out_q[cols[j]] += jac[i, 0, j] * f[0] + jac[i, 1, j] * f[1] + jac[i, 2, j] * f[2]
+            out_q[cols[j]] += jac[i, 0, j] * fx + jac[i, 1, j] * fy + jac[i, 2, j] * fz
     for j in range(12):
         out_q[6 + j] += torques[j] - joint_damping * qt_t[6 + j]
     # body wrench: force on the translational joints, torque projected on the Euler joint axes
@@ -222,3 +216,43 @@ def generalized_forces(qt, qt_t, geom, contact, anchors, anchored, torques, join
     out_q[TYAW] += wrench[5]
     out_q[TPITCH] += -sy * wrench[3] + cy * wrench[4]
     out_q[TROLL] += cy * cp * wrench[3] + sy * cp * wrench[4] - sp * wrench[5]
+
+
+@njit(cache=True, fastmath=False)
+def latch_anchors(pos, prev, anchors, anchored):
+    """Store the touchdown point of every foot that reached z <= 0 and release lifted feet.
+
+    The stored point is where the straight path from the previous foot position ``prev`` to
+    ``pos`` crossed z = 0. ``prev`` is updated to ``pos``. Returns True if any anchor changed.
+    """
+    changed = False
+    for i in range(4):
+        z = pos[i, 2]
+        if z <= 0.0 and not anchored[i]:
+            z_prev = prev[i, 2]
+            s = z_prev / (z_prev - z) if z_prev > 0.0 else 1.0
+            anchors[i, 0] = prev[i, 0] + s * (pos[i, 0] - prev[i, 0])
+            anchors[i, 1] = prev[i, 1] + s * (pos[i, 1] - prev[i, 1])
+            anchored[i] = True
+            changed = True
+        elif z > 0.0 and anchored[i]:
+            anchored[i] = False
+            changed = True
+        for k in range(3):
+            prev[i, k] = pos[i, k]
+    return changed
+
+
+@njit(cache=True, fastmath=False)
+def state_is_sane(qt, qt_t, max_position, max_velocity):
+    """False if any coordinate is non-finite, the base is beyond ``max_position`` or any
+    velocity beyond ``max_velocity``."""
+    for j in range(qt.shape[0]):
+        if not (math.isfinite(qt[j]) and math.isfinite(qt_t[j])):
+            return False
+        if abs(qt_t[j]) >= max_velocity:
+            return False
+    for j in range(3):
+        if abs(qt[j]) >= max_position:
+            return False
+    return True

@@ -142,7 +142,8 @@ class QuadrupedPlant:
         # CreateKinematicTree (Exudyn 1.13.6) documents forceUserFunction but drops it; set it
         # on the object instead (tests/test_plant_core.py checks that contact forces act).
         mbs.SetObjectParameter(self._tree, "forceUserFunction", self._force_user_function)
-        mbs.SetPreStepUserFunction(self._pre_step)
+        self._hooked = False  # pre-step hook, needed only with several inner steps per step
+        self._n_inner: dict[float, int] = {}
         # sensors at every link CoG: Exudyn's own forward kinematics, for the energy check
         obj = mbs.GetObject(self._tree)
         self._link_masses = np.array(obj["linkMasses"], dtype=float)
@@ -244,22 +245,7 @@ class QuadrupedPlant:
 
     def _latch_anchors(self, pos: np.ndarray) -> bool:
         """Store touchdown points of feet that reached z <= 0; True if any anchor changed."""
-        changed = False
-        for i in range(N_LEGS):
-            z = pos[i, 2]
-            if z <= 0.0 and not self._anchored[i]:
-                z_prev = self._prev_foot[i, 2]
-                # touchdown between the previous and this state: anchor where the path crossed 0
-                s = z_prev / (z_prev - z) if z_prev > 0.0 else 1.0
-                prev = self._prev_foot[i, :2]
-                self._anchors[i] = prev + s * (pos[i, :2] - prev)
-                self._anchored[i] = True
-                changed = True
-            elif z > 0.0 and self._anchored[i]:
-                self._anchored[i] = False
-                changed = True
-        self._prev_foot[:] = pos
-        return changed
+        return kc.latch_anchors(pos, self._prev_foot, self._anchors, self._anchored)
 
     def _evaluate(self, qt: np.ndarray, qt_t: np.ndarray) -> None:
         """Recompute the kernel outputs (foot kinematics, contact forces) at a given state."""
@@ -313,7 +299,12 @@ class QuadrupedPlant:
         """
         if self._failed is not None:
             raise PlantError(f"plant failed earlier ({self._failed}); reset it before stepping")
-        self.inner_steps_per(h)
+        n_inner = self._n_inner.get(h)
+        if n_inner is None:
+            n_inner = self._n_inner[h] = self.inner_steps_per(h)
+        if (n_inner > 1) != self._hooked:
+            self._hooked = n_inner > 1
+            self._mbs.SetPreStepUserFunction(self._pre_step if self._hooked else 0)
         if self._n == 0:
             self._h = h
         elif h != self._h:
@@ -331,9 +322,7 @@ class QuadrupedPlant:
         self._solver.it.currentTime = t_next
         qt = self._mbs.systemData.GetODE2Coordinates()
         qt_t = self._mbs.systemData.GetODE2Coordinates_t()
-        if not (np.all(np.isfinite(qt)) and np.all(np.isfinite(qt_t))
-                and np.max(np.abs(qt[:3])) < MAX_ABS_POSITION
-                and np.max(np.abs(qt_t)) < MAX_ABS_VELOCITY):
+        if not kc.state_is_sane(qt, qt_t, MAX_ABS_POSITION, MAX_ABS_VELOCITY):
             self._failed = (
                 f"state diverged at t = {t_next:.6f} s (non-finite or beyond "
                 f"{MAX_ABS_POSITION} m / {MAX_ABS_VELOCITY} m/s): q = {qt[kc.Q_TO_TREE]}"
