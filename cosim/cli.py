@@ -47,6 +47,31 @@ def cmd_build(args: argparse.Namespace) -> int:
     return 0
 
 
+def _setup_bench(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--variant", action="append", choices=("core", "fmu", "full"),
+                   help="what to time (repeatable; default: all available)")
+    p.add_argument("--stop-time", type=float, default=10.0, help="simulated seconds per run")
+    p.add_argument("--step", type=float, default=1e-3, help="communication step (s)")
+    p.add_argument("--runs", type=int, default=5, help="repetitions per variant (>= 1)")
+    p.add_argument("--json", action="store_true", help="machine-readable output")
+
+
+@command("bench", "time the plant and the co-simulation (real-time factor, cost per step)",
+         _setup_bench)
+def cmd_bench(args: argparse.Namespace) -> int:
+    from cosim import bench
+
+    if args.runs < 1:
+        raise UserError(f"--runs {args.runs}: expected >= 1")
+    variants = args.variant or list(bench.VARIANTS)
+    missing = [v for v in variants if v not in bench.VARIANTS]
+    if missing:
+        raise UserError(f"variant(s) {missing} not available; have {list(bench.VARIANTS)}")
+    results = bench.run_bench(variants, args.stop_time, args.step, args.runs)
+    print(bench.report(results, as_json=args.json))
+    return 0
+
+
 def make_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="quadcosim",
