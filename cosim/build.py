@@ -167,6 +167,8 @@ def build_fmu(spec: FmuSpec, dest_dir: Path = DEFAULT_FMU_DIR, force: bool = Fal
                 raw = FmuBuilder.build_FMU(
                     script, dest=tmp, project_files=project,
                     canHandleVariableCommunicationStepSize=True,
+                    canGetAndSetFMUstate=_module_attr(spec.script, "CAN_GET_AND_SET_STATE",
+                                                      False),
                 )
             except Exception as exc:
                 raise BuildError(f"pythonfmu failed to build {spec.script}: {exc}") from exc

@@ -27,6 +27,8 @@ from plant.params import DEFAULT_MECH_FILE, MechParams
 
 #: output name -> inputs it depends on directly (none: no feedthrough)
 OUTPUT_DEPENDENCIES: dict[str, list[str]] = {}
+#: fmi2GetFMUstate/fmi2SetFMUstate are supported (in memory, not serialized)
+CAN_GET_AND_SET_STATE = True
 
 IO_BLOCKS = (
     Block("T", N_JOINTS, "input", description="joint torque, joints FL..RR x (HAA, HFE, KFE)",
@@ -131,6 +133,21 @@ class QuadrupedPlant(BlockSlave):
             return self.fail(f"t = {current_time:.6f} s, step {step_size!r} s: {exc}")
         self._publish()
         return True
+
+    # FMU state (canGetAndSetFMUstate): the whole Exudyn state plus every variable value, so that
+    # a rollback continues bit for bit (tests/test_plant_fmu.py)
+    def _get_fmu_state(self):
+        return {"core": None if self._core is None else self._core.get_state(),
+                "values": {k: v.copy() for k, v in self.values.items()},
+                "strings": dict(self._strings), "failed": self.failed}
+
+    def _set_fmu_state(self, state) -> None:
+        for k, v in state["values"].items():
+            self.values[k][:] = v
+        self._strings.update(state["strings"])
+        self.failed = state["failed"]
+        if state["core"] is not None and self._core is not None:
+            self._core.set_state(state["core"])
 
     def _publish(self) -> None:
         core, v = self._core, self.values

@@ -161,6 +161,27 @@ def test_a_different_pythonfmu_fmu_in_the_same_process_does_not_collide(plant_fm
     s.close()
 
 
+def test_fmu_state_rollback_reproduces_the_trajectory_bit_for_bit(plant_fmu):
+    md = read_model_description(plant_fmu)
+    assert md.coSimulation.canGetAndSetFMUstate
+    s = Slave(plant_fmu, "rollback")
+    s.init()
+    for k in range(300):
+        s.step(1e-3, torques_at(k, s.real(Q_NAMES), s.real(DQ_NAMES)))
+    state = s.fmu.getFMUState()
+    first = []
+    for k in range(300, 600):
+        s.step(1e-3, torques_at(k, s.real(Q_NAMES), s.real(DQ_NAMES)))
+        first.append(s.real(Q_NAMES + DQ_NAMES))
+    s.fmu.setFMUState(state)
+    s.n = 300
+    for i, k in enumerate(range(300, 600)):
+        s.step(1e-3, torques_at(k, s.real(Q_NAMES), s.real(DQ_NAMES)))
+        np.testing.assert_array_equal(s.real(Q_NAMES + DQ_NAMES), first[i])
+    s.fmu.freeFMUState(state)
+    s.close()
+
+
 def _errors(s: Slave) -> list[str]:
     return [m for status, m in s.messages if status >= 3]
 
