@@ -274,6 +274,33 @@ class QuadrupedPlant:
             raise PlantError(f"wrench must have shape (6,), got {w.shape}")
         self._wrench[:] = w
 
+    def kick(self, dq_pos=None, dq_vel=None) -> None:
+        """Change the body state instantaneously (a disturbance, as the thesis's initial ones).
+
+        Parameters
+        ----------
+        dq_pos : array_like, shape (6,), optional
+            Increments of x, y, z (m, world frame) and roll, pitch, yaw (rad).
+        dq_vel : array_like, shape (6,), optional
+            Increments of the base velocities (m/s world frame; Euler-angle rates rad/s).
+
+        The joint angles are kept, so the legs move with the body; touchdown points are
+        updated for feet that end up below or above the ground.
+        """
+        qt = np.array(self._mbs.systemData.GetODE2Coordinates())
+        qt_t = np.array(self._mbs.systemData.GetODE2Coordinates_t())
+        base = kc.Q_TO_TREE[:6]
+        if dq_pos is not None:
+            qt[base] += np.asarray(dq_pos, dtype=float)
+        if dq_vel is not None:
+            qt_t[base] += np.asarray(dq_vel, dtype=float)
+        self._mbs.systemData.SetODE2Coordinates(qt.tolist())
+        self._mbs.systemData.SetODE2Coordinates_t(qt_t.tolist())
+        self._evaluate(qt, qt_t)
+        self._prev_foot[:] = self._pos  # no path to interpolate across a jump
+        self._latch_anchors(self._pos)
+        self._evaluate(qt, qt_t)
+
     def inner_steps_per(self, h: float) -> int:
         """Number of inner steps in a communication step h; raises PlantError if not integer."""
         h_in = self.mech.integrator.inner_step

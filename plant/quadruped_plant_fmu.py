@@ -3,7 +3,9 @@
 Variables (SPEC §4; vectors are 1-based scalars ``name[i]``):
 
 * inputs  ``T[1..12]`` joint torques (N m); ``F_ext[1..3]`` (N) and ``M_ext[1..3]`` (N m),
-  an external force and torque on the body at its CoG, world frame (pushes).
+  an external force and torque on the body at its CoG, world frame (pushes); ``kick_q[1..6]``,
+  ``kick_dq[1..6]`` and the Integer ``kick_count``: when the counter changes, the base state
+  jumps by those increments at the start of the next step (disturbances).
 * outputs ``q[1..18]``, ``dq[1..18]`` (thesis layout), ``contact[1..4]`` (Boolean, FL FR RL RR),
   ``grf[1..12]`` ground reaction forces on the feet and ``p_foot[1..12]`` foot positions, world
   frame, (x, y, z) per leg.
@@ -37,6 +39,13 @@ IO_BLOCKS = (
           unit="N"),
     Block("M_ext", 3, "input", description="external torque on the body, world frame",
           unit="N.m"),
+    Block("kick_q", 6, "input", description="increment of (x, y, z, roll, pitch, yaw) applied "
+          "instantaneously when kick_count changes (m, rad; world frame)"),
+    Block("kick_dq", 6, "input", description="increment of the base velocities applied "
+          "instantaneously when kick_count changes (m/s, rad/s; world frame, Euler rates)"),
+    Block("kick_count", None, "input", kind="Integer",
+          description="a change of this counter applies kick_q and kick_dq once, at the start "
+          "of the next step"),
     Block("q", N_Q, "output", description="generalized coordinates (thesis §2.5 layout)"),
     Block("dq", N_Q, "output", description="generalized velocities (thesis §2.5 layout)"),
     Block("contact", N_LEGS, "output", kind="Boolean",
@@ -77,6 +86,7 @@ class QuadrupedPlant(BlockSlave):
             self.add_block(block, 0.0)
         self._core = None
         self._t0 = 0.0
+        self._kicks_applied = 0
 
     def _mech_file(self) -> Path:
         if self.resources:
@@ -108,6 +118,7 @@ class QuadrupedPlant(BlockSlave):
             validate_mech(mech, f"FMU {self.instance_name} parameters")
             self._core = Core(mech)
             self._core.reset(mech.initial.q, mech.initial.dq, t0=self._t0)
+            self._kicks_applied = int(self.values["kick_count"][0])
         except Exception as exc:  # reported through the FMI logger with an Error status
             self.fail(f"initialization failed: {exc}")
             raise
@@ -126,6 +137,11 @@ class QuadrupedPlant(BlockSlave):
                 "(the plant cannot go back or skip time)")
         v = self.values
         try:
+            if v["kick_count"][0] != self._kicks_applied:
+                core.kick(v["kick_q"], v["kick_dq"])
+                self._kicks_applied = int(v["kick_count"][0])
+                self.log(f"t = {current_time:.6f} s: state kick q += {list(v['kick_q'])}, "
+                         f"dq += {list(v['kick_dq'])}")
             core.set_torques(v["T"])
             core.set_wrench((*v["F_ext"], *v["M_ext"]))
             core.step(step_size)
@@ -139,13 +155,15 @@ class QuadrupedPlant(BlockSlave):
     def _get_fmu_state(self):
         return {"core": None if self._core is None else self._core.get_state(),
                 "values": {k: v.copy() for k, v in self.values.items()},
-                "strings": dict(self._strings), "failed": self.failed}
+                "strings": dict(self._strings), "failed": self.failed,
+                "kicks": self._kicks_applied}
 
     def _set_fmu_state(self, state) -> None:
         for k, v in state["values"].items():
             self.values[k][:] = v
         self._strings.update(state["strings"])
         self.failed = state["failed"]
+        self._kicks_applied = state["kicks"]
         if state["core"] is not None and self._core is not None:
             self._core.set_state(state["core"])
 

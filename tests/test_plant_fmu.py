@@ -225,3 +225,23 @@ def test_fmu_refuses_a_step_that_does_not_start_at_its_time(plant_fmu):
     s.close()
 
 
+
+
+def test_state_kick_input_changes_the_body_state_once(plant_fmu):
+    s = Slave(plant_fmu, "kick")
+    s.init()
+    q_before = s.real(Q_NAMES)
+    s.fmu.setReal([s.vr[f"kick_q[{i}]"] for i in range(1, 7)], [0, 0, 0.2, 0.1, 0, 0])
+    s.fmu.setReal([s.vr[f"kick_dq[{i}]"] for i in range(1, 7)], [0.1, 0, 0, 0, 0, 0])
+    s.fmu.setInteger([s.vr["kick_count"]], [1])
+    s.step(1e-3)
+    q, dq = s.real(Q_NAMES), s.real(DQ_NAMES)
+    # roll +0.1 rad and vx +0.1 m/s applied once; 0.2 m up, the robot is airborne
+    assert q[3] == pytest.approx(q_before[3] + 0.1, abs=1e-9)
+    assert dq[0] == pytest.approx(0.1, abs=1e-9)
+    assert q[0] == pytest.approx(0.1e-3, abs=1e-9)
+    s.step(1e-3)  # the counter did not change: no second kick
+    assert s.real(Q_NAMES)[3] == pytest.approx(q_before[3] + 0.1, abs=1e-6)
+    assert s.real(DQ_NAMES)[0] == pytest.approx(0.1, abs=1e-9)
+    assert any("state kick" in m for _, m in s.messages)
+    s.close()
