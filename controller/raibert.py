@@ -1,0 +1,561 @@
+"""The sampled Raibert trot controller of thesis chapter 3, as a plain Python core.
+
+Phases (Fig. 3.7), the value of :attr:`RaibertController.phase`:
+
+====  ==============  ======================  =========================================
+ id    name            legs FL, RR             legs FR, RL
+====  ==============  ======================  =========================================
+ 0     stanceFLRR      stance (VMC, 3.7)       retract (swing PD 3.11 to a fixed target)
+ 1     flightFLRR      retract                 prepare (swing PD to the foot placement)
+ 2     stanceFRRL      retract                 stance
+ 3     flightFRRL      prepare                 retract
+====  ==============  ======================  =========================================
+
+"flightFLRR" is the flight that follows stanceFLRR. Transitions 0->1 and 2->3 take guard 3.9
+on the stance pair, 1->2 and 3->0 guard 3.10 on the preparing pair, as soon as it holds and at
+most one transition per sample; the torques of that sample already belong to the new phase.
+
+Per sample, with the whole robot's CoM as the virtual hip (see below):
+
+* stance pair: virtual-leg spring 3.12-3.13 from the CoM to the midpoint of the two feet
+  (push only), each leg carrying half its thrust (along its own foot-to-hip line with yaw
+  control, in parallel without, see :func:`controller.laws.leg_thrust`), plus half the
+  energy-shaping force 3.18-3.19 (vertical, while the leg extends), plus the attitude forces
+  3.14-3.15 (vertical, opposite on the two hips); mapped to joint torques by ``T = J^T F``
+  (3.7-3.8) with the compensating hip torques 3.16-3.17 added;
+* preparing pair: foot targets 3.1/3.4-3.5 (yaw 3.6) relative to the CoM in the heading frame,
+  at the same world height below the CoM for both feet (Fig. 3.8), through IK to joint targets
+  for the swing PD 3.11;
+* retracting pair: swing PD 3.11 to the fixed hip-frame target ``swing.retract_foot``.
+
+Virtual hip: the thesis takes the main body's CoG. Here the legs are 53 % of the mass and the
+whole robot's CoM sits about 1 cm ahead of and 6 cm below the body CoG in the nominal stand;
+a leg force along the CoM-foot line makes no moment about the CoM, so the CoM is the point the
+spring-mass model of Raibert describes. The CoM and its velocity are computed every sample from
+q and dq (:attr:`controller.params.Robot.com_chain`).
+
+Force sign: ``F`` is the force a leg exerts on the body at its hip (equal to the ground reaction
+on the foot for a massless leg), so the joint torques are ``T = -J^T R^T F`` with ``J`` of the
+foot in the hip frame; the thesis's ``T = J^T F`` (3.7) writes the force the foot exerts on the
+ground.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Sequence
+from math import cos, sin
+
+import numpy as np
+
+from controller import laws
+from controller.base import as_contact, as_floats, as_state
+from controller.kinematics import chain_fk_jacobian, chain_ik, omega_world, rotation
+from controller.params import RaibertParams
+from params import ParameterError
+from params.contract import JOINTS, LEG_SIGNS, LEGS, N_LEGS, joint_index
+
+_log = logging.getLogger(__name__)
+
+STANCE_FLRR, FLIGHT_FLRR, STANCE_FRRL, FLIGHT_FRRL = 0, 1, 2, 3
+PHASE_NAMES: tuple[str, ...] = ("stanceFLRR", "flightFLRR", "stanceFRRL", "flightFRRL")
+N_PHASES = len(PHASE_NAMES)
+
+#: the diagonal pairs, as leg indices into LEGS; pair 0 is FL+RR, pair 1 is FR+RL
+PAIRS: tuple[tuple[int, ...], ...] = tuple(
+    tuple(LEGS.index(name) for name in pair) for pair in (("FL", "RR"), ("FR", "RL"))
+)
+
+#: what a leg does
+STANCE, RETRACT, PREPARE = 0, 1, 2
+
+#: index into q of each leg's first joint (HAA) and of its knee (KFE)
+_Q_HAA: tuple[int, ...] = tuple(joint_index(i, 0) for i in range(N_LEGS))
+_Q_KFE: tuple[int, ...] = tuple(joint_index(i, JOINTS.index("KFE")) for i in range(N_LEGS))
+
+
+def _roles(phase: int) -> tuple[int, ...]:
+    own, other = PAIRS[phase // 2], PAIRS[1 - phase // 2]
+    own_role, other_role = (STANCE, RETRACT) if phase % 2 == 0 else (RETRACT, PREPARE)
+    roles = [STANCE] * N_LEGS
+    for i in own:
+        roles[i] = own_role
+    for i in other:
+        roles[i] = other_role
+    return tuple(roles)
+
+
+#: ROLES[phase][leg]
+ROLES: tuple[tuple[int, ...], ...] = tuple(_roles(p) for p in range(N_PHASES))
+
+
+def stance_pair(phase: int) -> tuple[int, ...]:
+    """Legs in stance in a stance phase, or preparing for stance in a flight phase."""
+    return PAIRS[phase // 2] if phase % 2 == 0 else PAIRS[1 - phase // 2]
+
+
+class RaibertController:
+    """Sampled Raibert trot controller (thesis ch. 3); call :meth:`reset`, then :meth:`step`.
+
+    Parameters
+    ----------
+    params : RaibertParams
+        From :func:`controller.params.load_raibert`; the gain set is ``params.active_gains``.
+
+    Attributes
+    ----------
+    phase : int
+        Discrete state, see the module docstring (0 stanceFLRR, 1 flightFLRR, 2 stanceFRRL,
+        3 flightFRRL).
+    stance_time : float
+        Current estimate of the stance duration T_st (s), §3.2.3.
+    energy_error : float
+        Bounded energy error ``dE`` of eq. 3.19 for the current stance (J).
+    """
+
+    def __init__(self, params: RaibertParams) -> None:
+        self.params = params
+        rb = params.robot
+        self._foot_chain = rb.foot_chain
+        self._com_chain = rb.com_chain
+        self._hips = rb.hip_offsets
+        self._mass = rb.total_mass
+        self._gravity = rb.gravity
+        self._width = rb.body_width
+        self._length = rb.body_length
+        # sum of the hip offsets' share of the CoM (zero for the symmetric robot)
+        share = rb.leg_mass / rb.total_mass
+        self._hip_com = tuple(share * sum(h[k] for h in self._hips) for k in range(3))
+
+        g = params.active_gains
+        self._k_pitch, self._d_pitch = g.k_pitch, g.d_pitch
+        self._k_roll, self._d_roll = g.k_roll, g.d_roll
+        self._k_foot, self._k_foot_int = g.k_foot, g.k_foot_int
+
+        a, b, c, clamped = chain_ik(*params.swing.retract_foot, *self._foot_chain)
+        if clamped:
+            raise ParameterError(
+                f"swing.retract_foot = {list(params.swing.retract_foot)} m is outside the leg's "
+                "workspace"
+            )
+        self._q_retract = (a, b, c)
+        self._ready = False
+        self.phase = STANCE_FLRR
+        self.stance_time = params.stance.t_initial
+        self.energy_error = 0.0
+        self._clear_state()
+
+    # --- public ---------------------------------------------------------------------------
+
+    def reset(self, t0: float, q: np.ndarray, dq: np.ndarray, *, phase: int = STANCE_FLRR) -> None:
+        """Start the controller at time ``t0`` (s) in ``phase`` (default stanceFLRR).
+
+        Parameters
+        ----------
+        t0 : float
+            Start time (s).
+        q, dq : ndarray, shape (18,)
+            Generalized coordinates and velocities (contract layout, :mod:`params.contract`).
+        phase : int
+            Initial discrete state. Starting in a stance phase takes the current CoM-foot
+            distance as the spring's rest length |r0| and the current energy as the touchdown
+            energy; that first stance is not used to measure T_st (it did not start with a
+            touchdown).
+        """
+        if phase not in range(N_PHASES):
+            raise ValueError(f"phase = {phase!r}: expected one of 0..{N_PHASES - 1}")
+        qv, dv = as_state(q, dq)
+        self._t_prev = float(t0)
+        self.phase = phase
+        self.stance_time = self.params.stance.t_initial
+        self._integral = [0.0, 0.0]
+        self._energy_ref: float | None = None
+        self._clear_state()
+        k = self._kinematics(qv, dv)
+        if phase % 2 == 0:
+            self._begin_stance(float(t0), k, [False] * N_LEGS, measured=False)
+        self._ready = True
+
+    def step(
+        self,
+        t: float,
+        q: np.ndarray,
+        dq: np.ndarray,
+        contact: Sequence[bool],
+        command: Sequence[float],
+    ) -> np.ndarray:
+        """Joint torques for one sample.
+
+        Parameters
+        ----------
+        t : float
+            Sample time (s), not decreasing.
+        q, dq : ndarray, shape (18,)
+            Sampled plant state (m, rad, m/s, rad/s; ``dq[3:6]`` are Euler-angle rates).
+        contact : sequence of bool, shape (4,)
+            Ground contact of FL, FR, RL, RR.
+        command : sequence of float, shape (3,)
+            ``(vx_des, vy_des, yaw_des)``: desired CoM velocity in the heading frame (world
+            rotated by the yaw) (m/s) and desired yaw (rad).
+
+        Returns
+        -------
+        ndarray, shape (12,)
+            Joint torques (N m), joint order of ``q[6:18]``, bounded by ``limits.torque``.
+        """
+        if not self._ready:
+            raise RuntimeError("RaibertController.step() before reset()")
+        t = float(t)
+        if not t >= self._t_prev:
+            raise RuntimeError(f"step(t={t!r}) after t={self._t_prev!r}: time must not decrease")
+        dt = t - self._t_prev
+        self._t_prev = t
+        qv, dv = as_state(q, dq)
+        cv = as_contact(contact)
+        vx_des, vy_des, yaw_des = as_floats(command, 3, "command")
+        k = self._kinematics(qv, dv)
+        p = self.params
+
+        # heading-frame CoM velocity and the integral term of the foot placement
+        cy, sy = k.cos_yaw, k.sin_yaw
+        vhx = cy * k.v_com[0] + sy * k.v_com[1]
+        vhy = -sy * k.v_com[0] + cy * k.v_com[1]
+        if self._k_foot_int > 0.0:
+            lim = p.placement.max_integral
+            self._integral[0] = laws.saturate(
+                self._integral[0] + self._k_foot_int * (vhx - vx_des) * dt, lim)
+            self._integral[1] = laws.saturate(
+                self._integral[1] + self._k_foot_int * (vhy - vy_des) * dt, lim)
+
+        e_ref_apex = self._mass * (
+            self._gravity * (p.placement.touchdown_height + p.energy.hop_height)
+            + 0.5 * (vx_des * vx_des + vy_des * vy_des)
+        )
+
+        # --- guards 3.9 / 3.10, at most one transition per sample -------------------------
+        phase = self.phase
+        pair = stance_pair(phase)
+        forces = None
+        if phase % 2 == 0:
+            for i in pair:
+                self._touched[i] = self._touched[i] or cv[i]
+            forces = self._stance_forces(k, pair, e_ref_apex)
+            if laws.guard_liftoff(
+                [qv[_Q_KFE[i]] for i in pair], forces[1],
+                [self._touched[i] for i in pair], [cv[i] for i in pair],
+                p.guards.knee_liftoff, t - self._t_touchdown, p.guards.min_stance,
+            ):
+                self._end_stance(t)
+                forces = None
+        elif laws.guard_touchdown(
+            [qv[_Q_KFE[i]] for i in pair], [cv[i] for i in pair], p.guards.knee_touchdown
+        ):
+            self._transition((phase + 1) % N_PHASES, t)
+            self._begin_stance(t, k, cv, measured=True)
+            forces = self._stance_forces(k, pair, e_ref_apex)
+
+        # --- torques ------------------------------------------------------------------------
+        roles = ROLES[self.phase]
+        tau = [0.0] * (3 * N_LEGS)
+        leg_forces = [(0.0, 0.0, 0.0)] * N_LEGS
+        if forces is None:
+            self._virtual_force = (0.0, 0.0, 0.0)
+        else:
+            self._virtual_force = forces[0]
+            self._stance_torques(k, forces[2], tau, leg_forces)
+        self._leg_forces = leg_forces
+
+        beta = dx = dy = 0.0
+        if PREPARE in roles:
+            if p.yaw.enabled:
+                beta = laws.yaw_angle(qv[5], yaw_des, dv[5], self.stance_time, p.yaw.k, p.yaw.d,
+                                      p.yaw.max_angle)
+            dx = laws.foot_placement(vhx, vx_des, self.stance_time, self._k_foot,
+                                     self._integral[0])
+            dy = laws.foot_placement(vhy, vy_des, self.stance_time, self._k_foot,
+                                     self._integral[1])
+            self._beta = beta
+        kp, kd, limit = p.swing.kp, p.swing.kd, p.swing.torque_limit
+        for i in range(N_LEGS):
+            role = roles[i]
+            if role == STANCE:
+                continue
+            if role == RETRACT:
+                target = self._q_retract
+                self._ik_clamped[i] = False
+            else:
+                target = self._prepare_target(k, i, beta, dx, dy)
+            self._joint_targets[i] = target
+            j0 = _Q_HAA[i]
+            for j in range(3):
+                tau[3 * i + j] = laws.swing_pd(target[j], qv[j0 + j], dv[j0 + j], kp[j], kd[j],
+                                               limit)
+
+        tmax = p.limits.torque
+        return np.array([laws.saturate(x, tmax) for x in tau])
+
+    @property
+    def phase_name(self) -> str:
+        """Name of the current phase (Fig. 3.7)."""
+        return PHASE_NAMES[self.phase]
+
+    @property
+    def virtual_force(self) -> np.ndarray:
+        """Virtual-leg force on the CoM, eqs. 3.13 + 3.19, world frame, shape (3,) (N).
+
+        The sum of the stance legs' shares (push only); zero in flight.
+        """
+        return np.array(self._virtual_force)
+
+    @property
+    def leg_forces(self) -> np.ndarray:
+        """Force each leg is commanded to exert on the body, world frame, shape (4, 3) (N).
+
+        Stance legs: their share of :attr:`virtual_force` plus the vertical attitude force
+        3.14-3.15; others zero.
+        """
+        return np.array(self._leg_forces)
+
+    @property
+    def joint_targets(self) -> np.ndarray:
+        """Swing-PD joint targets of the last sample, shape (4, 3) (rad); NaN for stance legs."""
+        out = np.array(self._joint_targets, dtype=float)
+        for i, role in enumerate(ROLES[self.phase]):
+            if role == STANCE:
+                out[i] = np.nan
+        return out
+
+    @property
+    def ik_clamped(self) -> np.ndarray:
+        """Whether the last foot target of each leg was outside the workspace, shape (4,)."""
+        return np.array(self._ik_clamped, dtype=bool)
+
+    @property
+    def com(self) -> np.ndarray:
+        """Whole-robot CoM (the virtual hip) at the last sample, world frame, shape (3,) (m)."""
+        return np.array(self._com)
+
+    @property
+    def com_velocity(self) -> np.ndarray:
+        """Velocity of the whole-robot CoM at the last sample, world frame, shape (3,) (m/s)."""
+        return np.array(self._v_com)
+
+    @property
+    def yaw_correction(self) -> float:
+        """Foot rotation angle beta of eq. 3.6 at the last preparing sample (rad)."""
+        return self._beta
+
+    # --- internals ------------------------------------------------------------------------
+
+    def _clear_state(self) -> None:
+        self._virtual_force: tuple[float, float, float] = (0.0, 0.0, 0.0)
+        self._leg_forces: list[tuple[float, float, float]] = [(0.0, 0.0, 0.0)] * N_LEGS
+        self._joint_targets: list[tuple[float, float, float]] = [self._q_retract] * N_LEGS
+        self._ik_clamped = [False] * N_LEGS
+        self._touched = [False] * N_LEGS
+        self._com = self._v_com = (0.0, 0.0, 0.0)
+        self._beta = 0.0
+        self._r0 = 0.0
+        self._e_touchdown = 0.0
+        self._t_touchdown = 0.0
+        self._measure_stance = False
+
+    def _kinematics(self, qv: list[float], dv: list[float]) -> _Kin:
+        """Everything the laws need from one sample of q, dq, in plain floats."""
+        rot = rotation(qv[3], qv[4], qv[5])
+        w = omega_world(qv[3], qv[4], qv[5], dv[3], dv[4], dv[5])
+        l0, l1, l2 = self._foot_chain
+        m0, m1, m2 = self._com_chain
+        ox, oy, oz = self._hip_com  # CoM offset from the body CoG, body frame
+        ux = uy = uz = 0.0  # its rate of change due to the joints, body frame
+        feet = []
+        jacs = []
+        for i in range(N_LEGS):
+            j0 = _Q_HAA[i]
+            a, b, c = qv[j0], qv[j0 + 1], qv[j0 + 2]
+            da, db, dc = dv[j0], dv[j0 + 1], dv[j0 + 2]
+            pf, jf = chain_fk_jacobian(a, b, c, l0, l1, l2)
+            feet.append(pf)
+            jacs.append(jf)
+            pc, jc = chain_fk_jacobian(a, b, c, m0, m1, m2)
+            ox += pc[0]
+            oy += pc[1]
+            oz += pc[2]
+            ux += jc[1] * db + jc[2] * dc
+            uy += jc[3] * da + jc[4] * db + jc[5] * dc
+            uz += jc[6] * da + jc[7] * db + jc[8] * dc
+        r = rot
+        # CoM offset in world axes, and the CoM position and velocity
+        wx_, wy_, wz_ = (r[0] * ox + r[1] * oy + r[2] * oz,
+                         r[3] * ox + r[4] * oy + r[5] * oz,
+                         r[6] * ox + r[7] * oy + r[8] * oz)  # fmt: skip
+        com = (qv[0] + wx_, qv[1] + wy_, qv[2] + wz_)
+        v_com = (
+            dv[0] + w[1] * wz_ - w[2] * wy_ + r[0] * ux + r[1] * uy + r[2] * uz,
+            dv[1] + w[2] * wx_ - w[0] * wz_ + r[3] * ux + r[4] * uy + r[5] * uz,
+            dv[2] + w[0] * wy_ - w[1] * wx_ + r[6] * ux + r[7] * uy + r[8] * uz,
+        )
+        self._com, self._v_com = com, v_com
+        return _Kin(qv, dv, rot, com, v_com, feet, jacs)
+
+    def _foot_world(self, k: _Kin, i: int) -> tuple[float, float, float]:
+        h, f, r, q = self._hips[i], k.feet[i], k.rot, k.q
+        x, y, z = h[0] + f[0], h[1] + f[1], h[2] + f[2]
+        return (q[0] + r[0] * x + r[1] * y + r[2] * z,
+                q[1] + r[3] * x + r[4] * y + r[5] * z,
+                q[2] + r[6] * x + r[7] * y + r[8] * z)  # fmt: skip
+
+    def _spring(self, k: _Kin, pair: tuple[int, ...]) -> tuple[float, float, float]:
+        """``r`` = virtual hip (CoM) - virtual foot (midpoint of the pair's feet), world (m)."""
+        n = len(pair)
+        fx = fy = fz = 0.0
+        for i in pair:
+            x, y, z = self._foot_world(k, i)
+            fx += x
+            fy += y
+            fz += z
+        return (k.com[0] - fx / n, k.com[1] - fy / n, k.com[2] - fz / n)
+
+    def _begin_stance(self, t: float, k: _Kin, contact: list[bool], measured: bool) -> None:
+        """Touchdown: store |r0| (3.12), the touchdown energy (3.18) and the start time."""
+        pair = stance_pair(self.phase)
+        r = self._spring(k, pair)
+        self._r0 = (r[0] * r[0] + r[1] * r[1] + r[2] * r[2]) ** 0.5
+        self._e_touchdown = laws.energy(self._mass, self._gravity, k.com[2], k.v_com)
+        if self._energy_ref is None and self.params.energy.reference == "first_touchdown":
+            self._energy_ref = self._e_touchdown  # thesis: the first calculation is the reference
+        self._t_touchdown = t
+        self._measure_stance = measured
+        self._touched = [contact[i] if i in pair else False for i in range(N_LEGS)]
+
+    def _end_stance(self, t: float) -> None:
+        """Lift-off: measure the stance duration (§3.2.3) and enter the flight phase."""
+        if self._measure_stance:
+            s = self.params.stance
+            self.stance_time = laws.measure_stance_time(
+                self.stance_time, t - self._t_touchdown, s.filter, s.t_min, s.t_max)
+        self._transition(self.phase + 1, t)
+
+    def _transition(self, phase: int, t: float) -> None:
+        if _log.isEnabledFor(logging.DEBUG):
+            _log.debug("t=%.4f s: %s -> %s (T_st %.4f s)", t, PHASE_NAMES[self.phase],
+                       PHASE_NAMES[phase], self.stance_time)
+        self.phase = phase
+
+    def _stance_forces(
+        self, k: _Kin, pair: tuple[int, ...], e_ref_apex: float
+    ) -> tuple[tuple[float, float, float], float, list[tuple[float, float, float]]]:
+        """Virtual-leg (3.12-3.13) and energy (3.18-3.19) forces of the stance pair.
+
+        Returns
+        -------
+        total : tuple of float
+            Sum of the legs' shares, world frame (N); equals eq. 3.13 plus ``F_E e_z`` when the
+            feet are where eqs. 3.4-3.5 put them without yaw correction.
+        force_z : float
+            Signed vertical virtual-leg force ``(3.13)_z + F_E`` tested by guard 3.9 (N).
+        shares : list of tuple of float
+            Per stance leg (order of ``pair``), the force on the body, world frame (N).
+        """
+        p = self.params
+        r = self._spring(k, pair)
+        f, length = laws.virtual_leg_force(r, self._r0, p.virtual_leg.stiffness)
+        e_ref = self._energy_ref if self._energy_ref is not None else e_ref_apex
+        self.energy_error = laws.saturate(e_ref - self._e_touchdown, p.energy.max_error)
+        f_e = 0.0
+        if p.energy.mode == "stance" or (
+            length > laws.MIN_SPRING_LENGTH
+            and r[0] * k.v_com[0] + r[1] * k.v_com[1] + r[2] * k.v_com[2] > 0.0
+        ):
+            f_e = laws.energy_force(self.energy_error, p.energy.max_error, self._r0, length,
+                                    p.energy.c)
+        force_z = f[2] + f_e
+        n = len(pair)
+        # each leg: 1/n of the axial thrust (push only); along its own line with yaw control,
+        # along r without (see laws.leg_thrust)
+        thrust = max(0.0, p.virtual_leg.stiffness * (self._r0 - length)) / n
+        cy, sy, com = k.cos_yaw, k.sin_yaw, k.com
+        shares = []
+        tx = ty = tz = 0.0
+        for i in pair:
+            if p.yaw.enabled:
+                h = self._hips[i]
+                foot = self._foot_world(k, i)
+                line = (com[0] + cy * h[0] - sy * h[1] - foot[0],
+                        com[1] + sy * h[0] + cy * h[1] - foot[1],
+                        com[2] - foot[2])  # fmt: skip
+            else:
+                line = r
+            fx, fy, fz = laws.leg_thrust(line, thrust)
+            fz += f_e / n
+            shares.append((fx, fy, fz))
+            tx, ty, tz = tx + fx, ty + fy, tz + fz
+        return (tx, ty, tz), force_z, shares
+
+    def _stance_torques(
+        self,
+        k: _Kin,
+        shares: list[tuple[float, float, float]],
+        tau: list[float],
+        leg_forces: list[tuple[float, float, float]],
+    ) -> None:
+        """VMC (3.7) for the stance pair, with attitude forces (3.14-3.15) and 3.16-3.17."""
+        q, dq, r = k.q, k.dq, k.rot
+        f_pitch = laws.attitude_force(q[4], dq[4], self._k_pitch, self._d_pitch)
+        f_roll = laws.attitude_force(q[3], dq[3], self._k_roll, self._d_roll)
+        for i, share in zip(stance_pair(self.phase), shares, strict=True):
+            sx, sy = LEG_SIGNS[i]
+            fw = (share[0], share[1], share[2] + laws.stance_hip_force(sx, sy, f_pitch, f_roll))
+            leg_forces[i] = fw
+            # body frame force, then tau = -J^T F_body
+            bx = r[0] * fw[0] + r[3] * fw[1] + r[6] * fw[2]
+            by = r[1] * fw[0] + r[4] * fw[1] + r[7] * fw[2]
+            bz = r[2] * fw[0] + r[5] * fw[1] + r[8] * fw[2]
+            jac = k.jacs[i]
+            t_haa, t_hfe = laws.compensation_torques(sx, sy, f_pitch, f_roll, self._length,
+                                                     self._width)
+            j0 = 3 * i
+            tau[j0] = -(jac[0] * bx + jac[3] * by + jac[6] * bz) + t_haa
+            tau[j0 + 1] = -(jac[1] * bx + jac[4] * by + jac[7] * bz) + t_hfe
+            tau[j0 + 2] = -(jac[2] * bx + jac[5] * by + jac[8] * bz)
+
+    def _prepare_target(self, k: _Kin, i: int, beta: float, dx: float,
+                        dy: float) -> tuple[float, float, float]:  # fmt: skip
+        """Joint targets putting foot ``i`` at its touchdown point (3.4-3.5, Fig. 3.8)."""
+        p = self.params
+        h = self._hips[i]
+        ox, oy = laws.placement_offset(h[0], h[1], beta, dx, dy, p.placement.max_offset)
+        cy, sy = k.cos_yaw, k.sin_yaw
+        q, r = k.q, k.rot
+        # world target minus body CoG: heading offset rotated by the yaw, height below the CoM
+        # equal for both feet of the pair (Fig. 3.8)
+        wx = k.com[0] + cy * ox - sy * oy - q[0]
+        wy = k.com[1] + sy * ox + cy * oy - q[1]
+        wz = k.com[2] - p.placement.touchdown_height - q[2]
+        # hip frame: R^T (world - CoG) - hip offset
+        hx = r[0] * wx + r[3] * wy + r[6] * wz - h[0]
+        hy = r[1] * wx + r[4] * wy + r[7] * wz - h[1]
+        hz = r[2] * wx + r[5] * wy + r[8] * wz - h[2]
+        a, b, c, clamped = chain_ik(hx, hy, hz, *self._foot_chain)
+        self._ik_clamped[i] = clamped
+        return (a, b, c)
+
+
+class _Kin:
+    """One sample's kinematics in plain floats (world frame unless said otherwise)."""
+
+    __slots__ = ("com", "cos_yaw", "dq", "feet", "jacs", "q", "rot", "sin_yaw", "v_com")
+
+    def __init__(
+        self,
+        q: list[float],
+        dq: list[float],
+        rot: tuple[float, ...],
+        com: tuple[float, float, float],
+        v_com: tuple[float, float, float],
+        feet: list[tuple[float, float, float]],
+        jacs: list[tuple[float, ...]],
+    ) -> None:
+        self.q, self.dq, self.rot, self.com, self.v_com = q, dq, rot, com, v_com
+        self.feet, self.jacs = feet, jacs  # hip frame positions and Jacobians per leg
+        self.cos_yaw, self.sin_yaw = cos(q[5]), sin(q[5])  # heading frame = world rotated by yaw
