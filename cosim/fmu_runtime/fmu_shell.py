@@ -4,8 +4,13 @@ An FMU class declares its variables as *blocks*: a name, a length, a causality a
 Values live in one numpy array per block, so ``fmi2GetReal``/``fmi2SetReal`` over many value
 references cost a dictionary look-up per reference, not a Python getter call per variable.
 
+Parameters come from a ``params/*.toml`` file: :meth:`BlockSlave.add_parameter_file` makes
+every entry an FMU parameter (``section.key``, vectors ``section.key[i]``) with the file's value
+as start value, and :meth:`BlockSlave.resolve_parameters` turns the values the master set back
+into a checked schema instance.
+
 FMU modules ship this file in their resources (see :mod:`cosim.build`); it must not import
-anything outside the standard library, numpy and pythonfmu.
+anything outside the standard library, numpy, pythonfmu and the shipped ``params`` package.
 """
 
 from __future__ import annotations
@@ -78,6 +83,62 @@ class BlockSlave(Fmi2Slave):
                 var.unit = block.unit if hasattr(var, "unit") else None
             self.register_variable(var, nested=False)
             self._slots[var.value_reference] = (arr, i)
+
+    def add_parameter_file(self, path, schema: type) -> None:
+        """Register every entry of the parameter file ``path`` (schema ``schema``)."""
+        import params as _params
+
+        self._param_file, self._param_schema = path, schema
+        defaults = _params.flatten(_params.load(path, schema))
+        docs = _params.docs(path)
+        meta = _params.leaf_metadata(schema)
+        self._param_names: list[str] = []
+        self._vector_params: set[str] = set()
+        for key, value in defaults.items():
+            if isinstance(value, str):
+                self.add_string(key, value, docs.get(key, ""))
+            else:
+                n = len(value) if isinstance(value, tuple) else None
+                if n is not None:
+                    self._vector_params.add(key)
+                kind = "Boolean" if isinstance(value, bool) else (
+                    "Integer" if isinstance(value, int) else "Real")
+                self.add_block(Block(key, n, "parameter", kind=kind,
+                                     description=docs.get(key, ""),
+                                     unit=meta[key]["unit"]), value)
+            self._param_names.append(key)
+
+    def resolve_parameters(self):
+        """The parameter file with the values set through FMI applied and checked.
+
+        Raises
+        ------
+        params.ParameterError
+            Naming this instance, the parameter, the value and what was expected.
+        """
+        import params as _params
+
+        overrides: dict[str, object] = {}
+        for key in self._param_names:
+            if key in self._strings:
+                overrides[key] = self._strings[key]
+            elif key in self._vector_params:
+                overrides[key] = [x.item() for x in self.values[key]]
+            else:
+                overrides[key] = self.values[key][0].item()
+        base = _params.load(self._param_file, self._param_schema)
+        return _params.replace(base, overrides, source=f"FMU instance {self.instance_name!r}")
+
+    def shipped_file(self, relative: str, fallback):
+        """A file from this FMU's ``resources/`` (e.g. ``params/mech.toml``), else ``fallback``
+        (the repository's copy, used when pythonfmu instantiates the class at build time)."""
+        from pathlib import Path
+
+        if self.resources:
+            p = Path(self.resources) / relative
+            if p.exists():
+                return p
+        return fallback
 
     def add_string(self, name: str, start: str, description: str = "") -> None:
         self._strings[name] = start

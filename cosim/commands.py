@@ -1,0 +1,226 @@
+"""The ``quadcosim`` sub-commands run, plot, validate and info (registered in :mod:`cosim.cli`)."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+import time as _time
+from pathlib import Path
+
+from cosim.cli import UserError, command
+
+log = logging.getLogger("quadcosim")
+
+
+# ------------------------------------------------------------------------------ run
+def _setup_run(p: argparse.ArgumentParser) -> None:
+    from cosim.schemes import SCHEMES
+    from cosim.system import DEFAULT_SYSTEM
+
+    p.add_argument("--scenario", metavar="NAME|FILE",
+                   help="scenario: a TOML file or a name in params/scenarios/")
+    p.add_argument("--system", metavar="NAME|FILE",
+                   help=f"system description: a TOML file (e.g. a run's system.toml) or a name "
+                        f"in params/systems/ (default: the scenario's, else {DEFAULT_SYSTEM!r})")
+    p.add_argument("--controller", type=Path, metavar="FMU",
+                   help="replace the controller FMU (it must meet the controller contract)")
+    p.add_argument("--plant", type=Path, metavar="FMU", help="replace the plant FMU")
+    p.add_argument("--stop-time", type=float, metavar="S", help="stop time (s)")
+    p.add_argument("--step", type=float, metavar="H", help="communication step h (s)")
+    p.add_argument("--scheme", choices=sorted(SCHEMES), help="coupling scheme (default: the "
+                   "system's, normally jacobi)")
+    p.add_argument("--out", type=Path, metavar="DIR",
+                   help="run folder (default: results/<date>-<time>-<name>)")
+    p.add_argument("--set", action="append", default=[], metavar="UNIT.NAME=VALUE",
+                   help="start value or parameter, e.g. plant.initial.q[4]=0.1 (repeatable)")
+    p.add_argument("--no-plots", action="store_true", help="do not write figures")
+    p.add_argument("--progress", choices=("auto", "always", "never"), default="auto",
+                   help="progress bar on stderr (auto: only on a terminal)")
+
+
+class ProgressBar:
+    """A one-line progress bar on stderr, redrawn at most every 0.2 s."""
+
+    def __init__(self, t0: float, t_end: float, width: int = 30) -> None:
+        self.t0, self.t_end, self.width = t0, t_end, width
+        self.start: float | None = None  # wall time of the first call (stepping has begun)
+        self.t_first = t0
+        self._last = 0.0
+
+    def __call__(self, t: float) -> None:
+        now = _time.perf_counter()
+        if self.start is None:
+            self.start, self.t_first = now, t
+        if now - self._last < 0.2 and t < self.t_end:
+            return
+        self._last = now
+        frac = min(max((t - self.t0) / (self.t_end - self.t0), 0.0), 1.0)
+        filled = round(frac * self.width)
+        rtf = (t - self.t_first) / max(now - self.start, 1e-9)
+        sys.stderr.write(f"\r[{'#' * filled}{'.' * (self.width - filled)}] {100 * frac:5.1f}% "
+                         f"t = {t:7.3f} s  {rtf:5.2f}x real time ")
+        sys.stderr.flush()
+
+    def done(self) -> None:
+        sys.stderr.write("\n")
+        sys.stderr.flush()
+
+
+@command("run", "run a co-simulation (default: plant + Raibert controller trotting in "
+         "place, 10 s)", _setup_run)
+def cmd_run(args: argparse.Namespace) -> int:
+    from cosim.runner import RunFailedError, RunRequest, run
+    from cosim.scenario import load_scenario
+    from cosim.system import DEFAULT_SYSTEM, load_system, parse_value
+
+    scenario = load_scenario(args.scenario) if args.scenario else None
+    system = load_system(args.system or (scenario.system if scenario and scenario.system
+                                         else DEFAULT_SYSTEM))
+    if args.plant:
+        system.replace_fmu("plant", args.plant)
+    if args.controller:
+        system.replace_fmu("controller", args.controller)
+    if args.scheme:
+        system.scheme = args.scheme
+    for item in args.set:
+        target, eq, value = item.partition("=")
+        if not eq:
+            raise UserError(f"--set {item!r}: expected UNIT.NAME=VALUE")
+        system.set_start(target.strip(), parse_value(value.strip()), "--set")
+    request = RunRequest(system=system, scenario=scenario, stop_time=args.stop_time,
+                         step=args.step, out_dir=args.out, plots=not args.no_plots)
+    show = args.progress == "always" or (args.progress == "auto" and sys.stderr.isatty())
+    bar = None
+    if show:
+        from cosim.master import DEFAULT_STOP_TIME
+
+        stop = (args.stop_time or (scenario.stop_time if scenario else None)
+                or system.stop_time or DEFAULT_STOP_TIME)
+        bar = ProgressBar(system.start_time, stop)
+    try:
+        result = run(request, progress=bar)
+    except RunFailedError as exc:
+        if bar:
+            bar.done()
+        print(f"quadcosim run: failed: {exc}", file=sys.stderr)
+        print(f"run folder: {exc.result.run_dir}")
+        return 1
+    if bar:
+        bar.done()
+    s = result.summary
+    rtf = s.get("real_time_factor")
+    print(f"{s['status']}: t = {s['end_time']:.6g} s of {s['stop_time']:.6g} s, step "
+          f"{s['step']:g} s, {s['wall_time']:.2f} s wall"
+          + (f", {rtf:.2f}x real time" if rtf else ""))
+    if s.get("fell"):
+        print(f"the robot fell at t = {s['fall']['time']:.4f} s: {s['fall']['message']}")
+    print(f"results: {result.run_dir}")
+    return 130 if s["status"] == "interrupted" else 0
+
+
+# ------------------------------------------------------------------------------ plot
+def _setup_plot(p: argparse.ArgumentParser) -> None:
+    p.add_argument("runs", nargs="+", type=Path, metavar="RUN_DIR",
+                   help="run folders (several: overlaid)")
+    p.add_argument("--out", type=Path, metavar="DIR",
+                   help="folder for the figures (default: the run folder, or "
+                        "results/compare-<date>-<time> for several runs)")
+
+
+@command("plot", "figures of one run, or of several runs overlaid", _setup_plot)
+def cmd_plot(args: argparse.Namespace) -> int:
+    from datetime import datetime
+
+    from cosim.plots import plot_runs
+    from cosim.results import read_run
+    from cosim.runner import RESULTS_DIR
+
+    runs = [read_run(p) for p in args.runs]
+    out = args.out or (runs[0].path if len(runs) == 1 else
+                       RESULTS_DIR / f"compare-{datetime.now():%Y%m%d-%H%M%S}")
+    files = plot_runs(runs, out)
+    if not files:
+        raise UserError("no figure: the runs have none of the columns the figures need "
+                        "(q, dq, contact, T, grf)")
+    for f in files:
+        print(f)
+    return 0
+
+
+# ------------------------------------------------------------------------------ validate / info
+def _setup_fmu_arg(p: argparse.ArgumentParser) -> None:
+    p.add_argument("fmu", type=Path, metavar="FMU", help="an FMI 2.0 co-simulation FMU")
+    p.add_argument("--role", choices=("plant", "controller"),
+                   help="contract to check (default: the ones it claims, by its variables)")
+
+
+def _contract_lines(md, role: str | None) -> tuple[list[str], bool]:
+    """Lines saying which contract the FMU meets (or why none); whether one is met."""
+    from cosim.contract import CONTRACTS, check_contract
+
+    reports = {r: check_contract(md, r) for r in ([role] if role else CONTRACTS)}
+    met = [r for r, rep in reports.items() if rep.ok]
+    lines = [f"meets the {r} contract (SPEC §4)" for r in met]
+    if not met:
+        fmu = md.coSimulation.modelIdentifier + ".fmu"
+        lines += [rep.message(md.modelName, fmu) for rep in reports.values()]
+    return lines, bool(met)
+
+
+@command("validate", "check an FMU: FMPy's validation and the unit contract", _setup_fmu_arg)
+def cmd_validate(args: argparse.Namespace) -> int:
+    from fmpy.validation import validate_fmu
+
+    from cosim.units import load_description
+
+    md = load_description(args.fmu, args.fmu.stem)
+    problems = validate_fmu(str(args.fmu))
+    for p in problems:
+        print(f"FMPy: {p}")
+    print(f"{args.fmu}: FMPy validation: "
+          + ("no problems" if not problems else f"{len(problems)} problem(s)"))
+    lines, contract_ok = _contract_lines(md, args.role)
+    for line in lines:
+        print(line)
+    return 0 if not problems and contract_ok else 1
+
+
+@command("info", "an FMU's variables and whether it meets the plant or controller contract",
+         _setup_fmu_arg)
+def cmd_info(args: argparse.Namespace) -> int:
+    from cosim.contract import compact
+    from cosim.units import load_description
+
+    md = load_description(args.fmu, args.fmu.stem)
+    cs = md.coSimulation
+    de = md.defaultExperiment
+    print(f"{args.fmu}")
+    print(f"  model {md.modelName!r}, FMI {md.fmiVersion} co-simulation, identifier "
+          f"{cs.modelIdentifier}, generated by {md.generationTool or '?'}")
+    if md.description:
+        print(f"  {md.description}")
+    if de is not None:
+        print(f"  default experiment: start {de.startTime}, stop {de.stopTime}, "
+              f"step {de.stepSize}")
+    print(f"  variable step size: {bool(cs.canHandleVariableCommunicationStepSize)}, "
+          f"get/set state: {bool(cs.canGetAndSetFMUstate)}")
+    by_causality: dict[str, list] = {}
+    for v in md.modelVariables:
+        by_causality.setdefault(v.causality, []).append(v)
+    for caus in ("input", "output", "parameter", "calculatedParameter", "local",
+                 "independent"):
+        vs = by_causality.get(caus, [])
+        if not vs:
+            continue
+        print(f"  {caus}s ({len(vs)}):")
+        for kind in ("Real", "Integer", "Boolean", "String", "Enumeration"):
+            names = [v.name for v in vs if v.type == kind]
+            if names:
+                print(f"    {kind}: {compact(names)}")
+    feed = [u.variable.name for u in md.outputs if u.dependencies]
+    print(f"  direct feedthrough: {compact(feed) if feed else 'none'}")
+    lines, _ = _contract_lines(md, args.role)
+    for line in lines:
+        print(f"  {line}")
+    return 0

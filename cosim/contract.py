@@ -1,0 +1,103 @@
+"""Checking an FMU against the unit contract of SPEC §4 (``params.contract``)."""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Iterable
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+from params.contract import CONTROLLER_CONTRACT, PLANT_CONTRACT
+
+if TYPE_CHECKING:
+    from fmpy.model_description import ModelDescription
+
+#: role -> (name, FMI type, causality) of every variable the role needs
+CONTRACTS: dict[str, tuple[tuple[str, str, str], ...]] = {
+    "plant": PLANT_CONTRACT,
+    "controller": CONTROLLER_CONTRACT,
+}
+
+_INDEXED = re.compile(r"^(.*)\[(\d+)\]$")
+
+
+def compact(names: Iterable[str]) -> str:
+    """``q[1], q[2], q[3], x`` -> ``q[1..3], x`` (keeps the order of first appearance)."""
+    groups: list[tuple[str, list[int]] | str] = []
+    for name in names:
+        m = _INDEXED.match(name)
+        if m:
+            base, i = m.group(1), int(m.group(2))
+            last = groups[-1] if groups else None
+            if isinstance(last, tuple) and last[0] == base and last[1][-1] == i - 1:
+                last[1].append(i)
+                continue
+            groups.append((base, [i]))
+        else:
+            groups.append(name)
+    out = []
+    for g in groups:
+        if isinstance(g, str):
+            out.append(g)
+        elif len(g[1]) == 1:
+            out.append(f"{g[0]}[{g[1][0]}]")
+        else:
+            out.append(f"{g[0]}[{g[1][0]}..{g[1][-1]}]")
+    return ", ".join(out)
+
+
+@dataclass
+class ContractReport:
+    """Result of :func:`check_contract`."""
+
+    role: str
+    missing: list[str]  # "q[1] (Real input)" entries
+    wrong: list[str]  # "contact[1]: Real input, expected Boolean input"
+    offered_inputs: list[str]
+    offered_outputs: list[str]
+
+    @property
+    def ok(self) -> bool:
+        return not self.missing and not self.wrong
+
+    def message(self, unit: str, fmu: str) -> str:
+        """One message listing what is missing and what the FMU offers."""
+        parts = [f"unit '{unit}' ({fmu}) does not meet the {self.role} contract (SPEC §4)"]
+        if self.missing:
+            parts.append(f"missing: {_group_by_kind(self.missing)}")
+        if self.wrong:
+            parts.append("wrong type or causality: " + "; ".join(self.wrong))
+        parts.append(f"it offers inputs: {compact(self.offered_inputs) or 'none'}; "
+                     f"outputs: {compact(self.offered_outputs) or 'none'}")
+        return ". ".join(parts)
+
+
+def _group_by_kind(entries: list[str]) -> str:
+    """``["q[1] (Real input)", "q[2] (Real input)"]`` -> ``q[1..2] (Real input)``."""
+    by_kind: dict[str, list[str]] = {}
+    for e in entries:
+        name, _, kind = e.partition(" (")
+        by_kind.setdefault(kind.rstrip(")"), []).append(name)
+    return "; ".join(f"{compact(names)} ({kind})" for kind, names in by_kind.items())
+
+
+def check_contract(md: ModelDescription, role: str) -> ContractReport:
+    """Compare a model description with the contract of ``role`` (``plant``/``controller``)."""
+    variables = {v.name: v for v in md.modelVariables}
+    missing, wrong = [], []
+    for name, kind, causality in CONTRACTS[role]:
+        v = variables.get(name)
+        if v is None:
+            missing.append(f"{name} ({kind} {causality})")
+        elif v.type != kind or v.causality != causality:
+            wrong.append(f"{name}: {v.type} {v.causality}, expected {kind} {causality}")
+    return ContractReport(
+        role=role, missing=missing, wrong=wrong,
+        offered_inputs=[v.name for v in md.modelVariables if v.causality == "input"],
+        offered_outputs=[v.name for v in md.modelVariables if v.causality == "output"],
+    )
+
+
+def roles_met(md: ModelDescription) -> list[str]:
+    """The contract roles an FMU meets (possibly none)."""
+    return [role for role in CONTRACTS if check_contract(md, role).ok]

@@ -1,0 +1,746 @@
+"""The fixed-step co-simulation master.
+
+:class:`Master` turns a :class:`~cosim.system.SystemConfig` into running FMU instances:
+
+1. :meth:`Master.check` (before any FMU is instantiated): every connection names existing
+   variables of matching type and causality (output -> input), no input is driven twice, every
+   contract input of a role unit is driven (other inputs stay at their start values, which is
+   logged), role units meet their contract, start values name settable variables of the right
+   type, and the communication step suits every unit (a ``Ts`` sample period must be an
+   integer multiple of h; h must be an integer multiple of a plant's
+   ``integrator.inner_step``; ``DefaultExperiment`` step sizes are hints, logged).
+2. :meth:`Master.initialize`: fmi2Instantiate, fmi2SetupExperiment(t0, stop), start values,
+   fmi2EnterInitializationMode, outputs propagated to the connected inputs until nothing
+   changes, fmi2ExitInitializationMode, one more exchange at t0 (a unit may compute its
+   outputs only on exit); the t0 values are the first recorded row.
+3. :meth:`Master.step`: one communication step on the grid t_n = t0 + n h (computed from n,
+   never accumulated) by the coupling scheme (:mod:`cosim.schemes`), then scheduled input
+   events at t_{n+1} and the exchange.
+4. :meth:`Master.run`: the loop with recording, monitors, progress and interruption (SIGINT
+   and SIGTERM set a flag that the loop checks between steps, so an FMU is never interrupted
+   inside a call); :meth:`Master.close` terminates and frees every instance (see
+   :meth:`cosim.units.Unit.close`) and is called on every path by the context manager.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import signal
+import threading
+import time as _time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from cosim.contract import CONTRACTS, check_contract, compact
+from cosim.errors import ConfigError, ContractError, CosimError
+from cosim.schemes import make_scheme
+from cosim.system import Connection, SystemConfig
+from cosim.units import Port, Unit
+
+if TYPE_CHECKING:
+    from fmpy.model_description import ScalarVariable
+
+log = logging.getLogger(__name__)
+
+#: FMI types the master exchanges and records
+KINDS = ("Real", "Integer", "Boolean")
+#: parameters that are sample periods: must be an integer multiple of the step (``Ts`` is the
+#: generic name; our controllers ship ``control.sample_period`` from params/*.toml)
+PERIOD_PARAMETERS = ("Ts", "control.sample_period")
+#: parameters that are integrator steps: the step must be an integer multiple of them
+SUBSTEP_PARAMETERS = ("integrator.inner_step",)
+#: relative tolerance of "integer multiple"
+MULTIPLE_RTOL = 1e-9
+#: fixed-point iterations allowed in initialization and algebraic loops
+MAX_FIXED_POINT_ITERATIONS = 50
+#: default experiment when neither system, scenario nor command line says (s)
+DEFAULT_STOP_TIME = 10.0
+DEFAULT_STEP = 1e-3
+
+
+@dataclass(frozen=True)
+class InputEvent:
+    """Set ``unit.variable`` to ``value`` at the first communication point >= ``time``."""
+
+    time: float
+    unit: str
+    variable: str
+    value: Any
+
+
+@dataclass
+class RunOutcome:
+    """How :meth:`Master.run` ended.
+
+    Attributes
+    ----------
+    status : str
+        ``"completed"``, ``"stopped"`` (a monitor stopped it), ``"interrupted"`` or
+        ``"failed"``.
+    end_time : float
+        Last communication point reached (s).
+    steps : int
+        Communication steps taken.
+    wall_time : float
+        Wall-clock time of the stepping loop (s).
+    events : list of dict
+        Monitor events (``{"time", "kind", "message"}``).
+    error : Exception or None
+        The failure, for ``"failed"``.
+    """
+
+    status: str
+    end_time: float
+    steps: int
+    wall_time: float
+    events: list[dict[str, Any]] = field(default_factory=list)
+    error: BaseException | None = None
+
+
+def _is_multiple(a: float, b: float) -> bool:
+    """Whether ``a`` is a positive integer multiple of ``b`` (within MULTIPLE_RTOL)."""
+    k = round(a / b)
+    return k >= 1 and abs(k * b - a) <= MULTIPLE_RTOL * a
+
+
+def convert_start(unit: str, v: ScalarVariable, value: Any, source: str = "start value") -> Any:
+    """Convert a start value for variable ``v`` of ``unit``; raise :class:`ConfigError`."""
+    where = f"unit '{unit}': {source} {v.name} = {value!r}"
+    kind = v.type
+    if kind == "Real":
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise ConfigError(f"{where}: expected a number (Real)")
+        return float(value)
+    if kind in ("Integer", "Enumeration"):
+        if isinstance(value, float) and value.is_integer():
+            value = int(value)
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"{where}: expected an integer ({kind})")
+        return value
+    if kind == "Boolean":
+        if isinstance(value, bool):
+            return value
+        if value in (0, 1):
+            return bool(value)
+        raise ConfigError(f"{where}: expected true or false (Boolean)")
+    if kind == "String":
+        if not isinstance(value, str):
+            raise ConfigError(f"{where}: expected a string")
+        return value
+    raise ConfigError(f"{where}: variables of type {kind} cannot be set")
+
+
+class Master:
+    """Fixed-step FMI 2.0 co-simulation of the units of a system.
+
+    Parameters
+    ----------
+    system : SystemConfig
+        Units, connections, experiment.
+    stop_time, step : float, optional
+        Override the system's experiment (s).
+    events : sequence of InputEvent, optional
+        Scheduled input changes (scenario command profiles, pushes).
+
+    Notes
+    -----
+    Use as a context manager (``with Master(cfg) as m: m.initialize(); m.run(...)``) so that
+    every instance is terminated and freed however the run ends.
+    """
+
+    def __init__(self, system: SystemConfig, stop_time: float | None = None,
+                 step: float | None = None, events: Sequence[InputEvent] = ()) -> None:
+        self.system = system
+        self.units: dict[str, Unit] = {}
+        for cfg in system.units.values():
+            self.units[cfg.name] = Unit(cfg.name, cfg.fmu, cfg.role)
+        self.t0 = float(system.start_time)
+        self.h = float(step or system.step or self._default_step())
+        self.stop_time = float(stop_time or system.stop_time or DEFAULT_STOP_TIME)
+        if not (math.isfinite(self.h) and self.h > 0):
+            raise ConfigError(f"communication step h = {self.h!r} s: expected a number > 0")
+        if self.stop_time <= self.t0:
+            raise ConfigError(f"stop time {self.stop_time} s must be after the start time "
+                              f"{self.t0} s")
+        span = (self.stop_time - self.t0) / self.h
+        self.n_steps = math.floor(span + 1e-9)
+        if abs(span - round(span)) > 1e-9 * max(1.0, span):
+            log.warning("stop time %g s is not on the grid t0 + n h (h = %g s): the run ends "
+                        "at %.9g s", self.stop_time, self.h, self.t0 + self.n_steps * self.h)
+        self.events = sorted(events, key=lambda e: e.time)
+        self.connections: list[Connection] = []
+        self.n = 0
+        self.state = "created"
+        self.scheme = make_scheme(system.scheme, self, system.order)
+        self.notes: list[str] = []
+        self._stop_requested: str | None = None
+        self._next_event = 0
+        self.loop_time = 0.0
+        self.record_time = 0.0
+
+    # ================================================================ queries
+    @property
+    def time(self) -> float:
+        """Current communication point t0 + n h (s)."""
+        return self.t0 + self.n * self.h
+
+    def _default_step(self) -> float:
+        hints = [u.default_step for u in self.units.values() if u.default_step]
+        return min(hints) if hints else DEFAULT_STEP
+
+    def unit_with_role(self, role: str) -> Unit | None:
+        """The unit with ``role``, if any."""
+        for u in self.units.values():
+            if u.role == role:
+                return u
+        return None
+
+    # ================================================================ checks
+    def check(self) -> list[str]:
+        """All checks before the first FMI call; returns the notes it logged.
+
+        Raises
+        ------
+        ConfigError, ContractError
+            The first problem found, naming unit and variable.
+        """
+        self.connections = self._resolve_connections()
+        self._check_contracts()
+        self._check_driven()
+        self._check_start_values()
+        self._check_step()
+        self._check_events()
+        self._order = self._dependency_order()
+        for note in self.notes:
+            log.info("%s", note)
+        self.state = "checked"
+        return self.notes
+
+    def _resolve_connections(self) -> list[Connection]:
+        explicit = list(self.system.connections)
+        driven: dict[tuple[str, str], Connection] = {}
+        for c in explicit:
+            src, dst = self.units[c.src_unit], self.units[c.dst_unit]
+            sv, dv = src.variable(c.src_var), dst.variable(c.dst_var)
+            if sv.causality != "output":
+                raise ConfigError(f"connection {c}: {c.src_unit}.{c.src_var} has causality "
+                                  f"{sv.causality!r}; the source of a connection must be an "
+                                  "output")
+            if dv.causality != "input":
+                raise ConfigError(f"connection {c}: {c.dst_unit}.{c.dst_var} has causality "
+                                  f"{dv.causality!r}; the target of a connection must be an "
+                                  "input")
+            self._check_types(c, sv, dv)
+            key = (c.dst_unit, c.dst_var)
+            if key in driven:
+                raise ConfigError(f"input {c.dst_unit}.{c.dst_var} is driven twice: by "
+                                  f"{driven[key]} and by {c}")
+            driven[key] = c
+        if self.system.auto_connect:
+            auto: dict[tuple[str, str], list[Connection]] = {}
+            for src in self.units.values():
+                for out in src.outputs():
+                    for dst in self.units.values():
+                        if dst is src:
+                            continue
+                        dv = dst.variables.get(out.name)
+                        if dv is None or dv.causality != "input" or \
+                                (dst.name, out.name) in driven:
+                            continue
+                        auto.setdefault((dst.name, out.name), []).append(
+                            Connection(src.name, out.name, dst.name, out.name))
+            for key, cands in auto.items():
+                if len(cands) > 1:
+                    raise ConfigError(f"input {key[0]}.{key[1]} would be connected to the "
+                                      f"same-named output of {len(cands)} units ("
+                                      f"{', '.join(c.src_unit for c in cands)}); connect it "
+                                      "explicitly in [[connections]]")
+                c = cands[0]
+                self._check_types(c, self.units[c.src_unit].variables[c.src_var],
+                                  self.units[c.dst_unit].variables[c.dst_var])
+                driven[key] = c
+        return list(driven.values())
+
+    @staticmethod
+    def _check_types(c: Connection, sv, dv) -> None:
+        if sv.type != dv.type:
+            raise ConfigError(f"connection {c}: type mismatch, {c.src_unit}.{c.src_var} is "
+                              f"{sv.type} but {c.dst_unit}.{c.dst_var} is {dv.type}")
+        if sv.type not in KINDS:
+            raise ConfigError(f"connection {c}: variables of type {sv.type} cannot be "
+                              "connected (Real, Integer, Boolean only)")
+        su, du = getattr(sv, "unit", None), getattr(dv, "unit", None)
+        if su and du and su != du:
+            raise ConfigError(f"connection {c}: unit mismatch, {su!r} -> {du!r}")
+
+    def _check_contracts(self) -> None:
+        for u in self.units.values():
+            if u.role in CONTRACTS:
+                report = check_contract(u.md, u.role)
+                if not report.ok:
+                    raise ContractError(report.message(u.name, u.path.name))
+
+    def _check_driven(self) -> None:
+        driven = {(c.dst_unit, c.dst_var) for c in self.connections}
+        for u in self.units.values():
+            contract_inputs = {n for n, _, caus in CONTRACTS.get(u.role, ()) if caus == "input"}
+            undriven = [v.name for v in u.inputs() if (u.name, v.name) not in driven]
+            missing = [n for n in undriven if n in contract_inputs]
+            if missing:
+                sources = ", ".join(n for n in self.units if n != u.name) or "none"
+                raise ContractError(
+                    f"unit '{u.name}' ({u.role}): contract input(s) {compact(missing)} are "
+                    f"driven by no connection (other units: {sources})")
+            if undriven:
+                starts = self.system.units[u.name].start
+                self.notes.append(
+                    f"unit '{u.name}': input(s) {compact(undriven)} are not connected and stay "
+                    "at their start values" + (" (set in the system/scenario: "
+                    f"{compact([n for n in undriven if n in starts])})"
+                    if any(n in starts for n in undriven) else "")
+                    + " unless an event changes them")
+
+    def _settable(self, u: Unit, name: str, source: str, during_run: bool = False):
+        v = u.variable(name)
+        if during_run:
+            ok = v.causality == "input" or (v.causality == "parameter"
+                                            and v.variability == "tunable")
+            if not ok:
+                raise ConfigError(f"unit '{u.name}': {source} {name} is a {v.causality} "
+                                  f"({v.variability}) variable; only inputs and tunable "
+                                  "parameters can change during a run")
+            return v
+        if v.causality not in ("parameter", "input") or v.variability == "constant" \
+                or v.initial == "calculated":
+            raise ConfigError(f"unit '{u.name}': {source} {name} cannot be set (causality "
+                              f"{v.causality}, variability {v.variability}"
+                              f"{', initial calculated' if v.initial == 'calculated' else ''})")
+        return v
+
+    def _check_start_values(self) -> None:
+        self._start: dict[str, dict[str, list]] = {}
+        driven = {(c.dst_unit, c.dst_var) for c in self.connections}
+        for name, cfg in self.system.units.items():
+            u = self.units[name]
+            by_kind: dict[str, list] = {}
+            for var, value in cfg.start.items():
+                v = self._settable(u, var, "start value")
+                if (name, var) in driven:
+                    self.notes.append(f"unit '{name}': start value of connected input {var} "
+                                      "is overwritten by its connection")
+                by_kind.setdefault("Integer" if v.type == "Enumeration" else v.type,
+                                   []).append((v.valueReference, convert_start(name, v, value)))
+            self._start[name] = by_kind
+
+    def _parameter_value(self, u: Unit, name: str) -> float | None:
+        v = u.variables.get(name)
+        if v is None or v.type != "Real":
+            return None
+        value = self.system.units[u.name].start.get(name, v.start)
+        try:
+            return float(value)
+        except (TypeError, ValueError):
+            return None
+
+    def _check_step(self) -> None:
+        h = self.h
+        for u in self.units.values():
+            for name in PERIOD_PARAMETERS:
+                ts = self._parameter_value(u, name)
+                if ts is not None and not _is_multiple(ts, h):
+                    raise ConfigError(
+                        f"unit '{u.name}': sample period {name} = {ts!r} s is not an integer "
+                        f"multiple of the communication step h = {h!r} s")
+            for name in SUBSTEP_PARAMETERS:
+                inner = self._parameter_value(u, name)
+                if inner is not None and not _is_multiple(h, inner):
+                    raise ConfigError(
+                        f"unit '{u.name}': the communication step h = {h!r} s is not an "
+                        f"integer multiple of its {name} = {inner!r} s")
+            hint = u.default_step
+            if hint and not math.isclose(hint, h, rel_tol=MULTIPLE_RTOL):
+                self.notes.append(f"unit '{u.name}': DefaultExperiment stepSize is {hint!r} s, "
+                                  f"the run uses h = {h!r} s")
+
+    def _check_events(self) -> None:
+        driven = {(c.dst_unit, c.dst_var) for c in self.connections}
+        for e in self.events:
+            if e.unit not in self.units:
+                raise ConfigError(f"event at t = {e.time} s: unknown unit {e.unit!r}")
+            u = self.units[e.unit]
+            v = self._settable(u, e.variable, f"event at t = {e.time} s sets", during_run=True)
+            if (e.unit, e.variable) in driven:
+                raise ConfigError(f"event at t = {e.time} s sets {e.unit}.{e.variable}, which "
+                                  "is driven by a connection")
+            convert_start(e.unit, v, e.value, f"event at t = {e.time} s:")
+
+    # ================================================================ initialization
+    def initialize(self) -> None:
+        """Instantiate, set up and initialize every unit (see the module docstring)."""
+        if self.state == "created":
+            self.check()
+        if self.state != "checked":
+            raise CosimError(f"initialize() in state {self.state!r}")
+        self.state = "initializing"
+        units = list(self.units.values())
+        for u in units:
+            u.instantiate()
+        for u in units:
+            u.setup_experiment(self.t0, self.stop_time)
+            for kind, items in self._start[u.name].items():
+                u.set_values(kind, [vr for vr, _ in items], [val for _, val in items])
+        self._make_ports()
+        for u in units:
+            u.enter_initialization_mode()
+        self._fixed_point("initialization")
+        for u in units:
+            u.exit_initialization_mode()
+        for u in units:
+            self.get_outputs(u)
+        self._apply_events(self.t0)
+        self.propagate()  # inputs at t0 from the outputs after initialization, any scheme
+        for u in units:
+            u.stats.__init__()
+        self.n = 0
+        self.state = "ready"
+
+    def _make_ports(self) -> None:
+        """Resolve value references once and build the buffers for the exchange."""
+        self.out_ports: dict[str, dict[str, Port]] = {}
+        self.in_ports: dict[str, dict[str, Port]] = {}
+        self._gathers: dict[str, list[tuple]] = {}
+        by_dst: dict[tuple[str, str], list[Connection]] = {}
+        for c in self.connections:
+            kind = self.units[c.dst_unit].variables[c.dst_var].type
+            by_dst.setdefault((c.dst_unit, kind), []).append(c)
+        for u in self.units.values():
+            self.out_ports[u.name] = {}
+            for kind in KINDS:
+                names = [v.name for v in u.outputs() if v.type == kind]
+                if names:
+                    self.out_ports[u.name][kind] = Port(u, kind, names, "out")
+        for u in self.units.values():
+            self.in_ports[u.name] = {}
+            gathers = []
+            for kind in KINDS:
+                conns = by_dst.get((u.name, kind), [])
+                if not conns:
+                    continue
+                port = Port(u, kind, [c.dst_var for c in conns], "in")
+                self.in_ports[u.name][kind] = port
+                by_src: dict[str, list[int]] = {}
+                for i, c in enumerate(conns):
+                    by_src.setdefault(c.src_unit, []).append(i)
+                for src_name, dst_idx in by_src.items():
+                    src_port = self.out_ports[src_name][kind]
+                    pos = {nm: k for k, nm in enumerate(src_port.names)}
+                    src_idx = np.array([pos[conns[i].src_var] for i in dst_idx], dtype=np.intp)
+                    whole = len(by_src) == 1
+                    gathers.append((src_port.values, src_idx, port.values,
+                                    None if whole else np.array(dst_idx, dtype=np.intp)))
+            self._gathers[u.name] = (gathers, list(self.in_ports[u.name].values()))
+        # which units must re-read their outputs after their inputs changed
+        self._feedthrough = {u.name: u.feedthrough() for u in self.units.values()}
+        self.has_feedthrough = any(self._feedthrough.values())
+        self.free_inputs = self._free_inputs()
+
+    def _dependency_order(self) -> list[Unit]:
+        """Units ordered so that a feedthrough unit is set before the units it feeds."""
+        names = list(self.units)
+        ft = {n: self.units[n].feedthrough() for n in names}
+        succ: dict[str, set[str]] = {n: set() for n in names}
+        indeg = dict.fromkeys(names, 0)
+        for c in self.connections:
+            if ft[c.src_unit] and c.dst_unit not in succ[c.src_unit] and c.src_unit != c.dst_unit:
+                succ[c.src_unit].add(c.dst_unit)
+                indeg[c.dst_unit] += 1
+        order, ready = [], [n for n in names if indeg[n] == 0]
+        while ready:
+            n = ready.pop(0)
+            order.append(n)
+            for m in sorted(succ[n], key=names.index):
+                indeg[m] -= 1
+                if indeg[m] == 0:
+                    ready.append(m)
+        self.algebraic_loop = len(order) < len(names)
+        if self.algebraic_loop:
+            loop = [n for n in names if n not in order]
+            self.notes.append(f"algebraic loop through the feedthrough of {', '.join(loop)}: "
+                              "resolved by fixed-point iteration at every communication point")
+            order += loop
+        return [self.units[n] for n in order]
+
+    def _free_inputs(self) -> dict[str, dict[str, tuple[list[str], np.ndarray]]]:
+        """Unconnected inputs per unit and type, with their current values (recorded)."""
+        driven = {(c.dst_unit, c.dst_var) for c in self.connections}
+        out: dict[str, dict[str, tuple[list[str], np.ndarray]]] = {}
+        for u in self.units.values():
+            out[u.name] = {}
+            for kind in KINDS:
+                names = [v.name for v in u.inputs()
+                         if v.type == kind and (u.name, v.name) not in driven]
+                if names:
+                    vrs = [u.variables[n].valueReference for n in names]
+                    out[u.name][kind] = (names, np.array(u.get_values(kind, vrs), dtype=float))
+        return out
+
+    def _fixed_point(self, where: str) -> None:
+        """Propagate outputs to inputs until no connected input changes."""
+        ports = [p for unit_ports in self.in_ports.values() for p in unit_ports.values()]
+        previous = None
+        for _ in range(MAX_FIXED_POINT_ITERATIONS):
+            for u in self.units.values():
+                self.get_outputs(u)
+            for u in self.units.values():
+                self.set_inputs(u)
+            current = [p.values.copy() for p in ports]
+            if previous is not None and all(np.array_equal(a, b)
+                                            for a, b in zip(previous, current, strict=True)):
+                return
+            older, previous = previous, current
+        changing = [f"{p.unit.name}.{nm}"
+                    for p, old, new in zip(ports, older, previous, strict=True)
+                    for nm, a, b in zip(p.names, old, new, strict=True) if a != b]
+        raise CosimError(f"{where}: connected inputs did not settle after "
+                         f"{MAX_FIXED_POINT_ITERATIONS} iterations (an algebraic loop without "
+                         f"a fixed point?); still changing: {compact(changing[:20])}")
+
+    # ================================================================ exchange
+    def get_outputs(self, u: Unit) -> None:
+        """Read all outputs of ``u`` into its output buffers; reject non-finite Reals."""
+        for kind, port in self.out_ports[u.name].items():
+            port.get()
+            if kind == "Real" and not math.isfinite(port.values.sum()):
+                bad = [f"{nm} = {x}" for nm, x in zip(port.names, port.values.tolist(), strict=True)
+                       if not math.isfinite(x)]
+                raise CosimError(f"unit '{u.name}': fmi2GetReal at t = {u.time:.9g} s returned "
+                                 f"non-finite output(s): {', '.join(bad[:6])}")
+
+    def set_inputs(self, u: Unit) -> None:
+        """Copy connected outputs into the input buffers of ``u`` and set them."""
+        gathers, ports = self._gathers[u.name]
+        for src, src_idx, dst, dst_idx in gathers:
+            if dst_idx is None:
+                np.take(src, src_idx, out=dst)
+            else:  # several sources of one type: scatter into the positions
+                dst[dst_idx] = src[src_idx]
+        for port in ports:
+            port.set()
+
+    def propagate(self) -> None:
+        """Set every unit's connected inputs from the current outputs (dependency order).
+
+        A feedthrough unit re-reads its outputs after its inputs are set; an algebraic loop is
+        iterated until the inputs settle.
+        """
+        if self.algebraic_loop:
+            self._fixed_point(f"t = {self.time:.9g} s")
+            return
+        ft = self._feedthrough
+        for u in self._order:
+            self.set_inputs(u)
+            if ft[u.name]:
+                self.get_outputs(u)
+
+    def _apply_events(self, t: float) -> bool:
+        """Apply the input events due at communication point ``t``; whether any was."""
+        applied = False
+        tol = 1e-9 * self.h
+        while self._next_event < len(self.events) and self.events[self._next_event].time <= t + tol:
+            e = self.events[self._next_event]
+            self._next_event += 1
+            u = self.units[e.unit]
+            v = u.variables[e.variable]
+            value = convert_start(e.unit, v, e.value, "event")
+            u.set_values("Integer" if v.type == "Enumeration" else v.type,
+                         [v.valueReference], [value])
+            free = self.free_inputs[e.unit].get(v.type)
+            if free and e.variable in free[0]:
+                free[1][free[0].index(e.variable)] = float(value)
+            log.info("t = %.9g s: %s.%s = %r", t, e.unit, e.variable, value)
+            applied = True
+        return applied
+
+    # ================================================================ stepping
+    def step(self) -> float:
+        """Take one communication step t_n -> t_{n+1}; returns t_{n+1} (s).
+
+        Raises
+        ------
+        CosimError
+            If the master is not ready or already failed/finished, or a check fails.
+        FmuCallError
+            If an FMU call returns Discard, Error or Fatal.
+        """
+        if self.state != "ready":
+            raise CosimError(f"step() in state {self.state!r}: "
+                             + ("call initialize() first" if self.state in ("created", "checked")
+                                else "the run has ended"))
+        if self.n >= self.n_steps:
+            self.state = "finished"
+            raise CosimError(f"step() past the stop time {self.stop_time} s")
+        t = self.t0 + self.n * self.h
+        try:
+            self.scheme.advance(t, self.h)
+            self.n += 1
+            t_next = self.t0 + self.n * self.h
+            for u in self.units.values():
+                u.time = t_next
+            self._apply_events(t_next)
+            self.scheme.exchange()
+        except Exception:
+            self.state = "failed"
+            raise
+        return t_next
+
+    def run(self, recorder=None, monitors: Sequence = (),
+            progress: Callable[[float], None] | None = None,
+            progress_every: int = 100) -> RunOutcome:
+        """Step to the stop time.
+
+        Parameters
+        ----------
+        recorder : object with ``record(t)``, optional
+            Called at t0 and every ``output_interval`` steps (see :mod:`cosim.results`).
+        monitors : sequence of objects with ``check(t) -> dict | None``
+            Called after every step; a returned event dict with ``"stop": True`` ends the run.
+        progress : callable, optional
+            Called with the time every ``progress_every`` steps.
+
+        Returns
+        -------
+        RunOutcome
+            Never raises for a failed run: the error is in ``outcome.error``.
+        """
+        if self.state != "ready":
+            raise CosimError(f"run() in state {self.state!r}")
+        interval = self.system.output_interval
+        events: list[dict[str, Any]] = []
+        status, error = "completed", None
+        restore = self._install_signal_handlers()
+        t_start = _time.perf_counter()
+        rec_time = 0.0
+        try:
+            if recorder is not None:
+                recorder.record(self.time)
+            for mon in monitors:
+                ev = mon.check(self.time)
+                if ev:
+                    events.append(ev)
+            step = self.step
+            n_steps = self.n_steps
+            stop = False
+            while self.n < n_steps and not stop:
+                if self._stop_requested:
+                    status = "interrupted"
+                    log.warning("%s at t = %.9g s: stopping", self._stop_requested, self.time)
+                    break
+                t = step()
+                if recorder is not None and self.n % interval == 0:
+                    r0 = _time.perf_counter()
+                    recorder.record(t)
+                    rec_time += _time.perf_counter() - r0
+                for mon in monitors:
+                    ev = mon.check(t)
+                    if ev:
+                        events.append(ev)
+                        if ev.get("stop"):
+                            status, stop = "stopped", True
+                            if recorder is not None and self.n % interval:
+                                recorder.record(t)
+                if progress is not None and self.n % progress_every == 0:
+                    progress(t)
+            if status == "completed":
+                self.state = "finished"
+        except KeyboardInterrupt:
+            status = "interrupted"
+        except CosimError as exc:
+            status, error = "failed", exc
+        finally:
+            self.loop_time = _time.perf_counter() - t_start
+            self.record_time = rec_time
+            restore()
+        if status != "failed" and self.state == "ready":
+            self.state = "finished"
+        return RunOutcome(status=status, end_time=self.time, steps=self.n,
+                          wall_time=self.loop_time, events=events, error=error)
+
+    def _install_signal_handlers(self) -> Callable[[], None]:
+        """SIGINT/SIGTERM set a stop flag (a second SIGINT raises KeyboardInterrupt)."""
+        if threading.current_thread() is not threading.main_thread():
+            return lambda: None
+
+        def handler(signum, frame):
+            if self._stop_requested and signum == signal.SIGINT:
+                raise KeyboardInterrupt
+            self._stop_requested = signal.Signals(signum).name
+
+        old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
+
+        def restore() -> None:
+            for s, h in old.items():
+                signal.signal(s, h)
+
+        return restore
+
+    def request_stop(self, reason: str = "stop requested") -> None:
+        """Ask the loop to stop after the current step (thread-safe)."""
+        self._stop_requested = reason
+
+    def record_layout(self) -> tuple[list[str], list[tuple[int, int, np.ndarray]]]:
+        """Columns of the results (after ``time``) and the live buffers they come from.
+
+        Every unit's outputs and unconnected inputs, by their FMI names; a name that occurs in
+        several units is written ``unit.name`` for each of them.
+        """
+        blocks: list[tuple[str, list[str], np.ndarray]] = []
+        for u in self.units.values():
+            for port in self.out_ports[u.name].values():
+                blocks.append((u.name, port.names, port.values))
+            for names, values in self.free_inputs[u.name].values():
+                blocks.append((u.name, names, values))
+        count: dict[str, int] = {}
+        for _, names, _ in blocks:
+            for nm in names:
+                count[nm] = count.get(nm, 0) + 1
+        columns: list[str] = []
+        sources = []
+        for unit, names, values in blocks:
+            start = len(columns)
+            columns += [nm if count[nm] == 1 else f"{unit}.{nm}" for nm in names]
+            sources.append((start, len(columns), values))
+        return columns, sources
+
+    # ================================================================ cost
+    def timing(self) -> dict[str, float]:
+        """Mean wall time per communication step (microseconds), by unit and call."""
+        n = max(self.n, 1)
+        out: dict[str, float] = {}
+        fmu_total = 0.0
+        for u in self.units.values():
+            s = u.stats
+            for key, val in (("doStep", s.do_step), ("get", s.get), ("set", s.set)):
+                out[f"{u.name}.{key}"] = 1e6 * val / n
+                fmu_total += val
+        out["record"] = 1e6 * self.record_time / n
+        out["master"] = 1e6 * max(self.loop_time - fmu_total - self.record_time, 0.0) / n
+        out["total"] = 1e6 * self.loop_time / n
+        return out
+
+    # ================================================================ clean-up
+    def close(self) -> None:
+        """Terminate and free every instance (never raises; see Unit.close)."""
+        for u in self.units.values():
+            u.close()
+        if self.state not in ("failed",):
+            self.state = "closed"
+
+    def __enter__(self) -> Master:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()

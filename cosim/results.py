@@ -1,0 +1,174 @@
+"""Run results: ``results.csv`` written as the run goes, ``summary.json``, reading runs back.
+
+``results.csv`` follows the FMI cross-check CSV rules that ``fmpy.util.read_csv`` reads: a
+header of quoted names, ``time`` first, then the FMI variable names of every unit's outputs and
+unconnected inputs (a name that two units share is written ``unit.name``). Booleans are 0/1.
+Rows are buffered in a numpy block and appended with one write and a flush every
+:data:`FLUSH_ROWS` rows or :data:`FLUSH_SECONDS` of wall time, so a run that fails or is
+interrupted keeps everything up to its last communication point once :meth:`CsvRecorder.close`
+ran (the master does that on every path) and at most the last block when the process is killed.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time as _time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+#: rows buffered before a write
+FLUSH_ROWS = 512
+#: and at least this often (s of wall time)
+FLUSH_SECONDS = 1.0
+#: significant digits of the recorded values (time is written exactly)
+DIGITS = 12
+
+RESULTS_FILE = "results.csv"
+SUMMARY_FILE = "summary.json"
+SYSTEM_FILE = "system.toml"
+
+
+class CsvRecorder:
+    """Append rows ``(t, values...)`` to a CSV file, in blocks.
+
+    Parameters
+    ----------
+    path : Path
+        The CSV file (created, truncated).
+    columns : list of str
+        Column names after ``time``.
+    sources : list of (start, stop, ndarray)
+        Where each row's values come from: ``row[1 + start:1 + stop] = array`` at every
+        :meth:`record` (the arrays are the master's live buffers).
+    """
+
+    def __init__(self, path: Path, columns: Sequence[str],
+                 sources: Sequence[tuple[int, int, np.ndarray]],
+                 flush_rows: int = FLUSH_ROWS, flush_seconds: float = FLUSH_SECONDS) -> None:
+        self.path = Path(path)
+        self.columns = list(columns)
+        self.sources = [(1 + a, 1 + b, arr) for a, b, arr in sources]
+        self._block = np.zeros((flush_rows, 1 + len(self.columns)))
+        self._k = 0
+        self._flush_seconds = flush_seconds
+        self._last_flush = _time.perf_counter()
+        self.rows = 0
+        self.last_time: float | None = None
+        self._fmt = "%r" + f",%.{DIGITS}g" * len(self.columns)  # time: shortest exact repr
+        self._file = open(self.path, "w", encoding="utf-8", newline="\n")
+        self._file.write(",".join(f'"{c}"' for c in ["time", *self.columns]) + "\n")
+        self._file.flush()
+
+    def record(self, t: float) -> None:
+        """Append the current values of the sources at time ``t`` (s)."""
+        row = self._block[self._k]
+        row[0] = t
+        for a, b, arr in self.sources:
+            row[a:b] = arr
+        self._k += 1
+        if self._k == len(self._block) or (
+                self._k % 32 == 0
+                and _time.perf_counter() - self._last_flush > self._flush_seconds):
+            self.flush()
+
+    def flush(self) -> None:
+        """Write the buffered rows and flush the file."""
+        k = self._k
+        if k:
+            fmt = self._fmt
+            self._file.write("".join((fmt % tuple(r)) + "\n" for r in self._block[:k].tolist()))
+            self.rows += k
+            self.last_time = float(self._block[k - 1, 0])
+            self._k = 0
+        self._file.flush()
+        self._last_flush = _time.perf_counter()
+
+    def close(self) -> None:
+        """Flush and close (idempotent)."""
+        if not self._file.closed:
+            self.flush()
+            self._file.close()
+
+
+def write_json(path: Path, data: dict[str, Any]) -> None:
+    """Write JSON atomically (temporary file + rename), so a reader never sees half a file."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(json.dumps(data, indent=2, default=_jsonable) + "\n", encoding="utf-8")
+    os.replace(tmp, path)
+
+
+def _jsonable(x: Any) -> Any:
+    if isinstance(x, np.generic):
+        return x.item()
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    if isinstance(x, Path):
+        return str(x)
+    raise TypeError(f"not JSON serializable: {x!r}")
+
+
+@dataclass
+class RunData:
+    """A finished (or partial) run read back from its folder.
+
+    Attributes
+    ----------
+    path : Path
+        The run folder.
+    results : numpy structured array
+        ``results.csv`` as ``fmpy.util.read_csv`` returns it (field ``time`` first).
+    summary : dict
+        ``summary.json`` (empty if missing).
+    """
+
+    path: Path
+    results: np.ndarray
+    summary: dict[str, Any]
+
+    @property
+    def label(self) -> str:
+        s = self.summary
+        return s.get("label") or s.get("scenario") or self.path.name
+
+    def has(self, name: str) -> bool:
+        return name in (self.results.dtype.names or ())
+
+    def column(self, name: str) -> np.ndarray:
+        """A column by FMI variable name (also ``unit.name``)."""
+        return self.results[name]
+
+
+def read_run(path: str | Path) -> RunData:
+    """Read a run folder (or its ``results.csv``).
+
+    Raises
+    ------
+    FileNotFoundError
+        No ``results.csv``.
+    ValueError
+        An empty or unreadable ``results.csv``.
+    """
+    from fmpy.util import read_csv
+
+    path = Path(path)
+    folder = path.parent if path.is_file() else path
+    csv = folder / RESULTS_FILE
+    if not csv.is_file():
+        raise FileNotFoundError(f"{folder}: no {RESULTS_FILE} (is it a run folder?)")
+    with open(csv, encoding="utf-8") as f:
+        lines = sum(1 for _ in f)
+    if lines < 2:
+        raise ValueError(f"{csv}: no data rows")
+    try:
+        results = read_csv(str(csv))
+    except Exception as exc:
+        raise ValueError(f"{csv}: not a readable results file: {exc}") from None
+    summary_path = folder / SUMMARY_FILE
+    summary = json.loads(summary_path.read_text()) if summary_path.is_file() else {}
+    return RunData(folder, results, summary)

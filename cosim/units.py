@@ -1,0 +1,488 @@
+"""One FMU instance of a co-simulation: loading, the FMI 2.0 life cycle and status handling.
+
+:func:`load_description` reads and checks a model description, :func:`extract_cached` unpacks
+an FMU once into a folder keyed by its SHA-256 (``<fmu dir>/.extracted/NAME-SHA``), so that
+what an FMU caches beside its sources (numba kernels of the plant) survives between runs.
+:class:`Unit` wraps FMPy's ``FMU2Slave``:
+
+* every FMI call goes through FMPy's ``fmi2*`` layer, which raises ``FMICallException`` for
+  Discard, Error and Fatal; :class:`Unit` turns that into :class:`~cosim.errors.FmuCallError`
+  naming the unit, the call, the simulation time and the last error the FMU logged;
+* Warning statuses are logged (the first few per call, then counted);
+* FMU log messages go to the Python logger ``cosim.fmu.<instance>``;
+* after Fatal the instance is never called again; :meth:`Unit.close` terminates and frees the
+  instance as far as its state allows (FMI 2.0 §2.1.3: no fmi2Terminate after Error, no call
+  at all after Fatal).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import itertools
+import logging
+import os
+import shutil
+import tempfile
+import time as _time
+import weakref
+from collections import deque
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from cosim.errors import STATUS_NAMES, ConfigError, FmuCallError
+
+if TYPE_CHECKING:
+    from fmpy.model_description import ModelDescription, ScalarVariable
+
+log = logging.getLogger(__name__)
+
+#: warnings logged per (unit, FMI call) before they are only counted
+MAX_LOGGED_WARNINGS = 5
+#: FMU log status -> Python logging level
+_LEVELS = (logging.DEBUG, logging.WARNING, logging.WARNING, logging.ERROR, logging.CRITICAL,
+           logging.INFO)
+#: environment variable overriding the extraction cache folder
+CACHE_ENV = "QUADCOSIM_FMU_CACHE"
+
+
+def file_sha256(path: Path) -> str:
+    """Hex SHA-256 of a file."""
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def load_description(path: Path, unit: str = "?") -> ModelDescription:
+    """Read and check the model description of an FMI 2.0 co-simulation FMU.
+
+    Raises
+    ------
+    ConfigError
+        Missing file, not an FMU, not FMI 2.0, or no co-simulation interface.
+    """
+    from fmpy import read_model_description
+
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"unit '{unit}': FMU file {path} not found"
+                          + (" (build the project's FMUs with `quadcosim build`)"
+                             if path.suffix == ".fmu" else ""))
+    try:
+        md = read_model_description(str(path), validate=False)
+    except Exception as exc:
+        raise ConfigError(f"unit '{unit}': {path} is not a readable FMU: {exc}") from None
+    if md.fmiVersion != "2.0":
+        raise ConfigError(f"unit '{unit}': {path} is an FMI {md.fmiVersion} FMU; the master "
+                          "runs FMI 2.0 co-simulation FMUs")
+    if md.coSimulation is None:
+        raise ConfigError(f"unit '{unit}': {path} has no co-simulation interface "
+                          "(model exchange only)")
+    return md
+
+
+def cache_root_for(path: Path) -> Path:
+    """Extraction cache of an FMU: ``$QUADCOSIM_FMU_CACHE`` or ``<fmu dir>/.extracted``."""
+    env = os.environ.get(CACHE_ENV)
+    if env:
+        return Path(env)
+    root = Path(path).resolve().parent / ".extracted"
+    if os.access(root.parent, os.W_OK):
+        return root
+    return Path.home() / ".cache" / "quadcosim" / "fmu"
+
+
+def extract_cached(path: Path, sha256: str | None = None, cache_root: Path | None = None) -> Path:
+    """Extract an FMU once into ``cache_root/NAME-SHA16`` and return that folder.
+
+    A complete extraction is marked by the file ``.complete``; extraction goes to a temporary
+    sibling folder that is renamed into place, so concurrent runs never see half an FMU.
+    """
+    from fmpy import extract
+
+    path = Path(path)
+    sha256 = sha256 or file_sha256(path)
+    root = Path(cache_root) if cache_root else cache_root_for(path)
+    target = root / f"{path.stem}-{sha256[:16]}"
+    if (target / ".complete").exists():
+        return target
+    root.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{path.stem}-", dir=root))
+    try:
+        extract(str(path), unzipdir=str(tmp))
+        (tmp / ".complete").write_text(sha256 + "\n")
+        if target.exists():  # a stale incomplete extraction
+            shutil.rmtree(target, ignore_errors=True)
+        try:
+            tmp.rename(target)
+        except OSError:  # another process was faster
+            if not (target / ".complete").exists():
+                raise
+    finally:
+        if tmp.exists():
+            shutil.rmtree(tmp, ignore_errors=True)
+    log.debug("extracted %s to %s", path, target)
+    return target
+
+
+#: component-environment key -> unit, for the process-wide FMU logger
+_LOG_TARGETS: weakref.WeakValueDictionary[int, Unit] = weakref.WeakValueDictionary()
+_UNIT_KEYS = itertools.count(1)
+_LOGGER = None
+
+
+def _dispatch_log(env, instance, status, category, message) -> None:
+    unit = _LOG_TARGETS.get(env or 0)
+    if unit is not None:
+        unit._on_log(env, instance, status, category, message)
+        return
+    try:  # an instance we do not know (should not happen): still say it
+        name = instance.decode("utf-8", "replace") if instance else "?"
+        text = message.decode("utf-8", "replace") if message else ""
+        logging.getLogger(f"cosim.fmu.{name}").log(
+            _LEVELS[status] if 0 <= status < len(_LEVELS) else logging.ERROR, "%s", text)
+    except Exception:
+        pass
+
+
+def _logger_callback(ctype):
+    global _LOGGER
+    if _LOGGER is None:
+        _LOGGER = ctype(_dispatch_log)
+    return _LOGGER
+
+
+@dataclass
+class CallStats:
+    """Wall time spent in a unit's FMI calls during stepping (s) and call counts."""
+
+    do_step: float = 0.0
+    get: float = 0.0
+    set: float = 0.0
+    warnings: dict[str, int] = field(default_factory=dict)
+
+
+class Unit:
+    """An FMU instance in the co-simulation.
+
+    Parameters
+    ----------
+    name : str
+        Instance name (unique in the system).
+    path : Path
+        The ``.fmu`` file.
+    role : str, optional
+        ``"plant"``, ``"controller"`` or ``""`` (no contract check).
+    """
+
+    def __init__(self, name: str, path: Path, role: str = "") -> None:
+        self.name = name
+        self.path = Path(path).resolve()
+        self.role = role
+        self.md = load_description(self.path, name)
+        self.sha256 = file_sha256(self.path)
+        self.variables = {v.name: v for v in self.md.modelVariables}
+        self.model_identifier = self.md.coSimulation.modelIdentifier
+        self.fmu = None
+        self.component = None
+        self.state = "loaded"  # loaded, instantiated, initializing, stepping, terminated, freed
+        self.failed_status = 0  # worst failure status returned by a call (2..4)
+        self.time: float | None = None
+        self.stats = CallStats()
+        self.messages: deque[tuple[int, str]] = deque(maxlen=20)
+        self.n_messages = 0  # Discard/Error/Fatal messages logged so far
+        self._callbacks = None
+        self._fmu_log = logging.getLogger(f"cosim.fmu.{name}")
+
+    # ---------------------------------------------------------------- description queries
+    @property
+    def default_step(self) -> float | None:
+        """``DefaultExperiment/stepSize`` of the model description, if given (s)."""
+        de = self.md.defaultExperiment
+        return float(de.stepSize) if de is not None and de.stepSize is not None else None
+
+    def variable(self, name: str) -> ScalarVariable:
+        """The ``ScalarVariable`` named ``name``.
+
+        Raises
+        ------
+        ConfigError
+            With close matches when there is no such variable.
+        """
+        try:
+            return self.variables[name]
+        except KeyError:
+            import difflib
+
+            close = difflib.get_close_matches(name, list(self.variables), n=3, cutoff=0.5)
+            hint = f"; did you mean {', '.join(close)}?" if close else ""
+            raise ConfigError(f"unit '{self.name}' ({self.path.name}) has no variable "
+                              f"{name!r}{hint}") from None
+
+    def outputs(self) -> list[ScalarVariable]:
+        """Output variables, in model-description order."""
+        return [v for v in self.md.modelVariables if v.causality == "output"]
+
+    def inputs(self) -> list[ScalarVariable]:
+        """Input variables, in model-description order."""
+        return [v for v in self.md.modelVariables if v.causality == "input"]
+
+    def feedthrough(self) -> bool:
+        """Whether any output depends directly on an input (``ModelStructure/Outputs``).
+
+        An output without a ``dependencies`` attribute may depend on every input (FMI 2.0),
+        so it counts as feedthrough.
+        """
+        inputs = {id(v) for v in self.inputs()}
+        if not inputs:
+            return False
+        for unknown in self.md.outputs:
+            deps = unknown.dependencies
+            if deps is None or any(id(d) in inputs for d in deps):
+                return True
+        return False
+
+    # ---------------------------------------------------------------- FMU log messages
+    def _on_log(self, env, instance, status, category, message) -> None:
+        try:
+            text = message.decode("utf-8", "replace") if message else ""
+            cat = category.decode("utf-8", "replace") if category else ""
+            level = _LEVELS[status] if 0 <= status < len(_LEVELS) else logging.ERROR
+            if status >= 2:
+                self.messages.append((status, " ".join(text.split())))
+                self.n_messages += 1
+            self._fmu_log.log(level, "[%s%s] %s", STATUS_NAMES[status] if status < 6 else status,
+                              f" {cat}" if cat else "", text)
+        except Exception:  # never let an exception cross the C boundary
+            pass
+
+    def _make_callbacks(self):
+        """The callbacks struct of this instance; its environment pointer identifies the unit.
+
+        FMPy's native logger proxy (which formats the variadic message) keeps one Python
+        function for the whole process, so every unit's messages arrive at :func:`_dispatch_log`,
+        which finds the unit by the component environment.
+        """
+        from fmpy import calloc, free
+        from fmpy.fmi2 import (
+            fmi2CallbackAllocateMemoryTYPE,
+            fmi2CallbackFreeMemoryTYPE,
+            fmi2CallbackFunctions,
+            fmi2CallbackLoggerTYPE,
+        )
+        from fmpy.logging import addLoggerProxy
+
+        key = next(_UNIT_KEYS)
+        _LOG_TARGETS[key] = self
+        self._log_key = key
+        cb = fmi2CallbackFunctions()
+        cb.logger = _logger_callback(fmi2CallbackLoggerTYPE)
+        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        cb.componentEnvironment = key
+        addLoggerProxy(ctypes.byref(cb))  # formats the variadic message in C
+        return cb
+
+    def last_error(self, since: int | None = None) -> str:
+        """Discard/Error/Fatal messages the FMU logged since message number ``since``
+        (default: the last one), joined with `` | ``; ``""`` if none."""
+        if not self.messages:
+            return ""
+        k = 1 if since is None else min(self.n_messages - since, len(self.messages))
+        return " | ".join(text for _, text in list(self.messages)[-k:]) if k > 0 else ""
+
+    # ---------------------------------------------------------------- FMI calls
+    def call(self, fname: str, *args) -> int:
+        """Call ``fmi2<fname>`` through FMPy; raise :class:`FmuCallError` on failure.
+
+        Returns the FMI status (0 or 1) of calls that return one.
+        """
+        from fmpy.fmi1 import FMICallException
+
+        if self.failed_status >= 4:
+            raise FmuCallError(self.name, fname, self.time, 4,
+                               "not called: the instance returned Fatal before")
+        mark = self.n_messages
+        try:
+            status = getattr(self.fmu, fname)(self.component, *args)
+        except FMICallException as exc:
+            self.failed_status = max(self.failed_status, exc.status)
+            raise FmuCallError(self.name, fname, self.time, exc.status,
+                               self.last_error(mark)) from None
+        if status == 1:
+            self.warn(fname)
+        return status
+
+    def warn(self, fname: str) -> None:
+        """Log a Warning status of ``fname`` (the first few; all are counted)."""
+        n = self.stats.warnings.get(fname, 0) + 1
+        self.stats.warnings[fname] = n
+        if n <= MAX_LOGGED_WARNINGS:
+            log.warning("unit '%s': %s at t = %s s returned Warning%s", self.name, fname,
+                        self.time, "" if n < MAX_LOGGED_WARNINGS else
+                        " (further warnings of this call are only counted)")
+
+    def instantiate(self) -> None:
+        """Load the binary and create the instance (``fmi2Instantiate``, logging on)."""
+        from fmpy.fmi2 import FMU2Slave
+
+        unzip = extract_cached(self.path, self.sha256)
+        self._callbacks = self._make_callbacks()
+        try:
+            self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=str(unzip),
+                                 modelIdentifier=self.model_identifier, instanceName=self.name)
+            self.fmu.instantiate(callbacks=self._callbacks, loggingOn=True)
+        except Exception as exc:
+            self.fmu = None
+            raise FmuCallError(self.name, "fmi2Instantiate", None, -1,
+                               f"{exc} {self.last_error()}".strip()) from None
+        self.component = self.fmu.component
+        self._do_step = self.fmu.fmi2DoStep
+        self.state = "instantiated"
+
+    def setup_experiment(self, start_time: float, stop_time: float | None) -> None:
+        """``fmi2SetupExperiment`` without tolerance."""
+        self.time = start_time
+        self.call("fmi2SetupExperiment", 0, 0.0, start_time,
+                  int(stop_time is not None), 0.0 if stop_time is None else stop_time)
+
+    def enter_initialization_mode(self) -> None:
+        """``fmi2EnterInitializationMode``."""
+        self.call("fmi2EnterInitializationMode")
+        self.state = "initializing"
+
+    def exit_initialization_mode(self) -> None:
+        """``fmi2ExitInitializationMode``."""
+        self.call("fmi2ExitInitializationMode")
+        self.state = "stepping"
+
+    def do_step(self, t: float, h: float) -> None:
+        """``fmi2DoStep(t, h)``; the time spent is added to :attr:`stats`."""
+        from fmpy.fmi1 import FMICallException
+
+        self.time = t
+        mark = self.n_messages
+        t_wall = _time.perf_counter()
+        try:
+            if self._do_step(self.component, t, h, 1):
+                self.warn("fmi2DoStep")
+            self.time = t + h  # the master puts it on the exact grid after the step
+        except FMICallException as exc:
+            self.failed_status = max(self.failed_status, exc.status)
+            raise FmuCallError(self.name, "fmi2DoStep", t, exc.status,
+                               self.last_error(mark)) from None
+        finally:
+            self.stats.do_step += _time.perf_counter() - t_wall
+
+    def set_values(self, kind: str, vrs: list[int], values: list) -> None:
+        """Set values of one FMI type (``"Real"``, ``"Integer"``, ``"Boolean"``, ``"String"``)."""
+        n = len(vrs)
+        if n == 0:
+            return
+        from fmpy.fmi2 import fmi2Boolean, fmi2Integer, fmi2Real, fmi2String
+
+        ctype = {"Real": fmi2Real, "Integer": fmi2Integer, "Boolean": fmi2Boolean,
+                 "String": fmi2String}[kind]
+        vr = (ctypes.c_uint * n)(*vrs)
+        if kind == "String":
+            values = [v.encode("utf-8") for v in values]
+        buf = (ctype * n)(*values)
+        self.call(f"fmi2Set{kind}", vr, n, buf)
+
+    def get_values(self, kind: str, vrs: list[int]) -> list:
+        """Get values of one FMI type."""
+        n = len(vrs)
+        from fmpy.fmi2 import fmi2Boolean, fmi2Integer, fmi2Real
+
+        ctype = {"Real": fmi2Real, "Integer": fmi2Integer, "Boolean": fmi2Boolean}[kind]
+        vr = (ctypes.c_uint * n)(*vrs)
+        buf = (ctype * n)()
+        if n:
+            self.call(f"fmi2Get{kind}", vr, n, buf)
+        return list(buf)
+
+    def close(self) -> None:
+        """Terminate and free the instance as far as FMI 2.0 allows; never raises."""
+        if self.fmu is None or self.state == "freed":
+            return
+        if self.failed_status >= 4:
+            log.error("unit '%s' returned Fatal: it is not called again (not terminated, not "
+                      "freed)", self.name)
+            self.state = "abandoned"
+            return
+        if self.state == "stepping" and self.failed_status < 3:
+            try:
+                self.call("fmi2Terminate")
+                self.state = "terminated"
+            except Exception as exc:
+                log.error("%s", exc)
+                if self.failed_status >= 4:
+                    self.state = "abandoned"
+                    return
+        try:
+            self.fmu.freeInstance()
+        except Exception as exc:
+            log.error("unit '%s': fmi2FreeInstance failed: %s", self.name, exc)
+        self.state = "freed"
+
+
+class Port:
+    """Value references of one FMI type of a unit with a preallocated ctypes buffer.
+
+    ``values`` is a numpy view of the buffer: writing it and calling :meth:`set` (or calling
+    :meth:`get` and reading it) moves data without Python-level allocation.
+    """
+
+    def __init__(self, unit: Unit, kind: str, names: list[str], direction: str) -> None:
+        from fmpy.fmi2 import fmi2Boolean, fmi2Integer, fmi2Real
+
+        self.unit, self.kind, self.names, self.direction = unit, kind, names, direction
+        n = len(names)
+        self.n = n
+        self.vr = (ctypes.c_uint * n)(*(unit.variables[nm].valueReference for nm in names))
+        self.buf = ({"Real": fmi2Real, "Integer": fmi2Integer, "Boolean": fmi2Boolean}[kind]
+                    * max(n, 1))()
+        self.values = np.ctypeslib.as_array(self.buf)[:n]
+        fname = f"fmi2{'Get' if direction == 'out' else 'Set'}{kind}"
+        self.fname = fname
+        self._fn = getattr(unit.fmu, fname)
+        self._component = unit.component
+
+    def get(self) -> None:
+        """Read the variables into :attr:`values` (``fmi2Get<kind>``)."""
+        from fmpy.fmi1 import FMICallException
+
+        unit = self.unit
+        mark = unit.n_messages
+        t = _time.perf_counter()
+        try:
+            if self._fn(self._component, self.vr, self.n, self.buf):
+                unit.warn(self.fname)
+        except FMICallException as exc:
+            unit.failed_status = max(unit.failed_status, exc.status)
+            raise FmuCallError(unit.name, self.fname, unit.time, exc.status,
+                               unit.last_error(mark)) from None
+        finally:
+            unit.stats.get += _time.perf_counter() - t
+
+    def set(self) -> None:
+        """Write :attr:`values` to the variables (``fmi2Set<kind>``)."""
+        from fmpy.fmi1 import FMICallException
+
+        unit = self.unit
+        mark = unit.n_messages
+        t = _time.perf_counter()
+        try:
+            if self._fn(self._component, self.vr, self.n, self.buf):
+                unit.warn(self.fname)
+        except FMICallException as exc:
+            unit.failed_status = max(unit.failed_status, exc.status)
+            raise FmuCallError(unit.name, self.fname, unit.time, exc.status,
+                               unit.last_error(mark)) from None
+        finally:
+            unit.stats.set += _time.perf_counter() - t

@@ -1,0 +1,135 @@
+"""``quadcosim`` as a user runs it: subprocesses, exit codes, files, messages."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fmpy.util import read_csv
+
+from cosim.build import ROOT
+
+COMMANDS = ("build", "run", "plot", "validate", "info")
+
+
+def quadcosim(*args, env=None, timeout=120) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "cosim", *map(str, args)], cwd=ROOT,
+                          capture_output=True, text=True, timeout=timeout,
+                          env={**os.environ, **(env or {})})
+
+
+@pytest.mark.parametrize("cmd", COMMANDS)
+def test_help_everywhere(cmd):
+    p = quadcosim(cmd, "--help")
+    assert p.returncode == 0 and f"usage: quadcosim {cmd}" in p.stdout
+
+
+def test_run_with_swapped_controller(plant_fmu, test_fmus, tmp_path):
+    out = tmp_path / "run"
+    p = quadcosim("run", "--system", "stand", "--controller", test_fmus["stand_pd"],
+                  "--stop-time", 1.0, "--out", out, "--no-plots", "--set", "controller.K[2]=80")
+    assert p.returncode == 0, p.stderr
+    assert f"results: {out}" in p.stdout and "completed: t = 1 s of 1 s" in p.stdout
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["units"]["controller"]["model"] == "QcStandPD"
+    assert summary["units"]["controller"]["fmu"] == str(test_fmus["stand_pd"])
+    r = read_csv(out / "results.csv")
+    # the swapped controller's law, with the --set gain, one step late (Jacobi)
+    k2 = 80.0 * (-0.6 - r["q[8]"][:-1]) - 2.0 * r["dq[8]"][:-1]
+    np.testing.assert_allclose(r["T[2]"][1:], k2, rtol=1e-9, atol=1e-9)
+    fz = sum(r[f"grf[{3 * k + 3}]"] for k in range(4))
+    assert fz[-1] == pytest.approx(209.07, rel=0.02)
+    assert '[units.controller.start]\n"K[2]" = 80\n' in (out / "system.toml").read_text()
+
+
+def test_run_rejects_incomplete_controller(plant_fmu, test_fmus, tmp_path):
+    p = quadcosim("run", "--system", "stand", "--controller", test_fmus["blind"],
+                  "--out", tmp_path / "x")
+    assert p.returncode == 1
+    assert "unit 'controller' (QcBlindController.fmu) does not meet the controller contract" \
+        in p.stderr
+    assert "missing: dq[1..18] (Real input); contact[1..4] (Boolean input)" in p.stderr
+    assert "it offers inputs: q[1..18]; outputs: T[1..12]" in p.stderr
+    assert not (tmp_path / "x").exists()  # nothing written before the checks pass
+
+
+def test_clear_errors_for_missing_things(tmp_path):
+    p = quadcosim("run", "--scenario", "no-such-scenario")
+    assert p.returncode == 1 and "scenario 'no-such-scenario': no such file" in p.stderr
+    p = quadcosim("run", "--stop-time", 0.1, env={"QUADCOSIM_FMU_DIR": str(tmp_path)})
+    assert p.returncode == 1
+    assert "FMU file" in p.stderr and "not found (build the project's FMUs with `quadcosim " \
+        "build`)" in p.stderr
+    p = quadcosim("run", "--system", "stand", "--set", "plant-mass")
+    assert p.returncode == 1 and "expected UNIT.NAME=VALUE" in p.stderr
+    p = quadcosim("plot", tmp_path)
+    assert p.returncode == 1 and "no results.csv" in p.stderr
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_interrupted_run_keeps_valid_partial_results(plant_fmu, test_fmus, tmp_path, sig):
+    out = tmp_path / "run"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "cosim", "run", "--system", "stand", "--controller",
+         str(test_fmus["stand_pd"]), "--stop-time", "60", "--out", str(out), "--no-plots"],
+        cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    csv = out / "results.csv"
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:
+        if csv.exists() and csv.stat().st_size > 200_000:  # several flushed blocks
+            break
+        time.sleep(0.05)
+    proc.send_signal(sig)
+    stdout, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 130, stderr
+    assert "interrupted" in stdout
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "interrupted" and summary["message"].startswith("interrupted at")
+    r = read_csv(csv)
+    n = len(r)
+    assert 500 < n < 60_000
+    np.testing.assert_allclose(r["time"], np.arange(n) * 1e-3, rtol=0, atol=1e-12)
+    assert r["time"][-1] == pytest.approx(summary["end_time"], abs=1e-12)
+    assert summary["steps"] == n - 1 and not summary["fell"]
+    fz = sum(r[f"grf[{3 * k + 3}]"][-1] for k in range(4))
+    assert fz == pytest.approx(209.07, rel=0.02)
+
+
+def test_plot_overlays_runs(plant_fmu, test_fmus, tmp_path):
+    runs = []
+    for k, gain in enumerate((60, 120)):
+        out = tmp_path / f"r{k}"
+        p = quadcosim("run", "--system", "stand", "--controller", test_fmus["stand_pd"],
+                      "--stop-time", 0.5, "--out", out, "--no-plots",
+                      "--set", f"controller.K[3]={gain}")
+        assert p.returncode == 0, p.stderr
+        runs.append(out)
+    figs = tmp_path / "figs"
+    p = quadcosim("plot", *runs, "--out", figs)
+    assert p.returncode == 0, p.stderr
+    written = {Path(line).name for line in p.stdout.split()}
+    assert written == {"height.png", "attitude.png", "velocity.png", "gait.png", "torques.png",
+                       "grf.png"}
+    assert all((figs / f).stat().st_size > 10_000 for f in written)
+
+
+def test_info_and_validate(plant_fmu, test_fmus):
+    p = quadcosim("info", plant_fmu)
+    assert p.returncode == 0
+    assert "meets the plant contract" in p.stdout and "direct feedthrough: none" in p.stdout
+    assert "Real: T[1..12], F_ext[1..3], M_ext[1..3]" in p.stdout
+    p = quadcosim("validate", test_fmus["stand_pd"])
+    assert p.returncode == 0, p.stdout
+    assert "FMPy validation: no problems" in p.stdout
+    assert "meets the controller contract" in p.stdout
+    p = quadcosim("validate", test_fmus["blind"], "--role", "controller")
+    assert p.returncode == 1 and "missing: dq[1..18] (Real input)" in p.stdout
+    p = quadcosim("info", "nowhere.fmu")
+    assert p.returncode == 1 and "nowhere.fmu not found" in p.stderr
