@@ -18,14 +18,11 @@ No output depends directly on an input (the plant is a state-space system withou
 
 from __future__ import annotations
 
-from pathlib import Path
-
 from fmu_shell import Block, BlockSlave
 from pythonfmu.default_experiment import DefaultExperiment
 
-import params as _params
 from params.contract import N_JOINTS, N_LEGS, N_Q
-from plant.params import DEFAULT_MECH_FILE, MechParams
+from plant.params import DEFAULT_MECH_FILE, MechParams, validate_mech
 
 #: output name -> inputs it depends on directly (none: no feedthrough)
 OUTPUT_DEPENDENCIES: dict[str, list[str]] = {}
@@ -66,63 +63,42 @@ class QuadrupedPlant(BlockSlave):
 
     def __init__(self, **kwargs) -> None:
         super().__init__(**kwargs)
-        mech_file = self._mech_file()
-        defaults = _params.flatten(_params.load(mech_file, MechParams))
-        docs = _params.docs(mech_file)
-        meta = _params.leaf_metadata(MechParams)
-        self._param_names: list[str] = []
-        self._vector_params: set[str] = set()
-        for key, value in defaults.items():
-            if isinstance(value, str):
-                self.add_string(key, value, docs.get(key, ""))
-            else:
-                n = len(value) if isinstance(value, tuple) else None
-                if n is not None:
-                    self._vector_params.add(key)
-                self.add_block(Block(key, n, "parameter", description=docs.get(key, ""),
-                                     unit=meta[key]["unit"]), value)
-            self._param_names.append(key)
+        self.add_parameter_file(self.shipped_file("params/mech.toml", DEFAULT_MECH_FILE),
+                                MechParams)
         for block in IO_BLOCKS:
             self.add_block(block, 0.0)
         self._core = None
         self._t0 = 0.0
         self._kicks_applied = 0
 
-    def _mech_file(self) -> Path:
-        if self.resources:
-            shipped = Path(self.resources) / "params" / "mech.toml"
-            if shipped.exists():
-                return shipped
-        return DEFAULT_MECH_FILE
-
     # ------------------------------------------------------------------ FMI calls
     def setup_experiment(self, start_time, stop_time, tolerance) -> None:
         self._t0 = float(start_time)
 
-    def exit_initialization_mode(self) -> None:
+    def enter_initialization_mode(self) -> None:
+        # publish the initial outputs already in initialization mode, so that a master's
+        # fixed-point iteration there sees the real q0; problems are reported at exit
+        try:
+            self._build_core()
+        except Exception:
+            self._core = None
+
+    def _build_core(self) -> None:
         from plant.model import QuadrupedPlant as Core
 
-        overrides: dict[str, object] = {}
-        for key in self._param_names:
-            if key in self._strings:
-                overrides[key] = self._strings[key]
-            elif key in self._vector_params:
-                overrides[key] = [float(x) for x in self.values[key]]
-            else:
-                overrides[key] = float(self.values[key][0])
-        try:
-            base = _params.load(self._mech_file(), MechParams)
-            mech = _params.replace(base, overrides, source=f"FMU {self.instance_name} parameters")
-            from plant.params import validate_mech
+        mech = self.resolve_parameters()
+        validate_mech(mech, f"FMU instance {self.instance_name!r}")
+        self._core = Core(mech)
+        self._core.reset(mech.initial.q, mech.initial.dq, t0=self._t0)
+        self._kicks_applied = int(self.values["kick_count"][0])
+        self._publish()
 
-            validate_mech(mech, f"FMU {self.instance_name} parameters")
-            self._core = Core(mech)
-            self._core.reset(mech.initial.q, mech.initial.dq, t0=self._t0)
-            self._kicks_applied = int(self.values["kick_count"][0])
-        except Exception as exc:  # reported through the FMI logger with an Error status
+    def exit_initialization_mode(self) -> None:
+        try:
+            self._build_core()  # again: parameters may have been set in initialization mode
+        except Exception as exc:  # reported through the FMI logger, then Fatal (pythonfmu)
             self.fail(f"initialization failed: {exc}")
             raise
-        self._publish()
 
     def do_step(self, current_time: float, step_size: float) -> bool:
         core = self._core

@@ -1,0 +1,125 @@
+"""What both controller FMUs share: the contract variables, sampling with zero-order hold.
+
+Not an FMU by itself: :mod:`controller.raibert_fmu` and :mod:`controller.standpd_fmu` each
+define one subclass (the FMU class) that names its core, its parameter file and its diagnostic
+outputs.
+
+Sampling: the master steps the FMU at its communication step h; the controller's sample period
+``control.sample_period`` Ts must be an integer multiple m of h (checked at the first
+``do_step``, the first time h is known; the master checks it before initialization too). At
+every m-th step, at time t_k = t0 + k Ts, the core is called with the inputs the master set for
+that time; the resulting torques are the output from then on until the next sample (zero-order
+hold). Before the first sample the torque output is 0. No output depends directly on an input,
+so a master can step plant and controller in parallel (Jacobi); the torques computed at t_k
+then act on the plant over [t_k + h, t_k + h + Ts): one communication step of delay.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from fmu_shell import Block, BlockSlave
+
+from params.contract import N_JOINTS, N_LEGS, N_Q
+
+#: no output depends directly on an input (sampled controller, see module docstring)
+OUTPUT_DEPENDENCIES: dict[str, list[str]] = {}
+
+CONTRACT_BLOCKS = (
+    Block("q", N_Q, "input", description="plant generalized coordinates (thesis §2.5 layout)"),
+    Block("dq", N_Q, "input", description="plant generalized velocities (thesis §2.5 layout)"),
+    Block("contact", N_LEGS, "input", kind="Boolean",
+          description="foot contact flags FL, FR, RL, RR"),
+    Block("vx_des", None, "input", description="desired forward velocity of the CoM, heading "
+          "frame (world rotated by the yaw)", unit="m/s"),
+    Block("vy_des", None, "input", description="desired sideways velocity of the CoM, heading "
+          "frame", unit="m/s"),
+    Block("yaw_des", None, "input", description="desired yaw angle, world frame", unit="rad"),
+    Block("T", N_JOINTS, "output", description="joint torques, held between samples",
+          unit="N.m"),
+)
+
+
+class SampledController(BlockSlave):
+    """Base of the controller FMU classes; subclasses set the class attributes below."""
+
+    #: (relative path in resources, repository fallback, schema class, loader)
+    PARAMETERS: tuple = ()
+    #: extra output blocks (diagnostics) and how to read them from the core: name -> callable
+    DIAGNOSTICS: tuple[tuple[Block, object], ...] = ()
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__(**kwargs)
+        rel, fallback, schema = self.PARAMETERS
+        self.add_parameter_file(self.shipped_file(rel, fallback), schema)
+        for block in CONTRACT_BLOCKS:
+            self.add_block(block, 0.0)
+        for block, _ in self.DIAGNOSTICS:
+            self.add_block(block, 0)
+        self._core = None
+        self._t0 = 0.0
+        self._every = 0  # steps per sample, known at the first do_step
+        self._h = 0.0
+        self._n = 0
+
+    # subclasses: build the core from the resolved parameters; return its sample period
+    def make_core(self, params):  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def sample_period(self, params) -> float:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def setup_experiment(self, start_time, stop_time, tolerance) -> None:
+        self._t0 = float(start_time)
+
+    def exit_initialization_mode(self) -> None:
+        try:
+            self._params = self.resolve_parameters()
+            self._core = self.make_core(self._params)
+            self._core.reset(self._t0, self.values["q"], self.values["dq"])
+        except Exception as exc:
+            self.fail(f"initialization failed: {exc}")
+            raise
+        self._n = 0
+
+    def do_step(self, current_time: float, step_size: float) -> bool:
+        from controller.params import check_sample_period
+
+        if self.failed is not None:
+            return self.fail(f"do_step at t = {current_time} s after an earlier failure: "
+                             f"{self.failed}")
+        if self._core is None:
+            return self.fail("do_step called before initialization")
+        if self._every == 0:
+            try:
+                self._every = check_sample_period(self.sample_period(self._params), step_size)
+            except Exception as exc:
+                return self.fail(f"t = {current_time} s: {exc}")
+            self._h = step_size
+        elif step_size != self._h:
+            return self.fail(f"t = {current_time} s: communication step changed from "
+                             f"{self._h!r} s to {step_size!r} s; the sample grid needs a fixed "
+                             "step")
+        expected = self._t0 + self._n * self._h
+        if abs(current_time - expected) > 1e-9 * max(1.0, abs(expected)):
+            return self.fail(f"do_step at t = {current_time!r} s, expected t = {expected!r} s "
+                             "(fixed-step grid t0 + n h)")
+        if self._n % self._every == 0:
+            v = self.values
+            try:
+                torques = self._core.step(
+                    current_time, v["q"], v["dq"], v["contact"],
+                    (float(v["vx_des"][0]), float(v["vy_des"][0]), float(v["yaw_des"][0])))
+            except Exception as exc:
+                return self.fail(f"controller core failed at t = {current_time:.6f} s: "
+                                 f"{type(exc).__name__}: {exc}")
+            torques = np.asarray(torques, dtype=float)
+            if torques.shape != (N_JOINTS,) or not all(math.isfinite(x) for x in torques):
+                return self.fail(f"controller core returned non-finite or malformed torques at "
+                                 f"t = {current_time:.6f} s: {torques.tolist()}")
+            v["T"][:] = torques
+            for block, read in self.DIAGNOSTICS:
+                v[block.name][:] = read(self._core)
+        self._n += 1
+        return True
