@@ -68,11 +68,10 @@ def _shipped(p: Path) -> bool:
     return "__pycache__" not in p.parts and p.suffix in {".py", ".toml"}
 
 
-#: every FMU the project builds, by short name
-FMU_SPECS: dict[str, FmuSpec] = {
-    "plant": FmuSpec(ROOT / "plant" / "quadruped_plant_fmu.py",
-                     (ROOT / "plant", ROOT / "params")),
-}
+#: every FMU the project builds, by short name (filled from plant/fmus.py, controller/fmus.py)
+FMU_SPECS: dict[str, FmuSpec] = {}
+#: the unit packages that declare FMUs in their ``fmus.py`` (``FMU_SCRIPTS = {name: file}``)
+UNIT_PACKAGES = ("plant", "controller")
 
 
 def register(name: str, spec: FmuSpec) -> None:
@@ -191,14 +190,16 @@ def build_fmu(spec: FmuSpec, dest_dir: Path = DEFAULT_FMU_DIR, force: bool = Fal
 
 def build_all(dest_dir: Path = DEFAULT_FMU_DIR, force: bool = False) -> dict[str, Path]:
     """Build every FMU of :data:`FMU_SPECS`; returns ``{short name: path}``."""
-    _register_controllers()
     return {name: build_fmu(spec, dest_dir, force) for name, spec in FMU_SPECS.items()}
 
 
-def _register_controllers() -> None:
-    """Controller FMUs declare themselves in ``controller/fmus.py`` (if present)."""
-    path = ROOT / "controller" / "fmus.py"
-    if path.exists():
+def _register_units() -> None:
+    """Each unit package lists its FMU scripts in ``PACKAGE/fmus.py``; each FMU ships that
+    package and ``params``."""
+    for pkg in UNIT_PACKAGES:
+        path = ROOT / pkg / "fmus.py"
         for name, script in _module_attr(path, "FMU_SCRIPTS", {}).items():
-            register(name, FmuSpec(ROOT / "controller" / script,
-                                   (ROOT / "controller", ROOT / "params")))
+            register(name, FmuSpec(ROOT / pkg / script, (ROOT / pkg, ROOT / "params")))
+
+
+_register_units()

@@ -1,0 +1,8 @@
+"""The plant FMUs this package builds: short name -> FMU script in this folder.
+
+Read by :mod:`cosim.build`.
+"""
+
+FMU_SCRIPTS: dict[str, str] = {
+    "plant": "quadruped_plant_fmu.py",
+}
