@@ -84,14 +84,14 @@ class SampledController(BlockSlave):
         self._n = 0
 
     def do_step(self, current_time: float, step_size: float) -> bool:
-        from controller.params import check_sample_period
-
         if self.failed is not None:
             return self.fail(f"do_step at t = {current_time} s after an earlier failure: "
                              f"{self.failed}")
         if self._core is None:
             return self.fail("do_step called before initialization")
         if self._every == 0:
+            from controller.params import check_sample_period
+
             try:
                 self._every = check_sample_period(self.sample_period(self._params), step_size)
             except Exception as exc:
@@ -110,12 +110,12 @@ class SampledController(BlockSlave):
             try:
                 torques = self._core.step(
                     current_time, v["q"], v["dq"], v["contact"],
-                    (float(v["vx_des"][0]), float(v["vy_des"][0]), float(v["yaw_des"][0])))
+                    (v["vx_des"].item(), v["vy_des"].item(), v["yaw_des"].item()))
             except Exception as exc:
                 return self.fail(f"controller core failed at t = {current_time:.6f} s: "
                                  f"{type(exc).__name__}: {exc}")
             torques = np.asarray(torques, dtype=float)
-            if torques.shape != (N_JOINTS,) or not all(math.isfinite(x) for x in torques):
+            if torques.shape != (N_JOINTS,) or not math.isfinite(torques.sum()):
                 return self.fail(f"controller core returned non-finite or malformed torques at "
                                  f"t = {current_time:.6f} s: {torques.tolist()}")
             v["T"][:] = torques

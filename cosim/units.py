@@ -342,8 +342,38 @@ class Unit:
             raise FmuCallError(self.name, "fmi2Instantiate", None, -1,
                                f"{exc} {self.last_error()}".strip()) from None
         self.component = self.fmu.component
-        self._do_step = self.fmu.fmi2DoStep
+        self._do_step = self.raw_function("fmi2DoStep")
         self.state = "instantiated"
+
+    def raw_function(self, fname: str):
+        """The ctypes function ``fname`` of the loaded binary (argument types set by FMPy).
+
+        The per-step calls (``fmi2DoStep``, ``fmi2Get/Set*``) use it directly instead of FMPy's
+        Python wrapper, which costs about 2.4 us per call in logging and status checks; the
+        status is checked here (:meth:`check_status`).
+        """
+        functions = getattr(self.fmu, "_functions", None)  # FMPy >= 0.3.20 keeps them here
+        if functions and fname in functions:
+            return functions[fname]
+        wrapped = getattr(self.fmu, fname)
+
+        def call(*args):
+            from fmpy.fmi1 import FMICallException
+
+            try:
+                return wrapped(*args)
+            except FMICallException as exc:
+                return exc.status
+
+        return call
+
+    def check_status(self, fname: str, status: int, mark: int) -> None:
+        """Log a Warning status; raise :class:`FmuCallError` for Discard, Error, Fatal."""
+        if status == 1:
+            self.warn(fname)
+        elif status:
+            self.failed_status = max(self.failed_status, status)
+            raise FmuCallError(self.name, fname, self.time, status, self.last_error(mark))
 
     def setup_experiment(self, start_time: float, stop_time: float | None) -> None:
         """``fmi2SetupExperiment`` without tolerance."""
@@ -363,21 +393,14 @@ class Unit:
 
     def do_step(self, t: float, h: float) -> None:
         """``fmi2DoStep(t, h)``; the time spent is added to :attr:`stats`."""
-        from fmpy.fmi1 import FMICallException
-
         self.time = t
         mark = self.n_messages
         t_wall = _time.perf_counter()
-        try:
-            if self._do_step(self.component, t, h, 1):
-                self.warn("fmi2DoStep")
-            self.time = t + h  # the master puts it on the exact grid after the step
-        except FMICallException as exc:
-            self.failed_status = max(self.failed_status, exc.status)
-            raise FmuCallError(self.name, "fmi2DoStep", t, exc.status,
-                               self.last_error(mark)) from None
-        finally:
-            self.stats.do_step += _time.perf_counter() - t_wall
+        status = self._do_step(self.component, t, h, 1)
+        self.stats.do_step += _time.perf_counter() - t_wall
+        if status:
+            self.check_status("fmi2DoStep", status, mark)
+        self.time = t + h  # the master puts it on the exact grid after the step
 
     def set_values(self, kind: str, vrs: list[int], values: list) -> None:
         """Set values of one FMI type (``"Real"``, ``"Integer"``, ``"Boolean"``, ``"String"``)."""
@@ -450,39 +473,25 @@ class Port:
         self.values = np.ctypeslib.as_array(self.buf)[:n]
         fname = f"fmi2{'Get' if direction == 'out' else 'Set'}{kind}"
         self.fname = fname
-        self._fn = getattr(unit.fmu, fname)
+        self._fn = unit.raw_function(fname)
         self._component = unit.component
 
     def get(self) -> None:
         """Read the variables into :attr:`values` (``fmi2Get<kind>``)."""
-        from fmpy.fmi1 import FMICallException
-
         unit = self.unit
         mark = unit.n_messages
         t = _time.perf_counter()
-        try:
-            if self._fn(self._component, self.vr, self.n, self.buf):
-                unit.warn(self.fname)
-        except FMICallException as exc:
-            unit.failed_status = max(unit.failed_status, exc.status)
-            raise FmuCallError(unit.name, self.fname, unit.time, exc.status,
-                               unit.last_error(mark)) from None
-        finally:
-            unit.stats.get += _time.perf_counter() - t
+        status = self._fn(self._component, self.vr, self.n, self.buf)
+        unit.stats.get += _time.perf_counter() - t
+        if status:
+            unit.check_status(self.fname, status, mark)
 
     def set(self) -> None:
         """Write :attr:`values` to the variables (``fmi2Set<kind>``)."""
-        from fmpy.fmi1 import FMICallException
-
         unit = self.unit
         mark = unit.n_messages
         t = _time.perf_counter()
-        try:
-            if self._fn(self._component, self.vr, self.n, self.buf):
-                unit.warn(self.fname)
-        except FMICallException as exc:
-            unit.failed_status = max(unit.failed_status, exc.status)
-            raise FmuCallError(unit.name, self.fname, unit.time, exc.status,
-                               unit.last_error(mark)) from None
-        finally:
-            unit.stats.set += _time.perf_counter() - t
+        status = self._fn(self._component, self.vr, self.n, self.buf)
+        unit.stats.set += _time.perf_counter() - t
+        if status:
+            unit.check_status(self.fname, status, mark)

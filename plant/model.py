@@ -179,6 +179,7 @@ class QuadrupedPlant:
         self._solver = exu.MainSolverExplicit()
         mbs.systemData.SetTime(self._t0)
         self._solver.InitializeSolver(mbs, ss)
+        self._refresh()
         self._evaluate(q0[kc.Q_TO_TREE], dq0[kc.Q_TO_TREE])
         self._prev_foot[:] = self._pos
         self._latch_anchors(self._pos)
@@ -296,6 +297,7 @@ class QuadrupedPlant:
             qt_t[base] += np.asarray(dq_vel, dtype=float)
         self._mbs.systemData.SetODE2Coordinates(qt.tolist())
         self._mbs.systemData.SetODE2Coordinates_t(qt_t.tolist())
+        self._refresh()
         self._evaluate(qt, qt_t)
         self._prev_foot[:] = self._pos  # no path to interpolate across a jump
         self._latch_anchors(self._pos)
@@ -347,8 +349,8 @@ class QuadrupedPlant:
         self._n += 1
         self._mbs.systemData.SetTime(t_next)
         self._solver.it.currentTime = t_next
-        qt = self._mbs.systemData.GetODE2Coordinates()
-        qt_t = self._mbs.systemData.GetODE2Coordinates_t()
+        qt = self._qt = self._mbs.systemData.GetODE2Coordinates()
+        qt_t = self._qt_t = self._mbs.systemData.GetODE2Coordinates_t()
         if not kc.state_is_sane(qt, qt_t, MAX_ABS_POSITION, MAX_ABS_VELOCITY):
             self._failed = (
                 f"state diverged at t = {t_next:.6f} s (non-finite or beyond "
@@ -367,12 +369,17 @@ class QuadrupedPlant:
     @property
     def q(self) -> np.ndarray:
         """Generalized coordinates, thesis layout, shape (18,) (m, rad)."""
-        return np.asarray(self._mbs.systemData.GetODE2Coordinates())[kc.Q_TO_TREE]
+        return self._qt[kc.Q_TO_TREE]
 
     @property
     def dq(self) -> np.ndarray:
         """Generalized velocities, thesis layout, shape (18,) (m/s, rad/s)."""
-        return np.asarray(self._mbs.systemData.GetODE2Coordinates_t())[kc.Q_TO_TREE]
+        return self._qt_t[kc.Q_TO_TREE]
+
+    def _refresh(self) -> None:
+        """Re-read the state from Exudyn after it was changed outside :meth:`step`."""
+        self._qt = np.array(self._mbs.systemData.GetODE2Coordinates())
+        self._qt_t = np.array(self._mbs.systemData.GetODE2Coordinates_t())
 
     @property
     def contact(self) -> np.ndarray:
@@ -469,4 +476,5 @@ class QuadrupedPlant:
         self._failed = None
         self._mbs.systemData.SetTime(s.time)
         self._solver.it.currentTime = s.time
+        self._refresh()
         self._evaluate(s.qt, s.qt_t)

@@ -41,7 +41,8 @@ _CAUSALITY = {
     "parameter": Fmi2Causality.parameter,
     "local": Fmi2Causality.local,
 }
-_TYPES = {"Real": (Real, float), "Boolean": (Boolean, bool), "Integer": (Integer, np.int64)}
+_TYPES = {"Real": (Real, np.float64), "Boolean": (Boolean, np.bool_),
+          "Integer": (Integer, np.int64)}
 
 
 class BlockSlave(Fmi2Slave):
@@ -56,6 +57,8 @@ class BlockSlave(Fmi2Slave):
         super().__init__(**kwargs)
         self.values: dict[str, np.ndarray] = {}
         self._slots: dict[int, tuple[np.ndarray, int]] = {}
+        self._kinds: dict[int, str] = {}
+        self._plans: dict[tuple, tuple] = {}
         self._strings: dict[str, str] = {}
         self.failed: str | None = None
 
@@ -83,6 +86,7 @@ class BlockSlave(Fmi2Slave):
                 var.unit = block.unit if hasattr(var, "unit") else None
             self.register_variable(var, nested=False)
             self._slots[var.value_reference] = (arr, i)
+            self._kinds[var.value_reference] = block.kind
 
     def add_parameter_file(self, path, schema: type) -> None:
         """Register every entry of the parameter file ``path`` (schema ``schema``)."""
@@ -148,37 +152,56 @@ class BlockSlave(Fmi2Slave):
                      setter=lambda v: self._strings.__setitem__(name, v))
         self.register_variable(var, nested=False)
 
-    # fast vectorised accessors (pythonfmu calls these with lists of value references)
-    def _get(self, vrs, conv):
-        slots = self._slots
-        try:
-            return [conv(slots[vr][0][slots[vr][1]]) for vr in vrs]
-        except KeyError as exc:
-            raise TypeError(f"value reference {exc} is not a variable of this type") from None
+    # fast vectorised accessors: pythonfmu calls these with a list of value references; the
+    # list is turned once into a plan of contiguous (array, start, stop) slices and cached
+    def _plan(self, vrs, kind: str) -> tuple:
+        key = (kind, tuple(vrs))
+        plan = self._plans.get(key)
+        if plan is not None:
+            return plan
+        segments: list[list] = []
+        for vr in key[1]:
+            slot = self._slots.get(vr)
+            if slot is None or self._kinds[vr] != kind:
+                raise TypeError(f"value reference {vr} is not a variable of type {kind}")
+            arr, i = slot
+            last = segments[-1] if segments else None
+            if last is not None and last[0] is arr and last[2] == i:
+                last[2] = i + 1
+            else:
+                segments.append([arr, i, i + 1])
+        plan = self._plans[key] = tuple((a, b, c) for a, b, c in segments)
+        return plan
 
-    def _set(self, vrs, values, conv):
-        slots = self._slots
-        for vr, v in zip(vrs, values, strict=True):
-            arr, i = slots[vr]
-            arr[i] = conv(v)
+    def _get(self, vrs, kind):
+        out: list = []
+        for arr, a, b in self._plan(vrs, kind):
+            out += arr[a:b].tolist()
+        return out
+
+    def _set(self, vrs, values, kind):
+        k = 0
+        for arr, a, b in self._plan(vrs, kind):
+            arr[a:b] = values[k:k + b - a]
+            k += b - a
 
     def get_real(self, vrs):
-        return self._get(vrs, float)
+        return self._get(vrs, "Real")
 
     def get_boolean(self, vrs):
-        return self._get(vrs, bool)
+        return self._get(vrs, "Boolean")
 
     def get_integer(self, vrs):
-        return self._get(vrs, int)
+        return self._get(vrs, "Integer")
 
     def set_real(self, vrs, values):
-        self._set(vrs, values, float)
+        self._set(vrs, values, "Real")
 
     def set_boolean(self, vrs, values):
-        self._set(vrs, values, bool)
+        self._set(vrs, values, "Boolean")
 
     def set_integer(self, vrs, values):
-        self._set(vrs, values, int)
+        self._set(vrs, values, "Integer")
 
     def fail(self, message: str, fatal: bool = False) -> bool:
         """Log ``message`` as an FMI error and remember that this instance has failed."""
