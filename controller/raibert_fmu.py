@@ -13,9 +13,13 @@ from fmu_shell import Block
 from pythonfmu.default_experiment import DefaultExperiment
 
 from controller.params import DEFAULT_RAIBERT_FILE, RaibertParams
-from controller.sampled_fmu import OUTPUT_DEPENDENCIES, SampledController
+from controller.sampled_fmu import (
+    CAN_GET_AND_SET_STATE,
+    OUTPUT_DEPENDENCIES,
+    SampledController,
+)
 
-__all__ = ["OUTPUT_DEPENDENCIES", "RaibertController"]
+__all__ = ["CAN_GET_AND_SET_STATE", "OUTPUT_DEPENDENCIES", "RaibertController"]
 
 
 class RaibertController(SampledController):

@@ -25,6 +25,8 @@ from params.contract import N_JOINTS, N_LEGS, N_Q
 
 #: no output depends directly on an input (sampled controller, see module docstring)
 OUTPUT_DEPENDENCIES: dict[str, list[str]] = {}
+#: fmi2GetFMUstate/fmi2SetFMUstate: a deep copy of the core and of every variable (in memory)
+CAN_GET_AND_SET_STATE = True
 
 CONTRACT_BLOCKS = (
     Block("q", N_Q, "input", description="plant generalized coordinates (thesis §2.5 layout)"),
@@ -82,6 +84,24 @@ class SampledController(BlockSlave):
             self.fail(f"initialization failed: {exc}")
             raise
         self._n = 0
+
+    def _get_fmu_state(self):
+        import copy
+
+        return {"core": copy.deepcopy(self._core),
+                "values": {k: v.copy() for k, v in self.values.items()},
+                "strings": dict(self._strings), "failed": self.failed,
+                "grid": (self._t0, self._every, self._h, self._n)}
+
+    def _set_fmu_state(self, state) -> None:
+        import copy
+
+        for k, v in state["values"].items():
+            self.values[k][:] = v
+        self._strings.update(state["strings"])
+        self.failed = state["failed"]
+        self._core = copy.deepcopy(state["core"])
+        self._t0, self._every, self._h, self._n = state["grid"]
 
     def do_step(self, current_time: float, step_size: float) -> bool:
         if self.failed is not None:

@@ -9,9 +9,13 @@ from __future__ import annotations
 from pythonfmu.default_experiment import DefaultExperiment
 
 from controller.params import DEFAULT_STANDPD_FILE, StandPDParams
-from controller.sampled_fmu import OUTPUT_DEPENDENCIES, SampledController
+from controller.sampled_fmu import (
+    CAN_GET_AND_SET_STATE,
+    OUTPUT_DEPENDENCIES,
+    SampledController,
+)
 
-__all__ = ["OUTPUT_DEPENDENCIES", "StandPD"]
+__all__ = ["CAN_GET_AND_SET_STATE", "OUTPUT_DEPENDENCIES", "StandPD"]
 
 
 class StandPD(SampledController):

@@ -191,3 +191,24 @@ def test_controller_swap_to_standpd_stands(fmus, tmp_path):
     assert set(np.unique(r["contact[1]"][r["time"] > 1.0])) == {1.0}  # never lifts a foot
     fz = sum(r[f"grf[{3 * k + 3}]"][-1] for k in range(4))
     assert fz == pytest.approx(load_mech().total_mass * 9.81, rel=0.02)
+
+
+def test_controller_state_rollback_is_bit_identical(fmus):
+    d = Driver(fmus["raibert"], "rollback")
+    for k in range(100):
+        d.set_state(*_wobble(k), [k % 60 < 30] * 4)
+        d.step()
+    u = d.unit
+    assert u.md.coSimulation.canGetAndSetFMUstate
+    state = u.fmu.getFMUState()
+    first = []
+    for k in range(100, 200):
+        d.set_state(*_wobble(k), [k % 60 < 30] * 4)
+        first.append(d.step())
+    u.fmu.setFMUState(state)
+    d.n = 100
+    for i, k in enumerate(range(100, 200)):
+        d.set_state(*_wobble(k), [k % 60 < 30] * 4)
+        np.testing.assert_array_equal(d.step(), first[i])
+    u.fmu.freeFMUState(state)
+    d.close()
