@@ -1,26 +1,37 @@
 """``quadcosim bench``: real-time factor and per-step cost of the plant and the co-simulation.
 
-Every variant simulates the same job at the same communication step and is repeated ``runs``
-times in this process; the report gives the median, min and max real-time factor
-(simulated seconds per wall-clock second) and where the time of one step goes.
+Each (job, variant) pair simulates ``sim_time`` seconds at the communication step ``h`` and is
+repeated ``runs`` times in this process after one short warm-up run; the report gives the
+median, min and max real-time factor (RTF = simulated seconds per wall-clock second of the
+stepping loop) and where the time of one step goes (median over the runs, microseconds).
+
+Jobs
+----
+``stand``  joint PD holding the nominal stand (the StandPD law in the core variants).
+``trot``   the Raibert controller trotting in place.
 
 Variants
 --------
-``core``
-    :class:`plant.model.QuadrupedPlant` stepped directly, joint PD computed in the loop.
-``fmu``
-    The plant FMU through FMPy (``getReal``/``setReal``/``doStep``), same PD in the loop.
-``full`` (when the master is available)
-    Plant and controller FMUs through the master (:mod:`cosim.master`).
+``core``   plain cores in one Python loop: :class:`plant.model.QuadrupedPlant` and the
+           controller core, with the co-simulation's one-step delay; no FMI.
+``fmu``    the plant FMU through FMPy (``getReal``/``setReal``/``doStep``), controller core
+           in the loop.
+``full``   plant and controller FMUs through the master (:mod:`cosim.master`), recording every
+           step to ``results.csv`` as ``quadcosim run`` does (also without recording).
 
-Numbers depend on the machine; the report says which one (CPU model, Python, package versions).
+In the same run: the accuracy guard (body height of a 2 s drop-and-stand at the default inner
+step against a reference with a 20x finer inner step) and how the cost grows (RTF against the
+stop time and against the number of parallel runs). Numbers depend on the machine; the report
+says which one.
 """
 
 from __future__ import annotations
 
 import json
+import os
 import platform
 import statistics
+import tempfile
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
@@ -28,15 +39,21 @@ from pathlib import Path
 
 import numpy as np
 
-from params.contract import DQ_NAMES, Q_NAMES, T_NAMES
+from params.contract import CONTACT_NAMES, DQ_NAMES, Q_NAMES, T_NAMES
 
-#: joint PD that holds the stand in the plant-only variants (N m/rad, N m s/rad)
-HOLD_K, HOLD_D = 200.0, 3.0
+#: the accuracy guard: max body-height deviation allowed over GUARD_TIME against the reference
+GUARD_TOLERANCE = 1e-4  # m
+GUARD_TIME = 2.0  # s
+GUARD_REFINEMENT = 20  # reference inner step = default inner step / GUARD_REFINEMENT
+#: drop height of the guard's drop-and-stand above the nominal stand (m)
+GUARD_DROP = 0.02
+#: command of the trot job: in place (vx, vy in the heading frame, m/s; yaw, rad)
+TROT_COMMAND = (0.0, 0.0, 0.0)
 
 
 @dataclass
 class BenchResult:
-    """Timing of one variant."""
+    """Timing of one (job, variant)."""
 
     variant: str
     job: str
@@ -45,7 +62,6 @@ class BenchResult:
     runs: int
     rtf: list[float]
     cost_us: dict[str, float] = field(default_factory=dict)
-    note: str = ""
 
     @property
     def rtf_median(self) -> float:
@@ -53,7 +69,7 @@ class BenchResult:
 
     def line(self) -> str:
         cost = ", ".join(f"{k} {v:.1f}" for k, v in self.cost_us.items())
-        return (f"{self.variant:6s} {self.job:9s} RTF median {self.rtf_median:6.2f} "
+        return (f"{self.variant:12s} {self.job:5s} RTF {self.rtf_median:6.2f} "
                 f"(min {min(self.rtf):.2f}, max {max(self.rtf):.2f}, n={self.runs})  "
                 f"us/step: {cost}")
 
@@ -71,44 +87,59 @@ def machine() -> dict[str, str]:
                 break
     except OSError:
         pass
-    import os
-
     return {"cpu": cpu, "cores": str(os.cpu_count()), "python": platform.python_version(),
-            "exudyn": exudyn.__version__, "fmpy": fmpy.__version__,
-            "numpy": np.__version__}
+            "exudyn": exudyn.__version__, "fmpy": fmpy.__version__, "numpy": np.__version__}
 
 
-def _hold_torques(q: np.ndarray, dq: np.ndarray, q_ref: np.ndarray) -> np.ndarray:
-    return HOLD_K * (q_ref[6:] - q[6:]) - HOLD_D * dq[6:]
+# ----------------------------------------------------------------------------- controllers
+def _controller(job: str):
+    """The controller core of a job, reset at the nominal state."""
+    from plant.params import load_mech
+
+    q0 = np.array(load_mech().initial.q)
+    if job == "stand":
+        from controller.params import load_standpd
+        from controller.standpd import StandPD
+
+        ctrl = StandPD(load_standpd())
+    else:
+        from controller.params import load_raibert
+        from controller.raibert import RaibertController
+
+        ctrl = RaibertController(load_raibert())
+    ctrl.reset(0.0, q0, np.zeros(18))
+    return ctrl
 
 
-def bench_core(sim_time: float, h: float) -> tuple[float, dict[str, float]]:
-    """One run of the plant core standing; returns (wall time, cost breakdown in us/step)."""
+# ----------------------------------------------------------------------------- variants
+def bench_core(job: str, sim_time: float, h: float) -> tuple[float, dict[str, float]]:
+    """Plant core + controller core; returns (loop wall time s, us/step breakdown)."""
     from plant.model import QuadrupedPlant
     from plant.params import load_mech
 
-    mech = load_mech()
-    plant = QuadrupedPlant(mech)
-    q_ref = np.array(mech.initial.q)
+    plant = QuadrupedPlant(load_mech())
+    ctrl = _controller(job)
     n = round(sim_time / h)
-    t_ctrl = t_step = 0.0
+    torque = np.zeros(12)
+    t_ctrl = t_plant = 0.0
     clock = time.perf_counter
     t0 = clock()
-    for _ in range(n):
+    for k in range(n):
         a = clock()
-        plant.set_torques(_hold_torques(plant.q, plant.dq, q_ref))
-        b = clock()
+        q, dq, contact = plant.q, plant.dq, plant.contact
+        plant.set_torques(torque)
         plant.step(h)
-        c = clock()
-        t_ctrl += b - a
-        t_step += c - b
+        b = clock()
+        torque = ctrl.step(k * h, q, dq, contact, TROT_COMMAND)  # acts one step later
+        t_plant += b - a
+        t_ctrl += clock() - b
     wall = clock() - t0
-    return wall, {"plant step": 1e6 * t_step / n, "PD + get/set": 1e6 * t_ctrl / n,
-                  "loop": 1e6 * (wall - t_step - t_ctrl) / n}
+    return wall, {"plant": 1e6 * t_plant / n, "controller": 1e6 * t_ctrl / n,
+                  "loop": 1e6 * (wall - t_plant - t_ctrl) / n}
 
 
 def bench_contact_kernel() -> float:
-    """Cost of one evaluation of the contact kernel (us); it runs 4 times per RK4 step."""
+    """Cost of one evaluation of the contact kernel (us); RK4 evaluates it 4 times a step."""
     from plant import contact as kc
     from plant.params import load_mech
 
@@ -127,91 +158,203 @@ def bench_contact_kernel() -> float:
     return 1e6 * (time.perf_counter() - t0) / n
 
 
-def bench_fmu(sim_time: float, h: float) -> tuple[float, dict[str, float]]:
-    """One run of the plant FMU through FMPy, PD in the loop."""
-    from fmpy import extract, read_model_description
-    from fmpy.fmi2 import FMU2Slave
-
-    from cosim.build import FMU_SPECS, build_fmu
+def bench_tree_only(h: float, steps: int = 2000) -> float:
+    """Cost of an RK4 step of the kinematic tree with a force function that returns zeros
+    (us): the part of a plant step that is Exudyn's dynamics and its user-function calls."""
+    from plant.model import QuadrupedPlant
     from plant.params import load_mech
 
-    path = build_fmu(FMU_SPECS["plant"])
-    md = read_model_description(path)
-    vr = {v.name: v.valueReference for v in md.modelVariables}
-    unzip = extract(path)
-    fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzip,
-                    modelIdentifier=md.coSimulation.modelIdentifier, instanceName="bench")
-    fmu.instantiate()
-    fmu.setupExperiment(startTime=0.0)
-    fmu.enterInitializationMode()
-    fmu.exitInitializationMode()
-    q_vr = [vr[n] for n in Q_NAMES]
-    dq_vr = [vr[n] for n in DQ_NAMES]
-    t_vr = [vr[n] for n in T_NAMES]
-    q_ref = np.array(load_mech().initial.q)
+    plant = QuadrupedPlant(load_mech())
+    zeros = np.zeros(18)
+    plant._mbs.SetObjectParameter(plant._tree, "forceUserFunction",
+                                  lambda mbs, t, i, q, q_t: zeros)
+    plant.step(h)
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        plant.step(h)
+    return 1e6 * (time.perf_counter() - t0) / steps
+
+
+def bench_fmu(job: str, sim_time: float, h: float) -> tuple[float, dict[str, float]]:
+    """Plant FMU through FMPy + controller core in the loop."""
+    from cosim.build import FMU_SPECS, build_fmu
+    from cosim.units import Port, Unit
+
+    unit = Unit("plant", build_fmu(FMU_SPECS["plant"]), role="plant")
+    unit.instantiate()
+    unit.setup_experiment(0.0, None)
+    unit.enter_initialization_mode()
+    unit.exit_initialization_mode()
+    out = Port(unit, "Real", Q_NAMES + DQ_NAMES, "out")
+    cont = Port(unit, "Boolean", CONTACT_NAMES, "out")
+    tin = Port(unit, "Real", T_NAMES, "in")
+    ctrl = _controller(job)
     n = round(sim_time / h)
-    t_get = t_pd = t_set = t_step = 0.0
+    t_io = t_ctrl = 0.0
     clock = time.perf_counter
     t0 = clock()
-    for k in range(n):
-        a = clock()
-        q = np.array(fmu.getReal(q_vr))
-        dq = np.array(fmu.getReal(dq_vr))
-        b = clock()
-        torque = _hold_torques(q, dq, q_ref).tolist()
-        c = clock()
-        fmu.setReal(t_vr, torque)
-        d = clock()
-        fmu.doStep(currentCommunicationPoint=k * h, communicationStepSize=h)
-        e = clock()
-        t_get += b - a
-        t_pd += c - b
-        t_set += d - c
-        t_step += e - d
-    wall = clock() - t0
-    fmu.terminate()
-    fmu.freeInstance()
-    return wall, {"doStep": 1e6 * t_step / n, "getReal": 1e6 * t_get / n,
-                  "setReal": 1e6 * t_set / n, "PD": 1e6 * t_pd / n,
-                  "loop": 1e6 * (wall - t_get - t_pd - t_set - t_step) / n}
+    try:
+        for k in range(n):
+            a = clock()
+            out.get()
+            cont.get()
+            q, dq = out.values[:18].copy(), out.values[18:].copy()
+            contact = cont.values.copy()
+            b = clock()
+            unit.do_step(k * h, h)
+            c = clock()
+            tin.values[:] = ctrl.step(k * h, q, dq, contact, TROT_COMMAND)
+            d = clock()
+            tin.set()
+            t_io += (b - a) + (clock() - d)
+            t_ctrl += d - c
+    finally:
+        wall = clock() - t0
+        unit.close()
+    return wall, {"plant doStep": 1e6 * unit.stats.do_step / n, "get/set": 1e6 * t_io / n,
+                  "controller": 1e6 * t_ctrl / n,
+                  "loop": 1e6 * (wall - unit.stats.do_step - t_io - t_ctrl) / n}
 
 
-#: variant name -> one-run function (sim_time, h) -> (wall s, us/step breakdown)
-VARIANTS: dict[str, Callable[[float, float], tuple[float, dict[str, float]]]] = {
+def _bench_full(job: str, sim_time: float, h: float, record: bool) -> tuple[float, dict]:
+    from cosim.runner import RunRequest, run
+    from cosim.system import load_system
+
+    system = load_system("stand" if job == "stand" else "trot")
+    if not record:
+        system.output_interval = max(1, round(sim_time / h))
+    with tempfile.TemporaryDirectory(prefix="quadcosim_bench_") as tmp:
+        result = run(RunRequest(system=system, stop_time=sim_time, step=h,
+                                out_dir=Path(tmp) / "run", plots=False))
+    s = result.summary
+    if s["status"] != "completed" or s.get("fell"):
+        raise RuntimeError(f"bench job {job!r} did not complete: {s['status']}")
+    timing = {k: v for k, v in s["timing_us_per_step"].items() if k != "total"}
+    return s["loop_wall_time"], timing
+
+
+def bench_full(job: str, sim_time: float, h: float) -> tuple[float, dict[str, float]]:
+    """Both FMUs through the master, every step recorded to results.csv."""
+    return _bench_full(job, sim_time, h, record=True)
+
+
+def bench_full_norecord(job: str, sim_time: float, h: float) -> tuple[float, dict[str, float]]:
+    """Both FMUs through the master, recording only the first and last step."""
+    return _bench_full(job, sim_time, h, record=False)
+
+
+#: variant name -> one-run function (job, sim_time, h) -> (wall s, us/step breakdown)
+VARIANTS: dict[str, Callable[[str, float, float], tuple[float, dict[str, float]]]] = {
     "core": bench_core,
     "fmu": bench_fmu,
+    "full": bench_full,
+    "full-norecord": bench_full_norecord,
 }
+JOBS = ("stand", "trot")
 
 
-def run_bench(variants: list[str], sim_time: float = 10.0, h: float = 1e-3,
-              runs: int = 5) -> list[BenchResult]:
-    """Run each variant ``runs`` times (after one warm-up run of 0.5 s)."""
+def run_bench(variants: list[str], jobs: tuple[str, ...] | list[str] = JOBS,
+              sim_time: float = 10.0, h: float = 1e-3, runs: int = 5) -> list[BenchResult]:
+    """Time every (job, variant) ``runs`` times, after a 0.5 s warm-up run of each."""
     results = []
-    for name in variants:
-        fn = VARIANTS[name]
-        fn(0.5, h)  # warm-up: numba compile, FMU extraction, imports
-        walls, costs = [], []
-        for _ in range(runs):
-            wall, cost = fn(sim_time, h)
-            walls.append(wall)
-            costs.append(cost)
-        cost = {k: statistics.median(c[k] for c in costs) for k in costs[0]}
-        res = BenchResult(variant=name, job="stand", sim_time=sim_time, step=h, runs=runs,
-                          rtf=[sim_time / w for w in walls], cost_us=cost)
-        if name == "core":
-            res.cost_us["of which contact kernel (4x)"] = 4 * bench_contact_kernel()
-        results.append(res)
+    for job in jobs:
+        for name in variants:
+            fn = VARIANTS[name]
+            fn(job, 0.5, h)  # warm-up: numba compile, FMU extraction, imports
+            walls, costs = [], []
+            for _ in range(runs):
+                wall, cost = fn(job, sim_time, h)
+                walls.append(wall)
+                costs.append(cost)
+            cost = {k: statistics.median(c[k] for c in costs) for k in costs[0]}
+            results.append(BenchResult(variant=name, job=job, sim_time=sim_time, step=h,
+                                       runs=runs, rtf=[sim_time / w for w in walls],
+                                       cost_us=cost))
     return results
 
 
-def report(results: list[BenchResult], as_json: bool = False) -> str:
+def plant_breakdown(h: float = 1e-3) -> dict[str, float]:
+    """Where a plant step goes: Exudyn's tree (with a null force function) vs contact (us)."""
+    kernel = bench_contact_kernel()
+    return {"tree RK4 step with null force function": bench_tree_only(h),
+            "contact kernel, 4 calls": 4 * kernel}
+
+
+def accuracy_guard(h: float = 1e-3) -> dict[str, float | bool]:
+    """Body height of a 2 s drop-and-stand against a 20x finer inner step (m)."""
+    import params
+    from controller.params import load_standpd
+    from controller.standpd import StandPD
+    from plant.model import QuadrupedPlant
+    from plant.params import load_mech
+
+    mech = load_mech()
+    h_in = mech.integrator.inner_step
+
+    def heights(inner: float) -> np.ndarray:
+        m = params.replace(mech, {"integrator.inner_step": inner})
+        q0 = np.array(m.initial.q)
+        q0[2] += GUARD_DROP
+        plant = QuadrupedPlant(m)
+        plant.reset(q0)
+        ctrl = StandPD(load_standpd())
+        ctrl.reset(0.0, q0, np.zeros(18))
+        torque, z = np.zeros(12), []
+        for k in range(round(GUARD_TIME / h)):
+            q, dq, c = plant.q, plant.dq, plant.contact
+            plant.set_torques(torque)
+            plant.step(h)
+            torque = ctrl.step(k * h, q, dq, c, TROT_COMMAND)
+            z.append(plant.q[2])
+        return np.array(z)
+
+    dev = float(np.max(np.abs(heights(h_in) - heights(h_in / GUARD_REFINEMENT))))
+    return {"inner_step": h_in, "reference_inner_step": h_in / GUARD_REFINEMENT,
+            "max_height_deviation_m": dev, "tolerance_m": GUARD_TOLERANCE,
+            "passed": dev < GUARD_TOLERANCE}
+
+
+def _parallel_worker(args: tuple[str, float, float]) -> float:
+    job, sim_time, h = args
+    wall, _ = bench_core(job, sim_time, h)
+    return sim_time / wall
+
+
+def scaling(h: float = 1e-3, job: str = "trot") -> dict[str, dict[str, float]]:
+    """RTF of the full co-simulation against the stop time, and of the core variant against
+    the number of parallel runs (processes) on this machine."""
+    import multiprocessing as mp
+
+    by_time = {}
+    for stop in (2.0, 5.0, 10.0, 20.0):
+        wall, _ = bench_full(job, stop, h)
+        by_time[f"{stop:g} s"] = stop / wall
+    by_procs = {}
+    ctx = mp.get_context("spawn")
+    for n in sorted({1, 2, os.cpu_count() or 1}):
+        with ctx.Pool(n) as pool:
+            pool.map(_parallel_worker, [(job, 0.3, h)] * n)  # warm-up in each worker
+            rtfs = pool.map(_parallel_worker, [(job, 5.0, h)] * n)
+        by_procs[f"{n} parallel"] = statistics.median(rtfs)
+    return {"rtf_vs_stop_time (full)": by_time, "rtf_per_run_vs_parallel_runs (core)": by_procs}
+
+
+def report(results: list[BenchResult], extra: dict | None = None, as_json: bool = False) -> str:
     """Human-readable or JSON report, with the machine."""
+    extra = extra or {}
     if as_json:
         return json.dumps({"machine": machine(),
                            "results": [asdict(r) | {"rtf_median": r.rtf_median}
-                                       for r in results]}, indent=2)
+                                       for r in results], **extra}, indent=2)
     m = machine()
     lines = [f"machine: {m['cpu']} ({m['cores']} cores), Python {m['python']}, "
              f"exudyn {m['exudyn']}, fmpy {m['fmpy']}"]
     lines += [r.line() for r in results]
+    for key, value in extra.items():
+        if isinstance(value, dict):
+            inner = ", ".join(f"{k} {v:.4g}" if isinstance(v, float) else f"{k} {v}"
+                              for k, v in value.items())
+            lines.append(f"{key}: {inner}")
+        else:
+            lines.append(f"{key}: {value}")
     return "\n".join(lines)

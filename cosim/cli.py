@@ -48,11 +48,17 @@ def cmd_build(args: argparse.Namespace) -> int:
 
 
 def _setup_bench(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--variant", action="append", choices=("core", "fmu", "full"),
-                   help="what to time (repeatable; default: all available)")
+    p.add_argument("--variant", action="append",
+                   choices=("core", "fmu", "full", "full-norecord"),
+                   help="what to time (repeatable; default: all)")
+    p.add_argument("--job", action="append", choices=("stand", "trot"),
+                   help="what to simulate (repeatable; default: both)")
     p.add_argument("--stop-time", type=float, default=10.0, help="simulated seconds per run")
     p.add_argument("--step", type=float, default=1e-3, help="communication step (s)")
     p.add_argument("--runs", type=int, default=5, help="repetitions per variant (>= 1)")
+    p.add_argument("--scaling", action="store_true",
+                   help="also measure RTF against stop time and number of parallel runs")
+    p.add_argument("--no-guard", action="store_true", help="skip the accuracy guard")
     p.add_argument("--json", action="store_true", help="machine-readable output")
 
 
@@ -63,12 +69,18 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
     if args.runs < 1:
         raise UserError(f"--runs {args.runs}: expected >= 1")
-    variants = args.variant or list(bench.VARIANTS)
-    missing = [v for v in variants if v not in bench.VARIANTS]
-    if missing:
-        raise UserError(f"variant(s) {missing} not available; have {list(bench.VARIANTS)}")
-    results = bench.run_bench(variants, args.stop_time, args.step, args.runs)
-    print(bench.report(results, as_json=args.json))
+    results = bench.run_bench(args.variant or list(bench.VARIANTS),
+                              args.job or list(bench.JOBS), args.stop_time, args.step,
+                              args.runs)
+    extra: dict = {"plant step breakdown (us)": bench.plant_breakdown(args.step)}
+    if not args.no_guard:
+        extra["accuracy guard"] = bench.accuracy_guard(args.step)
+    if args.scaling:
+        extra.update(bench.scaling(args.step))
+    print(bench.report(results, extra, as_json=args.json))
+    if not args.no_guard and not extra["accuracy guard"]["passed"]:
+        print("quadcosim bench: accuracy guard FAILED", file=sys.stderr)
+        return 1
     return 0
 
 
