@@ -5,7 +5,7 @@ BIN     := $(VENV)/bin
 STAMP   := $(VENV)/.stamp-install
 FMU_DIR := build/fmu
 
-.PHONY: run test lint fmus bench clean
+.PHONY: run test lint fmus bench docs-gif clean
 
 $(BIN)/python:
 	$(PY) -m venv $(VENV)
@@ -29,6 +29,13 @@ test: lint fmus
 
 bench: fmus
 	$(BIN)/quadcosim bench
+
+# the README's animation: 3 s of the default trot, drawn headless
+DOCS_RUN := build/docs-trot
+docs-gif: fmus
+	$(BIN)/quadcosim run --stop-time 3 --no-plots --progress never --out $(DOCS_RUN)
+	$(BIN)/quadcosim animate $(DOCS_RUN) --out docs/trot.gif --size 480x300 --fps 20 \
+		--speed 0.5 --camera fixed
 
 clean:
 	rm -rf build results .pytest_cache

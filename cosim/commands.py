@@ -224,3 +224,18 @@ def cmd_info(args: argparse.Namespace) -> int:
     for line in lines:
         print(f"  {line}")
     return 0
+
+
+# ------------------------------------------------------------------------------ animate
+def _setup_animate(p: argparse.ArgumentParser) -> None:
+    from cosim.animate import add_arguments
+
+    add_arguments(p)
+
+
+@command("animate", "a 3D animation of runs (MP4 or GIF, headless), or a replay in Exudyn's "
+         "viewer", _setup_animate)
+def cmd_animate(args: argparse.Namespace) -> int:
+    from cosim.animate import run_command
+
+    return run_command(args)
