@@ -268,12 +268,19 @@ class QuadrupedPlant:
             raise PlantError(f"torques must have shape (12,), got {t.shape}")
         self._torques[:] = t
 
-    def set_wrench(self, wrench) -> None:
-        """External force (N) and torque (N m) on the body at its CoG, world frame, shape (6,)."""
-        w = np.asarray(wrench, dtype=float)
-        if w.shape != (6,):
-            raise PlantError(f"wrench must have shape (6,), got {w.shape}")
-        self._wrench[:] = w
+    def set_wrench(self, force, torque=None) -> None:
+        """External force (N) and torque (N m) on the body at its CoG, world frame.
+
+        ``force`` has shape (3,) with ``torque`` shape (3,), or shape (6,) with both.
+        """
+        if torque is None:
+            w = np.asarray(force, dtype=float)
+            if w.shape != (6,):
+                raise PlantError(f"wrench must have shape (6,), got {w.shape}")
+            self._wrench[:] = w
+        else:
+            self._wrench[:3] = force
+            self._wrench[3:] = torque
 
     def kick(self, dq_pos=None, dq_vel=None) -> None:
         """Change the body state instantaneously (a disturbance, as the thesis's initial ones).
@@ -375,6 +382,15 @@ class QuadrupedPlant:
     def dq(self) -> np.ndarray:
         """Generalized velocities, thesis layout, shape (18,) (m/s, rad/s)."""
         return self._qt_t[kc.Q_TO_TREE]
+
+    def write_outputs(self, q, dq, contact, grf, p_foot) -> None:
+        """Fill output arrays in place (the FMU shell's fast path): q, dq shape (18,); contact
+        (4,); grf and p_foot (12,) as (x, y, z) per leg, world frame."""
+        np.take(self._qt, kc.Q_TO_TREE, out=q)
+        np.take(self._qt_t, kc.Q_TO_TREE, out=dq)
+        np.less_equal(self._pos[:, 2], 0.0, out=contact)
+        grf[:] = self._grf.reshape(-1)
+        p_foot[:] = self._pos.reshape(-1)
 
     def _refresh(self) -> None:
         """Re-read the state from Exudyn after it was changed outside :meth:`step`."""

@@ -119,7 +119,7 @@ class QuadrupedPlant(BlockSlave):
                 self.log(f"t = {current_time:.6f} s: state kick q += {list(v['kick_q'])}, "
                          f"dq += {list(v['kick_dq'])}")
             core.set_torques(v["T"])
-            core.set_wrench((*v["F_ext"], *v["M_ext"]))
+            core.set_wrench(v["F_ext"], v["M_ext"])
             core.step(step_size)
         except Exception as exc:
             return self.fail(f"t = {current_time:.6f} s, step {step_size!r} s: {exc}")
@@ -144,9 +144,5 @@ class QuadrupedPlant(BlockSlave):
             self._core.set_state(state["core"])
 
     def _publish(self) -> None:
-        core, v = self._core, self.values
-        v["q"][:] = core.q
-        v["dq"][:] = core.dq
-        v["contact"][:] = core.contact
-        v["grf"][:] = core.grf.reshape(-1)
-        v["p_foot"][:] = core.p_foot.reshape(-1)
+        v = self.values
+        self._core.write_outputs(v["q"], v["dq"], v["contact"], v["grf"], v["p_foot"])
