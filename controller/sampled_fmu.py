@@ -28,35 +28,48 @@ OUTPUT_DEPENDENCIES: dict[str, list[str]] = {}
 #: fmi2GetFMUstate/fmi2SetFMUstate: a deep copy of the core and of every variable (in memory)
 CAN_GET_AND_SET_STATE = True
 
+#: the quadruped's controller contract (SPEC §4)
 CONTRACT_BLOCKS = (
     Block("q", N_Q, "input", description="plant generalized coordinates (thesis §2.5 layout)"),
     Block("dq", N_Q, "input", description="plant generalized velocities (thesis §2.5 layout)"),
     Block("contact", N_LEGS, "input", kind="Boolean",
           description="foot contact flags FL, FR, RL, RR"),
-    Block("vx_des", None, "input", description="desired forward velocity of the CoM, heading "
-          "frame (world rotated by the yaw)", unit="m/s"),
-    Block("vy_des", None, "input", description="desired sideways velocity of the CoM, heading "
-          "frame", unit="m/s"),
-    Block("yaw_des", None, "input", description="desired yaw angle, world frame", unit="rad"),
     Block("T", N_JOINTS, "output", description="joint torques, held between samples",
           unit="N.m"),
+)
+#: the quadruped's command inputs with their start values, in the order the core expects them
+COMMANDS = (
+    (Block("vx_des", None, "input", description="desired forward velocity of the CoM, heading "
+           "frame (world rotated by the yaw)", unit="m/s"), 0.0),
+    (Block("vy_des", None, "input", description="desired sideways velocity of the CoM, "
+           "heading frame", unit="m/s"), 0.0),
+    (Block("yaw_des", None, "input", description="desired yaw angle, world frame", unit="rad"),
+     0.0),
 )
 
 
 class SampledController(BlockSlave):
     """Base of the controller FMU classes; subclasses set the class attributes below."""
 
-    #: (relative path in resources, repository fallback, schema class, loader)
+    #: (relative path in resources, repository fallback, schema class)
     PARAMETERS: tuple = ()
-    #: extra output blocks (diagnostics) and how to read them from the core: name -> callable
+    #: contract blocks (inputs q, dq, contact; output T) and the number of torques
+    CONTRACT: tuple[Block, ...] = CONTRACT_BLOCKS
+    N_TORQUES: int = N_JOINTS
+    #: command input blocks with start values, in the order of the core's ``command`` argument
+    COMMANDS: tuple[tuple[Block, float], ...] = COMMANDS
+    #: extra output blocks (diagnostics) and how to read them from the core
     DIAGNOSTICS: tuple[tuple[Block, object], ...] = ()
 
     def __init__(self, **kwargs) -> None:
         super().__init__(**kwargs)
         rel, fallback, schema = self.PARAMETERS
         self.add_parameter_file(self.shipped_file(rel, fallback), schema)
-        for block in CONTRACT_BLOCKS:
+        for block in self.CONTRACT:
             self.add_block(block, 0.0)
+        for block, start in self.COMMANDS:
+            self.add_block(block, start)
+        self._commands = tuple(self.values[b.name] for b, _ in self.COMMANDS)
         for block, _ in self.DIAGNOSTICS:
             self.add_block(block, 0)
         self._core = None
@@ -128,14 +141,13 @@ class SampledController(BlockSlave):
         if self._n % self._every == 0:
             v = self.values
             try:
-                torques = self._core.step(
-                    current_time, v["q"], v["dq"], v["contact"],
-                    (v["vx_des"].item(), v["vy_des"].item(), v["yaw_des"].item()))
+                torques = self._core.step(current_time, v["q"], v["dq"], v["contact"],
+                                          tuple(c.item() for c in self._commands))
             except Exception as exc:
                 return self.fail(f"controller core failed at t = {current_time:.6f} s: "
                                  f"{type(exc).__name__}: {exc}")
             torques = np.asarray(torques, dtype=float)
-            if torques.shape != (N_JOINTS,) or not math.isfinite(torques.sum()):
+            if torques.shape != (self.N_TORQUES,) or not math.isfinite(torques.sum()):
                 return self.fail(f"controller core returned non-finite or malformed torques at "
                                  f"t = {current_time:.6f} s: {torques.tolist()}")
             v["T"][:] = torques

@@ -1,4 +1,12 @@
-"""Checking an FMU against the unit contract of SPEC §4 (``params.contract``)."""
+"""Checking an FMU against the unit contract of SPEC §4 (``params.contract``).
+
+A role unit may instead meet one of :data:`ALTERNATIVE_CONTRACTS`, the contracts of other
+plants and their controllers (the planar single leg of ``params.contract_leg2d``). Their names
+are a subset of SPEC §4's with shorter vectors, so that the master's checks by role (contract
+inputs driven, :data:`CONTRACTS`) hold for them unchanged; a unit meets an alternative only
+with exactly its vector lengths (a 2D unit has no ``q[6]``), so no unit meets two contracts
+and a quadruped unit is always judged by SPEC §4.
+"""
 
 from __future__ import annotations
 
@@ -7,6 +15,7 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
+from params import contract_leg2d
 from params.contract import CONTROLLER_CONTRACT, PLANT_CONTRACT
 
 if TYPE_CHECKING:
@@ -16,6 +25,12 @@ if TYPE_CHECKING:
 CONTRACTS: dict[str, tuple[tuple[str, str, str], ...]] = {
     "plant": PLANT_CONTRACT,
     "controller": CONTROLLER_CONTRACT,
+}
+
+#: name -> role -> variables of the contracts a role unit may meet instead of SPEC §4's
+ALTERNATIVE_CONTRACTS: dict[str, dict[str, tuple[tuple[str, str, str], ...]]] = {
+    "leg2d": {"plant": contract_leg2d.PLANT_CONTRACT,
+              "controller": contract_leg2d.CONTROLLER_CONTRACT},
 }
 
 _INDEXED = re.compile(r"^(.*)\[(\d+)\]$")
@@ -55,6 +70,8 @@ class ContractReport:
     wrong: list[str]  # "contact[1]: Real input, expected Boolean input"
     offered_inputs: list[str]
     offered_outputs: list[str]
+    contract: str = "SPEC §4"  # or the name of an alternative contract
+    matched: int = 0  # contract variables present with the right type and causality
 
     @property
     def ok(self) -> bool:
@@ -62,7 +79,7 @@ class ContractReport:
 
     def message(self, unit: str, fmu: str) -> str:
         """One message listing what is missing and what the FMU offers."""
-        parts = [f"unit '{unit}' ({fmu}) does not meet the {self.role} contract (SPEC §4)"]
+        parts = [f"unit '{unit}' ({fmu}) does not meet the {self.role} contract ({self.contract})"]
         if self.missing:
             parts.append(f"missing: {_group_by_kind(self.missing)}")
         if self.wrong:
@@ -82,10 +99,30 @@ def _group_by_kind(entries: list[str]) -> str:
 
 
 def check_contract(md: ModelDescription, role: str) -> ContractReport:
-    """Compare a model description with the contract of ``role`` (``plant``/``controller``)."""
+    """Compare a model description with the contract of ``role`` (``plant``/``controller``).
+
+    The report is that of SPEC §4 unless the FMU has exactly the vector lengths of an
+    alternative contract and meets it, or fails it with fewer problems while sharing variables
+    with it (then the message names what the 2D unit lacks, not the whole quadruped contract).
+    """
+    report = _check(md, role, CONTRACTS[role], "SPEC §4")
+    if report.ok:
+        return report
+    for name, contracts in ALTERNATIVE_CONTRACTS.items():
+        if _beyond_length(md, contracts[role]):
+            continue
+        alt = _check(md, role, contracts[role], name)
+        if alt.ok or (alt.matched and len(alt.missing) + len(alt.wrong)
+                      < len(report.missing) + len(report.wrong)):
+            return alt
+    return report
+
+
+def _check(md: ModelDescription, role: str, contract: tuple[tuple[str, str, str], ...],
+           label: str) -> ContractReport:
     variables = {v.name: v for v in md.modelVariables}
     missing, wrong = [], []
-    for name, kind, causality in CONTRACTS[role]:
+    for name, kind, causality in contract:
         v = variables.get(name)
         if v is None:
             missing.append(f"{name} ({kind} {causality})")
@@ -95,7 +132,19 @@ def check_contract(md: ModelDescription, role: str) -> ContractReport:
         role=role, missing=missing, wrong=wrong,
         offered_inputs=[v.name for v in md.modelVariables if v.causality == "input"],
         offered_outputs=[v.name for v in md.modelVariables if v.causality == "output"],
+        contract=label, matched=len(contract) - len(missing) - len(wrong),
     )
+
+
+def _beyond_length(md: ModelDescription, contract: tuple[tuple[str, str, str], ...]) -> bool:
+    """Whether the FMU has an element past the end of a vector of ``contract`` (``q[6]``)."""
+    length: dict[str, int] = {}
+    for var, _, _ in contract:
+        m = _INDEXED.match(var)
+        if m:
+            length[m.group(1)] = max(length.get(m.group(1), 0), int(m.group(2)))
+    names = {v.name for v in md.modelVariables}
+    return any(f"{base}[{n + 1}]" in names for base, n in length.items())
 
 
 def roles_met(md: ModelDescription) -> list[str]:

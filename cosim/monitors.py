@@ -6,8 +6,9 @@ with its live output buffers; an event dict with ``"stop": True`` ends the run c
 Metrics are functions registered by name with :func:`register_metric`; a scenario lists the
 ones it wants (``metrics = ["basic", ...]``) and ``summary.json`` gets
 ``metrics[name] = fn(run, options)``. :mod:`cosim.monitors` ships ``basic``; scenario metrics
-(stride peaks, recovery times, targets met) register themselves in ``cosim.scenario_metrics``,
-which :func:`compute_metrics` imports when it exists.
+(stride peaks, recovery times, targets met) register themselves in ``cosim.scenario_metrics``
+and the planar hopper's in ``cosim.hop_metrics``; :func:`compute_metrics` imports them when
+they exist.
 """
 
 from __future__ import annotations
@@ -97,7 +98,7 @@ def register_metric(name: str) -> Callable[[MetricFn], MetricFn]:
 
 
 #: modules that register further metrics when imported (if they exist)
-METRIC_MODULES = ("cosim.scenario_metrics",)
+METRIC_MODULES = ("cosim.scenario_metrics", "cosim.hop_metrics")
 
 
 def _load_metric_modules() -> None:
@@ -133,7 +134,7 @@ def compute_metrics(run: RunData, names: list[str],
 @register_metric("basic")
 def basic_metrics(run: RunData, options: Mapping[str, Any]) -> dict[str, Any]:
     """Body height, attitude and drift over the run (after ``settle_time``, default 1 s)."""
-    if not run.has("q[3]"):
+    if not run.has("q[6]"):  # not the quadruped's layout (a 2D leg has q[1..5])
         return {}
     r = run.results
     t = r["time"]

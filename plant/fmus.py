@@ -5,4 +5,5 @@ Read by :mod:`cosim.build`.
 
 FMU_SCRIPTS: dict[str, str] = {
     "plant": "quadruped_plant_fmu.py",
+    "leg2d": "leg2d_fmu.py",
 }

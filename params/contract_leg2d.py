@@ -1,0 +1,56 @@
+"""The unit contract of the planar single leg (thesis §2.5.1, issue 8), named once.
+
+The 2D leg plant (:mod:`plant.leg2d`) and the hopper controller (:mod:`controller.hopper`) both
+import this module; like :mod:`params.contract` it has no dependencies, so an FMU can ship it.
+
+The model lives in the world x-z plane (x forward, z up, ground z = 0; y points left, so a
+positive rotation about y turns x towards -z). ``q`` in R^5:
+
+* ``q[0]`` x      body CoG, world frame (m)
+* ``q[1]`` z      body CoG height above the ground (m)
+* ``q[2]`` pitch  body rotation about the world y axis (rad), positive nose down as the
+  quadruped's pitch; identically 0 when the plant's pitch joint is locked
+  (``body.pitch_joint = false`` in ``params/leg2d.toml``)
+* ``q[3]`` hip    hip flexion (the quadruped's HFE, rad): positive swings the foot backwards
+* ``q[4]`` knee   knee flexion (the quadruped's KFE, rad): positive flexes, the knee points
+  forwards
+
+With all angles 0 the leg hangs straight down. ``dq`` has the same layout; torques
+``T = (T_hip, T_knee)`` (N m) act on the thigh (hip) and on the shank (knee), the reactions on
+the parent link. ``contact[1]`` is true while the foot touches the ground (eq. 2.6).
+
+The names are those of SPEC §4 with shorter vectors (``q[1..5]`` instead of ``q[1..18]``), a
+subset of the quadruped contract. :mod:`cosim.contract` tells the two apart by vector length:
+a 2D unit has no ``q[6]``, a quadruped unit has.
+"""
+
+from __future__ import annotations
+
+from params.contract import vector_names
+
+COORDINATE_NAMES: tuple[str, ...] = ("x", "z", "pitch", "hip", "knee")
+X, Z, PITCH, HIP, KNEE = range(len(COORDINATE_NAMES))
+JOINTS: tuple[str, ...] = ("hip", "knee")
+N_Q = len(COORDINATE_NAMES)
+N_JOINTS = len(JOINTS)
+N_FEET = 1
+#: index into q of each joint, order of T
+JOINT_INDEX: tuple[int, ...] = (HIP, KNEE)
+
+Q_NAMES = vector_names("q", N_Q)
+DQ_NAMES = vector_names("dq", N_Q)
+T_NAMES = vector_names("T", N_JOINTS)
+CONTACT_NAMES = vector_names("contact", N_FEET)
+
+#: what a 2D leg plant must offer: (name, FMI type, causality)
+PLANT_CONTRACT: tuple[tuple[str, str, str], ...] = (
+    tuple((n, "Real", "input") for n in T_NAMES)
+    + tuple((n, "Real", "output") for n in Q_NAMES + DQ_NAMES)
+    + tuple((n, "Boolean", "output") for n in CONTACT_NAMES)
+)
+#: what a 2D leg controller must offer
+CONTROLLER_CONTRACT: tuple[tuple[str, str, str], ...] = (
+    tuple((n, "Real", "input") for n in Q_NAMES + DQ_NAMES)
+    + tuple((n, "Boolean", "input") for n in CONTACT_NAMES)
+    + tuple((n, "Real", "output") for n in T_NAMES)
+)

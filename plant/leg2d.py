@@ -1,0 +1,357 @@
+"""The planar single-leg plant core (thesis §2.5.1): an Exudyn kinematic tree with one soft foot.
+
+:class:`Leg2DPlant` builds the model from :class:`plant.leg2d_params.Leg2DParams` and advances
+it by exact communication steps; :mod:`plant.leg2d_fmu` wraps it as an FMU. It is built and
+stepped exactly like :class:`plant.model.QuadrupedPlant`:
+
+* an Exudyn ``ObjectKinematicTree``: prismatic x, prismatic z, (revolute y: the optional pitch
+  joint at the body CoG), then the hip (revolute y, ``hip.length`` below the body CoG) and the
+  knee (revolute y, ``thigh.length`` further down). The hip link has no joint in 2D and is
+  lumped into the body. Joint torques, joint damping and the foot contact (eqs. 2.3, 2.5, 2.6,
+  :mod:`plant.leg2d_contact`) enter through ``forceUserFunction`` at every integrator stage;
+* explicit RK4 (``MainSolverExplicit``, ``RK44``) with a fixed inner step, ``SolveSteps`` to the
+  grid time ``t0 + n h``, the time reset to the grid value after every step;
+* the touchdown point is stored in Exudyn's pre-step hook when a communication step has several
+  inner steps, else after the step.
+
+Coordinates and velocities are given in the contract layout of :mod:`params.contract_leg2d`
+``(x, z, pitch, hip, knee)``; without the pitch joint the pitch is 0.
+
+The model has contact at its foot only: a state with the hip joint below the ground is outside
+the model, and :meth:`Leg2DPlant.step` raises :class:`BodyOnGroundError` there.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from params.contract_leg2d import N_JOINTS, N_Q, PITCH, Z
+from plant import contact as kc
+from plant import leg2d_contact as k2
+from plant.leg2d_params import Leg2DParams
+from plant.model import (
+    MAX_ABS_POSITION,
+    MAX_ABS_VELOCITY,
+    STEP_MULTIPLE_RTOL,
+    PlantDivergedError,
+    PlantError,
+)
+
+
+class BodyOnGroundError(PlantDivergedError):
+    """The hip joint went below the ground: the model (foot contact only) no longer applies."""
+
+
+@dataclass
+class Leg2DState:
+    """Everything needed to continue a run bit for bit (for FMU get/set state)."""
+
+    t0: float
+    step_index: int
+    h: float
+    qt: np.ndarray
+    qt_t: np.ndarray
+    anchor: np.ndarray
+    anchored: np.ndarray
+    prev_foot: np.ndarray
+    torques: np.ndarray
+
+
+class Leg2DPlant:
+    """Exudyn planar leg with thesis contact, stepped at a fixed communication step.
+
+    Parameters
+    ----------
+    params : Leg2DParams
+        Plant parameters (``plant.leg2d_params.load_leg2d()``).
+    sensors : bool
+        Add Exudyn sensors at the foot so that :meth:`exudyn_foot` can cross-check the kernel's
+        kinematics with Exudyn's own (off by default).
+    """
+
+    def __init__(self, params: Leg2DParams, sensors: bool = False) -> None:
+        self.params = params
+        self._sensors = sensors
+        self._pitch_col = 2 if params.body.pitch_joint else -1
+        #: contract index of every tree coordinate
+        self._tree_to_q = np.array([i for i in range(N_Q) if i != PITCH or self._pitch_col >= 0])
+        self._n_tree = len(self._tree_to_q)
+        self._geom = np.array([params.hip.length, params.thigh.length, params.shank.length])
+        c = params.contact
+        self._contact = np.array([c.k_z, c.d_z, c.k_xy, c.d_xy])
+        self._torques = np.zeros(N_JOINTS)
+        self._anchor = np.zeros(1)
+        self._anchored = np.zeros(1, dtype=np.bool_)
+        self._prev_foot = np.zeros(2)
+        # scratch and outputs of the kernel
+        self._jac = np.zeros((2, self._n_tree))
+        self._gen = np.zeros(self._n_tree)
+        self._pos = np.zeros(2)
+        self._vel = np.zeros(2)
+        self._grf = np.zeros(2)
+        self.reset()
+
+    # ------------------------------------------------------------------ set-up
+    def reset(self, q0=None, dq0=None, t0: float = 0.0) -> None:
+        """Build the Exudyn model at state (q0, dq0) and time t0 (s).
+
+        Parameters
+        ----------
+        q0, dq0 : array_like, shape (5,), optional
+            Contract layout; default ``params.initial``. Without the pitch joint the pitch
+            entries must be 0.
+        """
+        import exudyn as exu
+
+        q0 = np.array(self.params.initial.q if q0 is None else q0, dtype=float)
+        dq0 = np.array(self.params.initial.dq if dq0 is None else dq0, dtype=float)
+        if q0.shape != (N_Q,) or dq0.shape != (N_Q,):
+            raise PlantError(f"q0 and dq0 must have shape ({N_Q},), got {q0.shape}, {dq0.shape}")
+        if self._pitch_col < 0 and (q0[PITCH] != 0.0 or dq0[PITCH] != 0.0):
+            raise PlantError(f"pitch = {q0[PITCH]} rad, pitch rate = {dq0[PITCH]} rad/s: the "
+                             "body has no pitch joint (body.pitch_joint = false); expected 0")
+        self._t0, self._n, self._h = float(t0), 0, 0.0
+        self._failed: str | None = None
+        self._torques[:] = 0.0
+        self._anchored[:] = False
+        self._anchor[:] = 0.0
+
+        self._SC = exu.SystemContainer()
+        self._mbs = mbs = self._SC.AddSystem()
+        self._tree = mbs.CreateKinematicTree(
+            listOfTreeLinks=self._tree_links(),
+            referenceCoordinates=np.zeros(self._n_tree),
+            initialCoordinates=q0[self._tree_to_q],
+            initialCoordinates_t=dq0[self._tree_to_q],
+            gravity=[0.0, 0.0, -self.params.environment.gravity],
+            show=False,
+        )
+        # CreateKinematicTree (Exudyn 1.13.6) drops forceUserFunction; set it on the object
+        mbs.SetObjectParameter(self._tree, "forceUserFunction", self._force_user_function)
+        self._hooked = False
+        self._n_inner: dict[float, int] = {}
+        self._foot_sensors = [
+            mbs.AddSensor(exu.itemInterface.SensorKinematicTree(
+                objectNumber=self._tree, linkNumber=self._n_tree - 1,
+                localPosition=[0.0, 0.0, -self.params.shank.length],
+                storeInternal=False, writeToFile=False, outputVariableType=ovt))
+            for ovt in (exu.OutputVariableType.Position, exu.OutputVariableType.Velocity)
+        ] if self._sensors else []
+        mbs.Assemble()
+
+        ss = self._settings = exu.SimulationSettings()
+        h_in = self.params.integrator.inner_step
+        ss.timeIntegration.numberOfSteps = 1
+        ss.timeIntegration.startTime = self._t0
+        ss.timeIntegration.endTime = self._t0 + h_in
+        ss.timeIntegration.verboseMode = 0
+        ss.timeIntegration.solverType = exu.DynamicSolverType.RK44
+        ss.timeIntegration.explicit.computeEndOfStepAccelerations = False
+        ss.solution.file.write = False
+        ss.solution.sensors.writePeriod = 1e30
+        ss.linearSolver.solverType = exu.LinearSolverType.EigenDense
+        self._solver = exu.MainSolverExplicit()
+        mbs.systemData.SetTime(self._t0)
+        self._solver.InitializeSolver(mbs, ss)
+        self._refresh()
+        self._prev_foot[:] = self._pos
+        self._latch()
+
+    def _tree_links(self) -> list:
+        import exudyn as exu
+        from exudyn.rigidBodyUtilities import HTtranslate, RigidBodyInertia, TreeLink
+
+        p = self.params
+        jt = exu.JointType
+
+        def inertia(mass: float, diag, com_z: float) -> RigidBodyInertia:
+            return RigidBodyInertia(mass=mass, inertiaTensor=np.diag(diag),
+                                    com=[0.0, 0.0, -com_z], inertiaTensorAtCOM=True)
+
+        none = inertia(0.0, (0.0, 0.0, 0.0), 0.0)
+        body = inertia(p.body.mass, p.body.inertia, 0.0) + inertia(p.hip.mass, p.hip.inertia,
+                                                                   p.hip.com)
+        base = [jt.PrismaticX, jt.PrismaticZ] + ([jt.RevoluteY] if self._pitch_col >= 0 else [])
+        links = [TreeLink(linkInertia=body if i == len(base) - 1 else none, jointType=t,
+                          parent=i - 1, graphicsDataList=[]) for i, t in enumerate(base)]
+        for link, offset in ((p.thigh, p.hip.length), (p.shank, p.thigh.length)):
+            links.append(TreeLink(linkInertia=inertia(link.mass, link.inertia, link.com),
+                                  jointType=jt.RevoluteY, jointHT=HTtranslate([0.0, 0.0, -offset]),
+                                  parent=len(links) - 1, graphicsDataList=[]))
+        return links
+
+    # ------------------------------------------------------------------ Exudyn hooks
+    def _force_user_function(self, mbs, t, itemNumber, q, q_t):
+        k2.generalized_forces(
+            np.asarray(q), np.asarray(q_t), self._geom, self._pitch_col, self._contact,
+            self._anchor, self._anchored, self._torques, self.params.joint.damping, self._jac,
+            self._gen, self._pos, self._vel, self._grf,
+        )
+        return self._gen
+
+    def _pre_step(self, mbs, t) -> bool:
+        """Store/release the touchdown point from the accepted state at the start of a step."""
+        pos = np.empty(2)
+        k2.foot_jacobian(np.asarray(mbs.systemData.GetODE2Coordinates()), self._geom,
+                         self._pitch_col, pos, np.empty((2, self._n_tree)))
+        k2.latch_anchor(pos, self._prev_foot, self._anchor, self._anchored)
+        return True
+
+    def _refresh(self) -> None:
+        """Re-read the state from Exudyn and recompute the kernel outputs at it."""
+        self._qt = np.array(self._mbs.systemData.GetODE2Coordinates())
+        self._qt_t = np.array(self._mbs.systemData.GetODE2Coordinates_t())
+        self._force_user_function(None, 0.0, 0, self._qt, self._qt_t)
+
+    def _latch(self) -> None:
+        """Store the touchdown point if the foot is down; recompute the forces if it changed."""
+        if k2.latch_anchor(self._pos, self._prev_foot, self._anchor, self._anchored):
+            self._force_user_function(None, 0.0, 0, self._qt, self._qt_t)
+
+    # ------------------------------------------------------------------ stepping
+    @property
+    def time(self) -> float:
+        """Current simulation time on the grid t0 + n h (s)."""
+        return self._t0 + self._n * self._h
+
+    def set_torques(self, torques) -> None:
+        """Hip and knee torques T (N m), shape (2,), held constant over the next step."""
+        t = np.asarray(torques, dtype=float)
+        if t.shape != (N_JOINTS,):
+            raise PlantError(f"torques must have shape ({N_JOINTS},), got {t.shape}")
+        self._torques[:] = t
+
+    def inner_steps_per(self, h: float) -> int:
+        """Number of inner steps in a communication step h; raises PlantError if not integer."""
+        h_in = self.params.integrator.inner_step
+        if not (math.isfinite(h) and h > 0.0):
+            raise PlantError(f"communication step h = {h!r} s: expected a finite number > 0")
+        n = round(h / h_in)
+        if n < 1 or abs(n * h_in - h) > STEP_MULTIPLE_RTOL * h:
+            raise PlantError(
+                f"communication step h = {h!r} s is not an integer multiple of the plant's "
+                f"inner step {h_in!r} s (integrator.inner_step)"
+            )
+        return n
+
+    def step(self, h: float) -> None:
+        """Advance by exactly one communication step h (s) to the grid time t0 + (n+1) h.
+
+        Raises
+        ------
+        PlantError
+            If ``h`` is not an integer multiple of the inner step or the plant has failed.
+        PlantDivergedError
+            If the state becomes non-finite or leaves physical bounds.
+        BodyOnGroundError
+            If the hip joint went below the ground.
+        """
+        if self._failed is not None:
+            raise PlantError(f"plant failed earlier ({self._failed}); reset it before stepping")
+        n_inner = self._n_inner.get(h)
+        if n_inner is None:
+            n_inner = self._n_inner[h] = self.inner_steps_per(h)
+        if (n_inner > 1) != self._hooked:
+            self._hooked = n_inner > 1
+            self._mbs.SetPreStepUserFunction(self._pre_step if self._hooked else 0)
+        if self._n == 0:
+            self._h = h
+        elif h != self._h:  # a changed step restarts the grid at the current time
+            self._t0, self._n, self._h = self.time, 0, h
+        t_next = self._t0 + (self._n + 1) * h
+        self._solver.it.endTime = t_next
+        try:
+            self._solver.SolveSteps(self._mbs, self._settings)
+        except Exception as exc:  # Exudyn raises on solver failures
+            self._failed = f"Exudyn solver failed at t = {self.time:.6f} s: {exc}"
+            raise PlantDivergedError(self._failed) from exc
+        self._n += 1
+        self._mbs.systemData.SetTime(t_next)
+        self._solver.it.currentTime = t_next
+        self._refresh()
+        if not kc.state_is_sane(self._qt, self._qt_t, MAX_ABS_POSITION, MAX_ABS_VELOCITY):
+            self._failed = (f"state diverged at t = {t_next:.6f} s (non-finite or beyond "
+                            f"{MAX_ABS_POSITION} m / {MAX_ABS_VELOCITY} m/s): q = {self.q}")
+            raise PlantDivergedError(self._failed)
+        q = self.q
+        z_hip = q[Z] - self.params.hip.length * math.cos(q[PITCH])
+        if z_hip < 0.0:
+            self._failed = (f"the hip joint is below the ground at t = {t_next:.6f} s "
+                            f"(z = {z_hip:.4f} m): the model has contact at its foot only")
+            raise BodyOnGroundError(self._failed)
+        self._latch()
+
+    # ------------------------------------------------------------------ outputs
+    @property
+    def q(self) -> np.ndarray:
+        """Coordinates (x, z, pitch, hip, knee), shape (5,) (m, rad)."""
+        out = np.zeros(N_Q)
+        out[self._tree_to_q] = self._qt
+        return out
+
+    @property
+    def dq(self) -> np.ndarray:
+        """Velocities, layout of :attr:`q`, shape (5,) (m/s, rad/s)."""
+        out = np.zeros(N_Q)
+        out[self._tree_to_q] = self._qt_t
+        return out
+
+    @property
+    def contact(self) -> np.ndarray:
+        """Contact flag (eq. 2.6: foot height z <= 0), shape (1,)."""
+        return self._pos[1:2] <= 0.0
+
+    @property
+    def grf(self) -> np.ndarray:
+        """Ground reaction force on the foot, world (f_x, f_z), shape (2,) (N)."""
+        return self._grf.copy()
+
+    @property
+    def p_foot(self) -> np.ndarray:
+        """Foot position, world (x, z), shape (2,) (m)."""
+        return self._pos.copy()
+
+    @property
+    def v_foot(self) -> np.ndarray:
+        """Foot velocity, world (x, z), shape (2,) (m/s)."""
+        return self._vel.copy()
+
+    @property
+    def anchor(self) -> float:
+        """Stored touchdown point x0, world frame (m); NaN while the foot is in the air."""
+        return float(self._anchor[0]) if self._anchored[0] else math.nan
+
+    def exudyn_foot(self) -> tuple[np.ndarray, np.ndarray]:
+        """Foot position and velocity, world (x, z), from Exudyn's own kinematics.
+
+        An independent check of :mod:`plant.leg2d_contact`; needs ``sensors=True``.
+        """
+        if not self._sensors:
+            raise PlantError("construct Leg2DPlant(..., sensors=True) to use exudyn_foot()")
+        pos, vel = (np.asarray(self._mbs.GetSensorValues(s)) for s in self._foot_sensors)
+        return pos[[0, 2]], vel[[0, 2]]
+
+    # ------------------------------------------------------------------ state
+    def get_state(self) -> Leg2DState:
+        """A deep copy of the whole plant state."""
+        return Leg2DState(t0=self._t0, step_index=self._n, h=self._h, qt=self._qt.copy(),
+                          qt_t=self._qt_t.copy(), anchor=self._anchor.copy(),
+                          anchored=self._anchored.copy(), prev_foot=self._prev_foot.copy(),
+                          torques=self._torques.copy())
+
+    def set_state(self, s: Leg2DState) -> None:
+        """Restore a state from :meth:`get_state`; the continuation is bit-identical."""
+        self._mbs.systemData.SetODE2Coordinates(s.qt.tolist())
+        self._mbs.systemData.SetODE2Coordinates_t(s.qt_t.tolist())
+        self._t0, self._n, self._h = s.t0, s.step_index, s.h
+        self._anchor[:] = s.anchor
+        self._anchored[:] = s.anchored
+        self._prev_foot[:] = s.prev_foot
+        self._torques[:] = s.torques
+        self._failed = None
+        self._mbs.systemData.SetTime(self.time)
+        self._solver.it.currentTime = self.time
+        self._refresh()

@@ -1,0 +1,135 @@
+"""The hopper controller core without FMI: parameters, its laws and their signs, the virtual
+model control, and checks of its inputs."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import params
+from controller.hopper import (
+    COMPRESSION,
+    FLIGHT,
+    THRUST,
+    Hopper,
+    attitude_torque,
+    thrust_force,
+    vmc_torques,
+)
+from controller.hopper_params import load_hopper
+from params import ParameterError
+from params.contract_leg2d import HIP, KNEE, N_Q, Z
+from plant.leg2d_params import load_leg2d
+
+HOP = load_hopper()
+LEG = load_leg2d()
+Q0 = np.array(LEG.initial.q)
+
+
+def test_robot_copy_agrees_with_the_plant_parameters():
+    rb, leg = HOP.robot, LEG
+    assert rb.body_mass == leg.body.mass
+    for link in ("hip", "thigh", "shank"):
+        for field in ("mass", "length", "com"):
+            assert getattr(rb, f"{link}_{field}") == getattr(getattr(leg, link), field)
+    assert rb.gravity == leg.environment.gravity
+    assert rb.total_mass == pytest.approx(leg.total_mass)
+
+
+def test_cross_checks_reject_inconsistent_files():
+    with pytest.raises(ParameterError, match=r"swing\.torque_limit"):
+        params.replace(HOP, {"swing.torque_limit": 100.0})
+    with pytest.raises(ParameterError, match=r"swing\.clearance"):
+        params.replace(HOP, {"swing.clearance": 0.5})
+    with pytest.raises(ParameterError, match=r"hop\.apex_gain"):
+        params.replace(HOP, {"hop.apex_gain": 1.5})
+
+
+def test_attitude_torque_is_eq_3_3_and_corrects_the_pitch():
+    # eq. 3.3 with the desired pitch 0: tau_y = k (0 - pitch) - d dpitch, on the body
+    assert attitude_torque(0.1, 0.5, 20.0, 2.0) == pytest.approx(-20.0 * 0.1 - 2.0 * 0.5)
+    assert attitude_torque(-0.2, 0.0, 20.0, 2.0) > 0.0  # nose up (pitch < 0): push it down
+
+
+def test_thrust_adds_the_missing_energy_over_the_stroke_bounded():
+    assert thrust_force(3.0, 0.06, 200.0) == pytest.approx(50.0)
+    assert thrust_force(-3.0, 0.06, 200.0) == pytest.approx(-50.0)  # braking a too-high hop
+    assert thrust_force(30.0, 0.06, 200.0) == 200.0
+    assert thrust_force(3.0, 0.0, 200.0) == 0.0  # no stroke, no thrust
+
+
+def test_vmc_torques_do_the_work_of_the_leg_force_on_the_foot():
+    """T = -J^T R^T F (3.7): over a small joint motion the torques do the work -F . dp_foot,
+    the foot moving relative to the body and F the force the leg exerts on the body."""
+    ctl = Hopper(HOP)
+    q = Q0.copy()
+    q[2] = 0.15  # a pitched body: the body-frame mapping matters
+    force = (-40.0, 120.0)
+    tau = vmc_torques(ctl.kinematics(q, np.zeros(N_Q)), *force)
+    eps = 1e-6
+    for j, idx in enumerate((HIP, KNEE)):
+        feet = []
+        for sign in (1.0, -1.0):  # central differences of the foot position
+            qs = q.copy()
+            qs[idx] += sign * eps
+            feet.append(ctl.kinematics(qs, np.zeros(N_Q)).foot)
+        dp = ((feet[0][0] - feet[1][0]) / (2 * eps), (feet[0][1] - feet[1][1]) / (2 * eps))
+        assert tau[j] == pytest.approx(-(force[0] * dp[0] + force[1] * dp[1]), rel=1e-8)
+
+
+def test_flight_places_the_foot_by_eq_3_1_below_the_com():
+    """The swing PD drives the foot towards x_f of eq. 3.1 (through IK) at the touchdown
+    height below the CoM; at the target the PD torque is (almost) zero."""
+    ctl = Hopper(HOP)
+    q = Q0.copy()
+    q[Z] = 0.6
+    dq = np.zeros(N_Q)
+    dq[0], dq[1] = 0.4, -0.5  # moving forward, falling: past the apex
+    ctl.reset(0.0, q, dq)
+    x_f = 0.5 * 0.4 * HOP.stance.t_initial + HOP.gains.k_foot * (0.4 - 0.3)  # eq. 3.1
+    for _ in range(50):  # fixed-point: the CoM moves with the leg
+        k = ctl.kinematics(q, dq)
+        tau = ctl.step(0.0, q, dq, [False], (0.3, 0.45))
+        foot_target = (k.com[0] + x_f, k.com[1] - HOP.placement.touchdown_height)
+        q[HIP] += tau[0] / HOP.swing.kp[0]
+        q[KNEE] += tau[1] / HOP.swing.kp[1]
+    k = ctl.kinematics(q, dq)
+    np.testing.assert_allclose(k.foot, foot_target, atol=1e-6)
+    assert ctl.phase == FLIGHT
+
+
+def test_input_checks():
+    ctl = Hopper(HOP)
+    with pytest.raises(RuntimeError, match="before reset"):
+        ctl.step(0.0, Q0, np.zeros(N_Q), [True], (0.0, 0.45))
+    ctl.reset(1.0, Q0, np.zeros(N_Q))
+    with pytest.raises(RuntimeError, match="time must not decrease"):
+        ctl.step(0.5, Q0, np.zeros(N_Q), [True], (0.0, 0.45))
+    with pytest.raises(ValueError, match="q: expected 5 values"):
+        ctl.step(1.0, np.zeros(18), np.zeros(N_Q), [True], (0.0, 0.45))
+    with pytest.raises(ValueError, match="command: expected 2 values"):
+        ctl.step(1.0, Q0, np.zeros(N_Q), [True], (0.0, 0.0, 0.0))
+
+
+def test_phases_follow_touchdown_bottom_and_lift_off():
+    """A scripted stance: contact starts compression, the CoM turning upwards starts the
+    thrust (with a positive thrust when energy is missing), the leg back at |r0| lifts off."""
+    ctl = Hopper(HOP)
+    q = Q0.copy()
+    ctl.reset(0.0, q, np.zeros(N_Q))
+    t = HOP.guards.min_flight
+    down = np.zeros(N_Q)
+    down[1] = -0.5
+    ctl.step(t, q, down, [True], (0.0, 0.45))
+    assert ctl.phase == COMPRESSION
+    q_low = q.copy()
+    q_low[Z] -= 0.03
+    q_low[KNEE] += 0.2
+    q_low[HIP] -= 0.1
+    up = np.zeros(N_Q)
+    up[1] = 0.01
+    ctl.step(t + 0.05, q_low, up, [True], (0.0, 0.45))
+    assert ctl.phase == THRUST and ctl.thrust > 0.0
+    ctl.step(t + 0.1, q, up, [True], (0.0, 0.45))  # the touchdown pose again: |r| = |r0|
+    assert ctl.phase == FLIGHT and ctl.thrust == 0.0
+    assert ctl.stance_time == pytest.approx(0.5 * HOP.stance.t_initial + 0.5 * 0.1)
