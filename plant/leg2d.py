@@ -29,16 +29,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from params.contract_leg2d import N_JOINTS, N_Q, PITCH, Z
-from plant import contact as kc
 from plant import leg2d_contact as k2
 from plant.leg2d_params import Leg2DParams
-from plant.model import (
-    MAX_ABS_POSITION,
-    MAX_ABS_VELOCITY,
-    STEP_MULTIPLE_RTOL,
-    PlantDivergedError,
-    PlantError,
-)
+from plant.tree_plant import PlantDivergedError, PlantError, TreePlant
 
 
 class BodyOnGroundError(PlantDivergedError):
@@ -49,9 +42,7 @@ class BodyOnGroundError(PlantDivergedError):
 class Leg2DState:
     """Everything needed to continue a run bit for bit (for FMU get/set state)."""
 
-    t0: float
-    step_index: int
-    h: float
+    grid: tuple[float, int, float]
     qt: np.ndarray
     qt_t: np.ndarray
     anchor: np.ndarray
@@ -60,7 +51,7 @@ class Leg2DState:
     torques: np.ndarray
 
 
-class Leg2DPlant:
+class Leg2DPlant(TreePlant):
     """Exudyn planar leg with thesis contact, stepped at a fixed communication step.
 
     Parameters
@@ -74,6 +65,7 @@ class Leg2DPlant:
 
     def __init__(self, params: Leg2DParams, sensors: bool = False) -> None:
         self.params = params
+        self.inner_step = params.integrator.inner_step
         self._sensors = sensors
         self._pitch_col = 2 if params.body.pitch_joint else -1
         #: contract index of every tree coordinate
@@ -104,8 +96,6 @@ class Leg2DPlant:
             Contract layout; default ``params.initial``. Without the pitch joint the pitch
             entries must be 0.
         """
-        import exudyn as exu
-
         q0 = np.array(self.params.initial.q if q0 is None else q0, dtype=float)
         dq0 = np.array(self.params.initial.dq if dq0 is None else dq0, dtype=float)
         if q0.shape != (N_Q,) or dq0.shape != (N_Q,):
@@ -113,52 +103,26 @@ class Leg2DPlant:
         if self._pitch_col < 0 and (q0[PITCH] != 0.0 or dq0[PITCH] != 0.0):
             raise PlantError(f"pitch = {q0[PITCH]} rad, pitch rate = {dq0[PITCH]} rad/s: the "
                              "body has no pitch joint (body.pitch_joint = false); expected 0")
-        self._t0, self._n, self._h = float(t0), 0, 0.0
-        self._failed: str | None = None
         self._torques[:] = 0.0
         self._anchored[:] = False
         self._anchor[:] = 0.0
+        self._build(self._tree_links(), q0[self._tree_to_q], dq0[self._tree_to_q],
+                    self.params.environment.gravity, t0, self._add_sensors)
+        self._force_user_function(None, 0.0, 0, self._qt, self._qt_t)
+        self._prev_foot[:] = self._pos
+        self._latch()
 
-        self._SC = exu.SystemContainer()
-        self._mbs = mbs = self._SC.AddSystem()
-        self._tree = mbs.CreateKinematicTree(
-            listOfTreeLinks=self._tree_links(),
-            referenceCoordinates=np.zeros(self._n_tree),
-            initialCoordinates=q0[self._tree_to_q],
-            initialCoordinates_t=dq0[self._tree_to_q],
-            gravity=[0.0, 0.0, -self.params.environment.gravity],
-            show=False,
-        )
-        # CreateKinematicTree (Exudyn 1.13.6) drops forceUserFunction; set it on the object
-        mbs.SetObjectParameter(self._tree, "forceUserFunction", self._force_user_function)
-        self._hooked = False
-        self._n_inner: dict[float, int] = {}
+    def _add_sensors(self, mbs, tree) -> None:
+        """Foot position and velocity sensors (``sensors=True``): Exudyn's own kinematics."""
+        import exudyn as exu
+
         self._foot_sensors = [
             mbs.AddSensor(exu.itemInterface.SensorKinematicTree(
-                objectNumber=self._tree, linkNumber=self._n_tree - 1,
+                objectNumber=tree, linkNumber=self._n_tree - 1,
                 localPosition=[0.0, 0.0, -self.params.shank.length],
                 storeInternal=False, writeToFile=False, outputVariableType=ovt))
             for ovt in (exu.OutputVariableType.Position, exu.OutputVariableType.Velocity)
         ] if self._sensors else []
-        mbs.Assemble()
-
-        ss = self._settings = exu.SimulationSettings()
-        h_in = self.params.integrator.inner_step
-        ss.timeIntegration.numberOfSteps = 1
-        ss.timeIntegration.startTime = self._t0
-        ss.timeIntegration.endTime = self._t0 + h_in
-        ss.timeIntegration.verboseMode = 0
-        ss.timeIntegration.solverType = exu.DynamicSolverType.RK44
-        ss.timeIntegration.explicit.computeEndOfStepAccelerations = False
-        ss.solution.file.write = False
-        ss.solution.sensors.writePeriod = 1e30
-        ss.linearSolver.solverType = exu.LinearSolverType.EigenDense
-        self._solver = exu.MainSolverExplicit()
-        mbs.systemData.SetTime(self._t0)
-        self._solver.InitializeSolver(mbs, ss)
-        self._refresh()
-        self._prev_foot[:] = self._pos
-        self._latch()
 
     def _tree_links(self) -> list:
         import exudyn as exu
@@ -200,23 +164,12 @@ class Leg2DPlant:
         k2.latch_anchor(pos, self._prev_foot, self._anchor, self._anchored)
         return True
 
-    def _refresh(self) -> None:
-        """Re-read the state from Exudyn and recompute the kernel outputs at it."""
-        self._qt = np.array(self._mbs.systemData.GetODE2Coordinates())
-        self._qt_t = np.array(self._mbs.systemData.GetODE2Coordinates_t())
-        self._force_user_function(None, 0.0, 0, self._qt, self._qt_t)
-
     def _latch(self) -> None:
         """Store the touchdown point if the foot is down; recompute the forces if it changed."""
         if k2.latch_anchor(self._pos, self._prev_foot, self._anchor, self._anchored):
             self._force_user_function(None, 0.0, 0, self._qt, self._qt_t)
 
     # ------------------------------------------------------------------ stepping
-    @property
-    def time(self) -> float:
-        """Current simulation time on the grid t0 + n h (s)."""
-        return self._t0 + self._n * self._h
-
     def set_torques(self, torques) -> None:
         """Hip and knee torques T (N m), shape (2,), held constant over the next step."""
         t = np.asarray(torques, dtype=float)
@@ -224,65 +177,18 @@ class Leg2DPlant:
             raise PlantError(f"torques must have shape ({N_JOINTS},), got {t.shape}")
         self._torques[:] = t
 
-    def inner_steps_per(self, h: float) -> int:
-        """Number of inner steps in a communication step h; raises PlantError if not integer."""
-        h_in = self.params.integrator.inner_step
-        if not (math.isfinite(h) and h > 0.0):
-            raise PlantError(f"communication step h = {h!r} s: expected a finite number > 0")
-        n = round(h / h_in)
-        if n < 1 or abs(n * h_in - h) > STEP_MULTIPLE_RTOL * h:
-            raise PlantError(
-                f"communication step h = {h!r} s is not an integer multiple of the plant's "
-                f"inner step {h_in!r} s (integrator.inner_step)"
-            )
-        return n
-
-    def step(self, h: float) -> None:
-        """Advance by exactly one communication step h (s) to the grid time t0 + (n+1) h.
-
-        Raises
-        ------
-        PlantError
-            If ``h`` is not an integer multiple of the inner step or the plant has failed.
-        PlantDivergedError
-            If the state becomes non-finite or leaves physical bounds.
-        BodyOnGroundError
-            If the hip joint went below the ground.
-        """
-        if self._failed is not None:
-            raise PlantError(f"plant failed earlier ({self._failed}); reset it before stepping")
-        n_inner = self._n_inner.get(h)
-        if n_inner is None:
-            n_inner = self._n_inner[h] = self.inner_steps_per(h)
-        if (n_inner > 1) != self._hooked:
-            self._hooked = n_inner > 1
-            self._mbs.SetPreStepUserFunction(self._pre_step if self._hooked else 0)
-        if self._n == 0:
-            self._h = h
-        elif h != self._h:  # a changed step restarts the grid at the current time
-            self._t0, self._n, self._h = self.time, 0, h
-        t_next = self._t0 + (self._n + 1) * h
-        self._solver.it.endTime = t_next
-        try:
-            self._solver.SolveSteps(self._mbs, self._settings)
-        except Exception as exc:  # Exudyn raises on solver failures
-            self._failed = f"Exudyn solver failed at t = {self.time:.6f} s: {exc}"
-            raise PlantDivergedError(self._failed) from exc
-        self._n += 1
-        self._mbs.systemData.SetTime(t_next)
-        self._solver.it.currentTime = t_next
-        self._refresh()
-        if not kc.state_is_sane(self._qt, self._qt_t, MAX_ABS_POSITION, MAX_ABS_VELOCITY):
-            self._failed = (f"state diverged at t = {t_next:.6f} s (non-finite or beyond "
-                            f"{MAX_ABS_POSITION} m / {MAX_ABS_VELOCITY} m/s): q = {self.q}")
-            raise PlantDivergedError(self._failed)
+    def _after_step(self, t_next: float) -> None:
+        self._force_user_function(None, 0.0, 0, self._qt, self._qt_t)
         q = self.q
         z_hip = q[Z] - self.params.hip.length * math.cos(q[PITCH])
         if z_hip < 0.0:
-            self._failed = (f"the hip joint is below the ground at t = {t_next:.6f} s "
-                            f"(z = {z_hip:.4f} m): the model has contact at its foot only")
-            raise BodyOnGroundError(self._failed)
+            self.fail(f"the hip joint is below the ground at t = {t_next:.6f} s "
+                      f"(z = {z_hip:.4f} m): the model has contact at its foot only",
+                      BodyOnGroundError)
         self._latch()
+
+    def _describe_state(self) -> str:
+        return f"q = {self.q}"
 
     # ------------------------------------------------------------------ outputs
     @property
@@ -337,21 +243,15 @@ class Leg2DPlant:
     # ------------------------------------------------------------------ state
     def get_state(self) -> Leg2DState:
         """A deep copy of the whole plant state."""
-        return Leg2DState(t0=self._t0, step_index=self._n, h=self._h, qt=self._qt.copy(),
-                          qt_t=self._qt_t.copy(), anchor=self._anchor.copy(),
-                          anchored=self._anchored.copy(), prev_foot=self._prev_foot.copy(),
-                          torques=self._torques.copy())
+        return Leg2DState(grid=self._grid(), qt=np.array(self._qt), qt_t=np.array(self._qt_t),
+                          anchor=self._anchor.copy(), anchored=self._anchored.copy(),
+                          prev_foot=self._prev_foot.copy(), torques=self._torques.copy())
 
     def set_state(self, s: Leg2DState) -> None:
         """Restore a state from :meth:`get_state`; the continuation is bit-identical."""
-        self._mbs.systemData.SetODE2Coordinates(s.qt.tolist())
-        self._mbs.systemData.SetODE2Coordinates_t(s.qt_t.tolist())
-        self._t0, self._n, self._h = s.t0, s.step_index, s.h
         self._anchor[:] = s.anchor
         self._anchored[:] = s.anchored
         self._prev_foot[:] = s.prev_foot
         self._torques[:] = s.torques
-        self._failed = None
-        self._mbs.systemData.SetTime(self.time)
-        self._solver.it.currentTime = self.time
-        self._refresh()
+        self._restore_grid(s.qt, s.qt_t, s.grid)
+        self._force_user_function(None, 0.0, 0, self._qt, self._qt_t)

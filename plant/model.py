@@ -12,17 +12,17 @@ reverse order (see :mod:`plant.contact`). Joint torques, joint damping, the cont
 optional external body wrench enter as generalized forces through the tree's
 ``forceUserFunction``, evaluated at every integrator stage.
 
-Integration: Exudyn's explicit RK4 (``MainSolverExplicit``, ``RK44``) with a fixed inner step;
-the solver is initialized once and each communication step calls ``SolveSteps`` to the next grid
-time ``t0 + n h`` (the time is reset to the grid value after each step, so no round-off drift
-accumulates). The touchdown points are stored in Exudyn's pre-step hook, i.e. at every inner
-step, at the point where the foot path crossed z = 0.
+Integration and stepping (:class:`plant.tree_plant.TreePlant`): Exudyn's explicit RK4
+(``MainSolverExplicit``, ``RK44``) with a fixed inner step; the solver is initialized once and
+each communication step calls ``SolveSteps`` to the next grid time ``t0 + n h`` (the time is
+reset to the grid value after each step, so no round-off drift accumulates). The touchdown
+points are stored at every inner step (pre-step hook, or after the step when it has one inner
+step), at the point where the foot path crossed z = 0.
 """
 
 from __future__ import annotations
 
 import logging
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -30,31 +30,20 @@ import numpy as np
 from params.contract import N_JOINTS, N_LEGS, N_Q
 from plant import contact as kc
 from plant.params import MechParams
+from plant.tree_plant import (  # noqa: F401 - the errors are part of this module's API
+    PlantDivergedError,
+    PlantError,
+    TreePlant,
+)
 
 log = logging.getLogger(__name__)
-
-#: the body is considered diverged beyond these bounds (m, m/s): a state no walking robot reaches
-MAX_ABS_POSITION = 1.0e3
-MAX_ABS_VELOCITY = 1.0e3
-#: relative tolerance for "the communication step is an integer multiple of the inner step"
-STEP_MULTIPLE_RTOL = 1.0e-9
-
-
-class PlantError(RuntimeError):
-    """The plant cannot do what was asked (bad step, call after failure)."""
-
-
-class PlantDivergedError(PlantError):
-    """The simulated state became non-finite or left any physical bound."""
 
 
 @dataclass
 class PlantState:
     """Everything needed to continue a run bit for bit (for FMU get/set state)."""
 
-    time: float
-    step_index: int
-    t0: float
+    grid: tuple[float, int, float]
     qt: np.ndarray
     qt_t: np.ndarray
     anchors: np.ndarray
@@ -64,7 +53,7 @@ class PlantState:
     wrench: np.ndarray
 
 
-class QuadrupedPlant:
+class QuadrupedPlant(TreePlant):
     """Exudyn quadruped with thesis contact, stepped at a fixed communication step.
 
     Parameters
@@ -83,6 +72,7 @@ class QuadrupedPlant:
 
     def __init__(self, mech: MechParams, energy_sensors: bool = False) -> None:
         self.mech = mech
+        self.inner_step = mech.integrator.inner_step
         self._energy_sensors = energy_sensors
         self._geom = kc.geometry_vector(
             mech.hip_offsets, mech.hip.length, mech.thigh.length, mech.shank.length
@@ -113,77 +103,43 @@ class QuadrupedPlant:
         t0 : float
             Start time (s).
         """
-        import exudyn as exu
-
         q0 = np.asarray(self.mech.initial.q if q0 is None else q0, dtype=float)
         dq0 = np.asarray(self.mech.initial.dq if dq0 is None else dq0, dtype=float)
         if q0.shape != (N_Q,) or dq0.shape != (N_Q,):
             raise PlantError(f"initial state must have shape (18,), got {q0.shape}, {dq0.shape}")
         if not (np.all(np.isfinite(q0)) and np.all(np.isfinite(dq0))):
             raise PlantError("initial state contains non-finite values")
-        self._t0 = float(t0)
-        self._n = 0
-        self._failed = None
         self._torques[:] = 0.0
         self._wrench[:] = 0.0
         self._anchored[:] = False
         self._anchors[:] = 0.0
-
-        self._SC = exu.SystemContainer()
-        self._mbs = mbs = self._SC.AddSystem()
-        self._tree = mbs.CreateKinematicTree(
-            listOfTreeLinks=self._tree_links(),
-            referenceCoordinates=np.zeros(N_Q),
-            initialCoordinates=q0[kc.Q_TO_TREE],
-            initialCoordinates_t=dq0[kc.Q_TO_TREE],
-            gravity=[0.0, 0.0, -self.mech.environment.gravity],
-            show=False,
-        )
-        # CreateKinematicTree (Exudyn 1.13.6) documents forceUserFunction but drops it; set it
-        # on the object instead (tests/test_plant_core.py checks that contact forces act).
-        mbs.SetObjectParameter(self._tree, "forceUserFunction", self._force_user_function)
-        self._hooked = False  # pre-step hook, needed only with several inner steps per step
-        self._n_inner: dict[float, int] = {}
-        # sensors at every link CoG: Exudyn's own forward kinematics, for the energy check
-        obj = mbs.GetObject(self._tree)
-        self._link_masses = np.array(obj["linkMasses"], dtype=float)
-        self._com_sensors = [
-            mbs.AddSensor(exu.itemInterface.SensorKinematicTree(
-                objectNumber=self._tree, linkNumber=i, localPosition=list(com),
-                storeInternal=False, writeToFile=False,
-                outputVariableType=exu.OutputVariableType.Position))
-            for i, com in enumerate(self._link_coms)
-        ] if self._energy_sensors else []
-        shanks = [6 + 3 * leg + 2 for leg in range(N_LEGS)]
-        self._foot_sensors = [
-            [mbs.AddSensor(exu.itemInterface.SensorKinematicTree(
-                objectNumber=self._tree, linkNumber=link,
-                localPosition=[0.0, 0.0, -self.mech.shank.length],
-                storeInternal=False, writeToFile=False, outputVariableType=ovt))
-             for ovt in (exu.OutputVariableType.Position, exu.OutputVariableType.Velocity)]
-            for link in shanks
-        ] if self._energy_sensors else []
-        mbs.Assemble()
-
-        ss = self._settings = exu.SimulationSettings()
-        h_in = self.mech.integrator.inner_step
-        ss.timeIntegration.numberOfSteps = 1
-        ss.timeIntegration.startTime = self._t0
-        ss.timeIntegration.endTime = self._t0 + h_in
-        ss.timeIntegration.verboseMode = 0
-        ss.timeIntegration.solverType = exu.DynamicSolverType.RK44
-        ss.timeIntegration.explicit.computeEndOfStepAccelerations = False
-        ss.solution.file.write = False
-        ss.solution.sensors.writePeriod = 1e30
-        ss.linearSolver.solverType = exu.LinearSolverType.EigenDense
-        self._solver = exu.MainSolverExplicit()
-        mbs.systemData.SetTime(self._t0)
-        self._solver.InitializeSolver(mbs, ss)
-        self._refresh()
+        self._build(self._tree_links(), q0[kc.Q_TO_TREE], dq0[kc.Q_TO_TREE],
+                    self.mech.environment.gravity, t0, self._add_sensors)
         self._evaluate(q0[kc.Q_TO_TREE], dq0[kc.Q_TO_TREE])
         self._prev_foot[:] = self._pos
         self._latch_anchors(self._pos)
         self._evaluate(q0[kc.Q_TO_TREE], dq0[kc.Q_TO_TREE])
+
+    def _add_sensors(self, mbs, tree) -> None:
+        """Exudyn sensors at every link CoG and at the feet (``energy_sensors=True`` only):
+        Exudyn's own forward kinematics, for the energy and the kernel checks."""
+        import exudyn as exu
+
+        self._link_masses = np.array(mbs.GetObject(tree)["linkMasses"], dtype=float)
+        if not self._energy_sensors:
+            self._com_sensors, self._foot_sensors = [], []
+            return
+
+        def sensor(link: int, local, ovt):
+            return mbs.AddSensor(exu.itemInterface.SensorKinematicTree(
+                objectNumber=tree, linkNumber=link, localPosition=list(local),
+                storeInternal=False, writeToFile=False, outputVariableType=ovt))
+
+        pos, vel = exu.OutputVariableType.Position, exu.OutputVariableType.Velocity
+        self._com_sensors = [sensor(i, com, pos) for i, com in enumerate(self._link_coms)]
+        foot = (0.0, 0.0, -self.mech.shank.length)
+        self._foot_sensors = [[sensor(6 + 3 * leg + 2, foot, ovt) for ovt in (pos, vel)]
+                              for leg in range(N_LEGS)]
 
     def _tree_links(self) -> list:
         import exudyn as exu
@@ -256,10 +212,6 @@ class QuadrupedPlant:
         )
 
     # ------------------------------------------------------------------ stepping
-    @property
-    def time(self) -> float:
-        """Current simulation time on the grid t0 + n h (s)."""
-        return self._time
 
     def set_torques(self, torques) -> None:
         """Joint torques T (N m), shape (12,), held constant over the next step."""
@@ -302,75 +254,20 @@ class QuadrupedPlant:
             qt[base] += np.asarray(dq_pos, dtype=float)
         if dq_vel is not None:
             qt_t[base] += np.asarray(dq_vel, dtype=float)
-        self._mbs.systemData.SetODE2Coordinates(qt.tolist())
-        self._mbs.systemData.SetODE2Coordinates_t(qt_t.tolist())
-        self._refresh()
+        self._write_state(qt, qt_t)
         self._evaluate(qt, qt_t)
         self._prev_foot[:] = self._pos  # no path to interpolate across a jump
         self._latch_anchors(self._pos)
         self._evaluate(qt, qt_t)
 
-    def inner_steps_per(self, h: float) -> int:
-        """Number of inner steps in a communication step h; raises PlantError if not integer."""
-        h_in = self.mech.integrator.inner_step
-        if not (math.isfinite(h) and h > 0.0):
-            raise PlantError(f"communication step h = {h!r} s: expected a finite number > 0")
-        n = round(h / h_in)
-        if n < 1 or abs(n * h_in - h) > STEP_MULTIPLE_RTOL * h:
-            raise PlantError(
-                f"communication step h = {h!r} s is not an integer multiple of the plant's "
-                f"inner step {h_in!r} s (integrator.inner_step)"
-            )
-        return n
-
-    def step(self, h: float) -> None:
-        """Advance by exactly one communication step h (s) to the grid time t0 + (n+1) h.
-
-        Raises
-        ------
-        PlantError
-            If ``h`` is not an integer multiple of the inner step or the plant has failed.
-        PlantDivergedError
-            If the state becomes non-finite or leaves physical bounds.
-        """
-        if self._failed is not None:
-            raise PlantError(f"plant failed earlier ({self._failed}); reset it before stepping")
-        n_inner = self._n_inner.get(h)
-        if n_inner is None:
-            n_inner = self._n_inner[h] = self.inner_steps_per(h)
-        if (n_inner > 1) != self._hooked:
-            self._hooked = n_inner > 1
-            self._mbs.SetPreStepUserFunction(self._pre_step if self._hooked else 0)
-        if self._n == 0:
-            self._h = h
-        elif h != self._h:
-            # the grid t0 + n h needs one h; a changed step restarts the grid at the current time
-            self._t0, self._n, self._h = self._time, 0, h
-        t_next = self._t0 + (self._n + 1) * h
-        self._solver.it.endTime = t_next
-        try:
-            self._solver.SolveSteps(self._mbs, self._settings)
-        except Exception as exc:  # Exudyn raises on solver failures
-            self._failed = f"Exudyn solver failed at t = {self._time:.6f} s: {exc}"
-            raise PlantDivergedError(self._failed) from exc
-        self._n += 1
-        self._mbs.systemData.SetTime(t_next)
-        self._solver.it.currentTime = t_next
-        qt = self._qt = self._mbs.systemData.GetODE2Coordinates()
-        qt_t = self._qt_t = self._mbs.systemData.GetODE2Coordinates_t()
-        if not kc.state_is_sane(qt, qt_t, MAX_ABS_POSITION, MAX_ABS_VELOCITY):
-            self._failed = (
-                f"state diverged at t = {t_next:.6f} s (non-finite or beyond "
-                f"{MAX_ABS_POSITION} m / {MAX_ABS_VELOCITY} m/s): q = {qt[kc.Q_TO_TREE]}"
-            )
-            raise PlantDivergedError(self._failed)
+    def _after_step(self, t_next: float) -> None:
+        qt, qt_t = self._qt, self._qt_t
         self._evaluate(qt, qt_t)
         if self._latch_anchors(self._pos):  # touchdown in the last inner step: store it now
             self._evaluate(qt, qt_t)
 
-    @property
-    def _time(self) -> float:
-        return self._t0 + self._n * getattr(self, "_h", 0.0)
+    def _describe_state(self) -> str:
+        return f"q = {np.asarray(self._qt)[kc.Q_TO_TREE]}"
 
     # ------------------------------------------------------------------ outputs
     @property
@@ -391,11 +288,6 @@ class QuadrupedPlant:
         np.less_equal(self._pos[:, 2], 0.0, out=contact)
         grf[:] = self._grf.reshape(-1)
         p_foot[:] = self._pos.reshape(-1)
-
-    def _refresh(self) -> None:
-        """Re-read the state from Exudyn after it was changed outside :meth:`step`."""
-        self._qt = np.array(self._mbs.systemData.GetODE2Coordinates())
-        self._qt_t = np.array(self._mbs.systemData.GetODE2Coordinates_t())
 
     @property
     def contact(self) -> np.ndarray:
@@ -471,9 +363,7 @@ class QuadrupedPlant:
     def get_state(self) -> PlantState:
         """A deep copy of the whole plant state."""
         return PlantState(
-            time=self._time, step_index=self._n, t0=self._t0,
-            qt=np.array(self._mbs.systemData.GetODE2Coordinates()),
-            qt_t=np.array(self._mbs.systemData.GetODE2Coordinates_t()),
+            grid=self._grid(), qt=np.array(self._qt), qt_t=np.array(self._qt_t),
             anchors=self._anchors.copy(), anchored=self._anchored.copy(),
             prev_foot=self._prev_foot.copy(), torques=self._torques.copy(),
             wrench=self._wrench.copy(),
@@ -481,16 +371,10 @@ class QuadrupedPlant:
 
     def set_state(self, s: PlantState) -> None:
         """Restore a state from :meth:`get_state`; the continuation is bit-identical."""
-        self._mbs.systemData.SetODE2Coordinates(s.qt.tolist())
-        self._mbs.systemData.SetODE2Coordinates_t(s.qt_t.tolist())
-        self._t0, self._n = s.t0, s.step_index
         self._anchors[:] = s.anchors
         self._anchored[:] = s.anchored
         self._prev_foot[:] = s.prev_foot
         self._torques[:] = s.torques
         self._wrench[:] = s.wrench
-        self._failed = None
-        self._mbs.systemData.SetTime(s.time)
-        self._solver.it.currentTime = s.time
-        self._refresh()
-        self._evaluate(s.qt, s.qt_t)
+        self._restore_grid(s.qt, s.qt_t, s.grid)
+        self._evaluate(self._qt, self._qt_t)

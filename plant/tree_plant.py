@@ -1,0 +1,190 @@
+"""What every plant core here shares: an Exudyn kinematic tree stepped on an exact time grid.
+
+:class:`TreePlant` builds the tree (joint torques, contact and other loads enter through the
+tree's ``forceUserFunction``, evaluated at every integrator stage), initializes Exudyn's explicit
+RK4 solver once and advances by communication steps ``h``:
+
+* ``h`` must be an integer multiple of the inner step (``integrator.inner_step``);
+* each step calls ``SolveSteps`` to the grid time ``t0 + (n+1) h`` and then resets Exudyn's time
+  to that value, so no round-off accumulates;
+* a pre-step hook (touchdown bookkeeping) is installed only when a step has several inner
+  steps; with one inner step the subclass does it after the step;
+* a non-finite state, or one beyond :data:`MAX_ABS_POSITION` / :data:`MAX_ABS_VELOCITY`, raises
+  :class:`PlantDivergedError`; after a failure every step raises :class:`PlantError`.
+
+Subclasses (:class:`plant.model.QuadrupedPlant`, :class:`plant.leg2d.Leg2DPlant`) supply the
+links, the force function, the pre-step hook and :meth:`TreePlant._after_step`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from plant import contact as kc
+
+#: the state is considered diverged beyond these bounds (m, m/s): no walking robot gets there
+MAX_ABS_POSITION = 1.0e3
+MAX_ABS_VELOCITY = 1.0e3
+#: relative tolerance for "the communication step is an integer multiple of the inner step"
+STEP_MULTIPLE_RTOL = 1.0e-9
+
+
+class PlantError(RuntimeError):
+    """The plant cannot do what was asked (bad step, call after failure)."""
+
+
+class PlantDivergedError(PlantError):
+    """The simulated state became non-finite or left any physical bound."""
+
+
+class TreePlant:
+    """Base class of the Exudyn plant cores (see the module docstring).
+
+    Subclasses call :meth:`_build` from their ``reset`` and implement
+    :meth:`_force_user_function`, :meth:`_pre_step` and :meth:`_after_step`.
+    """
+
+    inner_step: float
+
+    # ------------------------------------------------------------------ set-up
+    def _build(self, links: list, qt0: np.ndarray, qt0_t: np.ndarray, gravity: float,
+               t0: float, add_sensors=None) -> None:
+        """Create the system, the tree and the solver at tree coordinates (qt0, qt0_t), time t0.
+
+        ``add_sensors(mbs, tree)`` may add sensors before the system is assembled.
+        """
+        import exudyn as exu
+
+        self._t0, self._n, self._h = float(t0), 0, 0.0
+        self._failed: str | None = None
+        self._SC = exu.SystemContainer()
+        self._mbs = mbs = self._SC.AddSystem()
+        self._tree = mbs.CreateKinematicTree(
+            listOfTreeLinks=links, referenceCoordinates=np.zeros(len(qt0)),
+            initialCoordinates=qt0, initialCoordinates_t=qt0_t,
+            gravity=[0.0, 0.0, -gravity], show=False,
+        )
+        # CreateKinematicTree (Exudyn 1.13.6) documents forceUserFunction but drops it; set it
+        # on the object instead (tests/test_plant_core.py checks that contact forces act).
+        mbs.SetObjectParameter(self._tree, "forceUserFunction", self._force_user_function)
+        self._hooked = False
+        self._n_inner: dict[float, int] = {}
+        if add_sensors is not None:
+            add_sensors(mbs, self._tree)
+        mbs.Assemble()
+        ss = self._settings = exu.SimulationSettings()
+        ss.timeIntegration.numberOfSteps = 1
+        ss.timeIntegration.startTime = self._t0
+        ss.timeIntegration.endTime = self._t0 + self.inner_step
+        ss.timeIntegration.verboseMode = 0
+        ss.timeIntegration.solverType = exu.DynamicSolverType.RK44
+        ss.timeIntegration.explicit.computeEndOfStepAccelerations = False
+        ss.solution.file.write = False
+        ss.solution.sensors.writePeriod = 1e30
+        ss.linearSolver.solverType = exu.LinearSolverType.EigenDense
+        self._solver = exu.MainSolverExplicit()
+        mbs.systemData.SetTime(self._t0)
+        self._solver.InitializeSolver(mbs, ss)
+        self._read_state()
+
+    def _read_state(self) -> None:
+        """Copy the current tree coordinates and velocities from Exudyn."""
+        self._qt = np.array(self._mbs.systemData.GetODE2Coordinates())
+        self._qt_t = np.array(self._mbs.systemData.GetODE2Coordinates_t())
+
+    def _write_state(self, qt: np.ndarray, qt_t: np.ndarray) -> None:
+        """Set the tree coordinates and velocities (a jump of the state)."""
+        self._mbs.systemData.SetODE2Coordinates(np.asarray(qt, dtype=float).tolist())
+        self._mbs.systemData.SetODE2Coordinates_t(np.asarray(qt_t, dtype=float).tolist())
+        self._read_state()
+
+    # ------------------------------------------------------------------ hooks (subclasses)
+    def _force_user_function(self, mbs, t, itemNumber, q, q_t):  # pragma: no cover
+        raise NotImplementedError
+
+    def _pre_step(self, mbs, t) -> bool:  # pragma: no cover
+        raise NotImplementedError
+
+    def _after_step(self, t_next: float) -> None:  # pragma: no cover
+        """Update outputs and discrete state after a step (self._qt, self._qt_t are fresh)."""
+        raise NotImplementedError
+
+    def _describe_state(self) -> str:
+        return f"tree coordinates {self._qt}"
+
+    # ------------------------------------------------------------------ stepping
+    @property
+    def time(self) -> float:
+        """Current simulation time on the grid t0 + n h (s)."""
+        return self._t0 + self._n * self._h
+
+    def inner_steps_per(self, h: float) -> int:
+        """Number of inner steps in a communication step h; raises PlantError if not integer."""
+        h_in = self.inner_step
+        if not (math.isfinite(h) and h > 0.0):
+            raise PlantError(f"communication step h = {h!r} s: expected a finite number > 0")
+        n = round(h / h_in)
+        if n < 1 or abs(n * h_in - h) > STEP_MULTIPLE_RTOL * h:
+            raise PlantError(
+                f"communication step h = {h!r} s is not an integer multiple of the plant's "
+                f"inner step {h_in!r} s (integrator.inner_step)"
+            )
+        return n
+
+    def fail(self, message: str, error: type[PlantError] = PlantDivergedError) -> None:
+        """Remember the failure (later steps are refused) and raise ``error(message)``."""
+        self._failed = message
+        raise error(message)
+
+    def step(self, h: float) -> None:
+        """Advance by exactly one communication step h (s) to the grid time t0 + (n+1) h.
+
+        Raises
+        ------
+        PlantError
+            If ``h`` is not an integer multiple of the inner step or the plant has failed.
+        PlantDivergedError
+            If the state becomes non-finite or leaves physical bounds.
+        """
+        if self._failed is not None:
+            raise PlantError(f"plant failed earlier ({self._failed}); reset it before stepping")
+        n_inner = self._n_inner.get(h)
+        if n_inner is None:
+            n_inner = self._n_inner[h] = self.inner_steps_per(h)
+        if (n_inner > 1) != self._hooked:
+            self._hooked = n_inner > 1
+            self._mbs.SetPreStepUserFunction(self._pre_step if self._hooked else 0)
+        if self._n == 0:
+            self._h = h
+        elif h != self._h:  # the grid t0 + n h needs one h: a new step restarts it here
+            self._t0, self._n, self._h = self.time, 0, h
+        t_next = self._t0 + (self._n + 1) * h
+        self._solver.it.endTime = t_next
+        try:
+            self._solver.SolveSteps(self._mbs, self._settings)
+        except Exception as exc:  # Exudyn raises on solver failures
+            self._failed = f"Exudyn solver failed at t = {self.time:.6f} s: {exc}"
+            raise PlantDivergedError(self._failed) from exc
+        self._n += 1
+        self._mbs.systemData.SetTime(t_next)
+        self._solver.it.currentTime = t_next
+        self._qt = self._mbs.systemData.GetODE2Coordinates()
+        self._qt_t = self._mbs.systemData.GetODE2Coordinates_t()
+        if not kc.state_is_sane(self._qt, self._qt_t, MAX_ABS_POSITION, MAX_ABS_VELOCITY):
+            self.fail(f"state diverged at t = {t_next:.6f} s (non-finite or beyond "
+                      f"{MAX_ABS_POSITION} m / {MAX_ABS_VELOCITY} m/s): {self._describe_state()}")
+        self._after_step(t_next)
+
+    # ------------------------------------------------------------------ state
+    def _grid(self) -> tuple[float, int, float]:
+        return self._t0, self._n, self._h
+
+    def _restore_grid(self, qt, qt_t, grid: tuple[float, int, float]) -> None:
+        """Set state and time grid back (for ``set_state``); clears a failure."""
+        self._t0, self._n, self._h = grid
+        self._failed = None
+        self._write_state(qt, qt_t)
+        self._mbs.systemData.SetTime(self.time)
+        self._solver.it.currentTime = self.time
