@@ -239,3 +239,118 @@ def cmd_animate(args: argparse.Namespace) -> int:
     from cosim.animate import run_command
 
     return run_command(args)
+
+
+# ------------------------------------------------------------------------------ eig / sweep
+#: the thesis's spectral radii (§4.2, table of the eigenvalue optimization)
+THESIS_SPECTRAL_RADIUS = {"empirical": 2.576, "optimized": 0.9349}
+
+
+def _setup_eig(p: argparse.ArgumentParser) -> None:
+    from cosim.returnmap import DEFAULT_CHECK_STRIDES, DEFAULT_MARKOV_STRIDES, DEFAULT_SETTLE_TIME
+
+    p.add_argument("--system", metavar="NAME|FILE", default="trot",
+                   help="system description (default: trot)")
+    p.add_argument("--gains", action="append", default=[], metavar="NAME",
+                   help="controller gain set (repeatable: one analysis each, one figure); "
+                        "default: the parameter file's control.gain_set")
+    p.add_argument("--set", action="append", default=[], metavar="UNIT.NAME=VALUE",
+                   help="start value or parameter, e.g. controller.gains.tuned.k_pitch=200")
+    p.add_argument("--settle-time", type=float, default=DEFAULT_SETTLE_TIME, metavar="S",
+                   help="trot this long before the first apex is taken (s)")
+    p.add_argument("--eps", type=float, nargs="+", metavar="EPS",
+                   help="relative finite-difference steps (several: the step-size study; "
+                        "default 1e-1 .. 1e-5)")
+    p.add_argument("--markov-strides", type=int, default=DEFAULT_MARKOV_STRIDES, metavar="N",
+                   help="strides of the Markov-parameter runs for the full-state modes (0: off)")
+    p.add_argument("--check-strides", type=int, default=DEFAULT_CHECK_STRIDES, metavar="N",
+                   help="strides of the linearization check (0: off)")
+    p.add_argument("--check-amplitude", type=float, nargs="+", metavar="A",
+                   help="sizes of the check perturbations, in units of the state scales")
+    p.add_argument("--out", type=Path, metavar="DIR",
+                   help="folder for eig.json and eigenvalues.png (default: results/eig-<time>)")
+    p.add_argument("--json", action="store_true", help="machine-readable output on stdout")
+
+
+@command("eig", "return-map eigenvalues of the trot (thesis §4.2): apex k -> k + 2, Jacobian, "
+         "step-size study, linearization check", _setup_eig)
+def cmd_eig(args: argparse.Namespace) -> int:
+    import json
+    from datetime import datetime
+
+    from cosim import returnmap as rm
+    from cosim.runner import RESULTS_DIR
+    from cosim.system import load_system, parse_value
+
+    kw = {"settle_time": args.settle_time, "markov_strides": args.markov_strides,
+          "check_strides": args.check_strides}
+    if args.eps:
+        kw["eps"] = tuple(args.eps)
+    if args.check_amplitude:
+        kw["check_amplitudes"] = tuple(args.check_amplitude)
+    options = rm.ReturnMapOptions(**kw)
+    results = []
+    for gain_set in args.gains or [None]:
+        system = load_system(args.system)
+        if gain_set:
+            rm.select_gain_set(system, gain_set)
+        for item in args.set:
+            target, eq, value = item.partition("=")
+            if not eq:
+                raise UserError(f"--set {item!r}: expected UNIT.NAME=VALUE")
+            system.set_start(target.strip(), parse_value(value.strip()), "--set")
+        label = gain_set or "default gains"
+        log.info("return map of %s", label)
+        results.append((label, rm.analyze(system, options)))
+    out = args.out or RESULTS_DIR / f"eig-{datetime.now():%Y%m%d-%H%M%S}"
+    out.mkdir(parents=True, exist_ok=True)
+    thesis = [(f"thesis {k}", v) for k, v in THESIS_SPECTRAL_RADIUS.items()
+              if not args.gains or k in args.gains]
+    fig = rm.plot_eigenvalues(results, out / "eigenvalues.png", thesis)
+    data = {"results": {label: r.to_dict() for label, r in results},
+            "thesis_spectral_radius": THESIS_SPECTRAL_RADIUS, "figure": str(fig)}
+    (out / "eig.json").write_text(json.dumps(data, indent=1), encoding="utf-8")
+    if args.json:
+        print(json.dumps(data, indent=1))
+    else:
+        for label, r in results:
+            print(rm.format_result(r, label))
+            if label in THESIS_SPECTRAL_RADIUS:
+                print(f"thesis ({label} gains): spectral radius "
+                      f"{THESIS_SPECTRAL_RADIUS[label]}")
+            print()
+        print(f"figure: {fig}\ndata: {out / 'eig.json'}")
+    return 0 if all(r.status == "ok" for _, r in results) else 2
+
+
+def _setup_sweep(p: argparse.ArgumentParser) -> None:
+    p.add_argument("file", metavar="FILE", help="sweep description: a TOML file or a name in "
+                   "params/sweeps/")
+    p.add_argument("--out", type=Path, metavar="DIR",
+                   help="results folder (default: results/sweeps/<name>; an existing one "
+                        "resumes)")
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="an existing Dask scheduler, e.g. tcp://10.0.0.5:8786 (default: a "
+                        "local cluster)")
+    p.add_argument("--workers", type=int, metavar="N",
+                   help="worker processes of the local cluster (default: the cores)")
+    p.add_argument("--progress", choices=("auto", "always", "never"), default="auto",
+                   help="progress line on stderr (auto: only on a terminal)")
+    p.add_argument("--json", action="store_true", help="machine-readable summary")
+
+
+@command("sweep", "grid / random / refinement search over controller gains on Dask",
+         _setup_sweep)
+def cmd_sweep(args: argparse.Namespace) -> int:
+    import json
+
+    from cosim.sweep import format_summary, load_sweep, run_sweep
+
+    if args.workers is not None and args.workers < 1:
+        raise UserError(f"--workers {args.workers}: expected >= 1")
+    spec = load_sweep(args.file)
+    show = args.progress == "always" or (args.progress == "auto" and sys.stderr.isatty())
+    summary = run_sweep(spec, args.out, args.scheduler, args.workers, show)
+    print(json.dumps(summary.to_dict(), indent=1) if args.json
+          else format_summary(spec, summary))
+    return 0 if summary.errors == 0 else 1

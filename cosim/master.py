@@ -20,6 +20,11 @@
    and SIGTERM set a flag that the loop checks between steps, so an FMU is never interrupted
    inside a call); :meth:`Master.close` terminates and frees every instance (see
    :meth:`cosim.units.Unit.close`) and is called on every path by the context manager.
+5. :meth:`Master.save_state` / :meth:`Master.restore_state` / :meth:`Master.free_state`:
+   a snapshot of a communication point (``fmi2GetFMUstate`` of every unit plus the master's
+   step counter, exchange buffers and event position) to continue from any number of times,
+   bit-identically (units must declare ``canGetAndSetFMUstate``); the return map
+   (:mod:`cosim.returnmap`) restarts its perturbed runs from one.
 """
 
 from __future__ import annotations
@@ -70,6 +75,29 @@ class InputEvent:
     unit: str
     variable: str
     value: Any
+
+
+@dataclass
+class MasterSnapshot:
+    """A saved communication point of a :class:`Master` (see :meth:`Master.save_state`).
+
+    Attributes
+    ----------
+    n : int
+        Communication steps taken at the snapshot (its time is ``t0 + n h``).
+    fmu_states : dict
+        Unit name -> the ``fmi2FMUstate`` of that instance (owned by the instance; released by
+        :meth:`Master.free_state`).
+    buffers : list of ndarray
+        Copies of the master's exchange buffers (outputs, connected and free inputs).
+    next_event : int
+        Index of the next scheduled input event.
+    """
+
+    n: int
+    fmu_states: dict[str, Any]
+    buffers: list[np.ndarray]
+    next_event: int
 
 
 @dataclass
@@ -714,6 +742,85 @@ class Master:
             columns += [nm if count[nm] == 1 else f"{unit}.{nm}" for nm in names]
             sources.append((start, len(columns), values))
         return columns, sources
+
+    # ================================================================ snapshots
+    def _buffers(self) -> list[np.ndarray]:
+        """Every exchange buffer of the master, in a fixed order."""
+        out = [p.values for ports in self.out_ports.values() for p in ports.values()]
+        out += [p.values for ports in self.in_ports.values() for p in ports.values()]
+        out += [vals for kinds in self.free_inputs.values() for _, vals in kinds.values()]
+        return out
+
+    def save_state(self) -> MasterSnapshot:
+        """Save the current communication point: every unit's FMU state and the buffers.
+
+        Returns
+        -------
+        MasterSnapshot
+            Restore it with :meth:`restore_state` (any number of times), release it with
+            :meth:`free_state`. Continuing from a restored snapshot is bit-identical to
+            continuing from the point where it was taken.
+
+        Raises
+        ------
+        CosimError
+            Before :meth:`initialize`, or when a unit does not declare
+            ``canGetAndSetFMUstate``.
+        FmuCallError
+            When ``fmi2GetFMUstate`` fails.
+        """
+        import ctypes
+
+        from fmpy.fmi2 import fmi2FMUstate
+
+        if self.state not in ("ready", "finished"):
+            raise CosimError(f"save_state() in state {self.state!r}: initialize() first")
+        cannot = [u.name for u in self.units.values()
+                  if not u.md.coSimulation.canGetAndSetFMUstate]
+        if cannot:
+            raise CosimError(f"save_state(): unit(s) {', '.join(cannot)} do not declare "
+                             "canGetAndSetFMUstate")
+        states: dict[str, Any] = {}
+        for u in self.units.values():
+            st = fmi2FMUstate()
+            u.call("fmi2GetFMUstate", ctypes.byref(st))
+            states[u.name] = st
+        return MasterSnapshot(self.n, states, [b.copy() for b in self._buffers()],
+                              self._next_event)
+
+    def restore_state(self, snap: MasterSnapshot) -> None:
+        """Return every unit and the master to ``snap`` (also after a failed step).
+
+        A unit that returned Fatal cannot be restored (FMI 2.0 forbids any further call);
+        one that returned Discard or Error is set back and may step again.
+        """
+        fatal = [u.name for u in self.units.values() if u.failed_status >= 4]
+        if fatal:
+            raise CosimError(f"restore_state(): unit(s) {', '.join(fatal)} returned Fatal")
+        for u in self.units.values():
+            u.call("fmi2SetFMUstate", snap.fmu_states[u.name])
+            u.failed_status = 0
+            u.time = self.t0 + snap.n * self.h
+        for dst, src in zip(self._buffers(), snap.buffers, strict=True):
+            dst[:] = src
+        self.n = snap.n
+        self._next_event = snap.next_event
+        self._stop_requested = None
+        self.state = "ready"
+
+    def free_state(self, snap: MasterSnapshot) -> None:
+        """Release the FMU states of ``snap`` (``fmi2FreeFMUstate``; never raises)."""
+        import ctypes
+
+        for name, st in snap.fmu_states.items():
+            u = self.units[name]
+            if u.fmu is None or u.state == "freed" or u.failed_status >= 4:
+                continue
+            try:
+                u.call("fmi2FreeFMUstate", ctypes.byref(st))
+            except CosimError as exc:
+                log.error("%s", exc)
+        snap.fmu_states.clear()
 
     # ================================================================ cost
     def timing(self) -> dict[str, float]:
