@@ -116,6 +116,8 @@ def extract_cached(path: Path, sha256: str | None = None, cache_root: Path | Non
     try:
         extract(str(path), unzipdir=str(tmp))
         (tmp / ".complete").write_text(sha256 + "\n")
+        if (target / ".complete").exists():  # another process finished meanwhile: use it
+            return target
         if target.exists():  # a stale incomplete extraction
             shutil.rmtree(target, ignore_errors=True)
         try:
