@@ -226,6 +226,75 @@ def cmd_info(args: argparse.Namespace) -> int:
     return 0
 
 
+# ------------------------------------------------------------------------------ SSP / libcosim
+def _setup_system_args(p: argparse.ArgumentParser) -> None:
+    from cosim.system import DEFAULT_SYSTEM
+
+    p.add_argument("--system", metavar="NAME|FILE", default=DEFAULT_SYSTEM,
+                   help=f"system description: TOML, .ssp or a name in params/systems/ "
+                        f"(default: {DEFAULT_SYSTEM!r})")
+    p.add_argument("--stop-time", type=float, metavar="S", help="stop time (s)")
+    p.add_argument("--step", type=float, metavar="H", help="communication step h (s)")
+    p.add_argument("--set", action="append", default=[], metavar="UNIT.NAME=VALUE",
+                   help="start value or parameter, e.g. plant.initial.q[4]=0.1 (repeatable)")
+
+
+def _load_with_sets(args: argparse.Namespace):
+    from cosim.system import load_system, parse_value
+
+    system = load_system(args.system)
+    for item in args.set:
+        target, eq, value = item.partition("=")
+        if not eq:
+            raise UserError(f"--set {item!r}: expected UNIT.NAME=VALUE")
+        system.set_start(target.strip(), parse_value(value.strip()), "--set")
+    return system
+
+
+def _setup_export_ssp(p: argparse.ArgumentParser) -> None:
+    _setup_system_args(p)
+    p.add_argument("--out", type=Path, required=True, metavar="FILE.ssp",
+                   help="the SSP archive to write")
+
+
+@command("export-ssp", "write a system as an SSP 1.0 archive (SystemStructure.ssd, FMUs, "
+         ".ssv parameter sets)", _setup_export_ssp)
+def cmd_export_ssp(args: argparse.Namespace) -> int:
+    from cosim.ssp import export_ssp
+
+    out = export_ssp(_load_with_sets(args), args.out, args.stop_time, args.step)
+    print(out)
+    return 0
+
+
+def _setup_run_libcosim(p: argparse.ArgumentParser) -> None:
+    _setup_system_args(p)
+    p.add_argument("--out", type=Path, metavar="DIR",
+                   help="folder for results.csv and summary.json (default: "
+                        "results/<date>-<time>-libcosim-<name>)")
+
+
+@command("run-libcosim", "run a system under libcosim (a second, independent master) for "
+         "comparison", _setup_run_libcosim)
+def cmd_run_libcosim(args: argparse.Namespace) -> int:
+    from cosim.libcosim_runner import run_libcosim, write_results
+    from cosim.runner import default_run_dir
+
+    system = _load_with_sets(args)
+    result = run_libcosim(system, args.stop_time, args.step)
+    out = args.out or default_run_dir(f"libcosim-{system.name}")
+    write_results(result, out)
+    if result.status == "failed":
+        print(f"quadcosim run-libcosim: failed: libcosim stopped at t = {result.end_time:.9g} s: "
+              f"{result.error}", file=sys.stderr)
+        print(f"run folder: {out}")
+        return 1
+    print(f"completed under libcosim: t = {result.end_time:.6g} s, step {result.step_ns} ns, "
+          f"{result.wall_time:.2f} s wall")
+    print(f"results: {out}")
+    return 0
+
+
 # ------------------------------------------------------------------------------ animate
 def _setup_animate(p: argparse.ArgumentParser) -> None:
     from cosim.animate import add_arguments

@@ -15,8 +15,11 @@ from __future__ import annotations
 
 import logging
 import platform
+import signal
+import threading
 import time as _time
 from collections.abc import Callable
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from datetime import datetime
 from pathlib import Path
@@ -138,7 +141,10 @@ def run(request: RunRequest, progress: Callable[[float], None] | None = None) ->
         wall0 = _time.perf_counter()
         try:
             try:
-                master.initialize()
+                with _deferred_signals() as pending:
+                    master.initialize()
+                if pending:
+                    raise KeyboardInterrupt
             except KeyboardInterrupt:
                 _finish(result, "interrupted", master, None, wall0, None, "initialization")
                 return result
@@ -164,6 +170,31 @@ def run(request: RunRequest, progress: Callable[[float], None] | None = None) ->
                  if last is not None else f"no results; summary in {run_dir / SUMMARY_FILE}")
         raise RunFailedError(f"{outcome.error}; {where}", result)
     return result
+
+
+@contextmanager
+def _deferred_signals():
+    """SIGINT and SIGTERM during the block are only noted (the yielded list gets them).
+
+    The master handles both only while it steps. During initialization the FMUs' Python code
+    runs on this thread, so a KeyboardInterrupt raised there would surface as an FMU that
+    returned Fatal, and a SIGTERM ended the process with the summary still "running"; noted
+    instead, the caller ends the run as interrupted once initialization is over.
+    """
+    pending: list[str] = []
+    if threading.current_thread() is not threading.main_thread():
+        yield pending
+        return
+
+    def handler(signum, frame):
+        pending.append(signal.Signals(signum).name)
+
+    old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield pending
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
 
 
 def _resolved(system: SystemConfig, master: Master) -> SystemConfig:

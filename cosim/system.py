@@ -253,7 +253,7 @@ def _resolve_path(raw: str, base: Path, fallback: Path, where: str) -> Path:
 
 
 def load_system(path: str | Path) -> SystemConfig:
-    """Read a system description file.
+    """Read a system description file: TOML, or an SSP archive (``.ssp``, see :mod:`cosim.ssp`).
 
     Raises
     ------
@@ -261,6 +261,10 @@ def load_system(path: str | Path) -> SystemConfig:
         For unreadable TOML, unknown keys, wrong types and bad references, naming file and key.
     """
     path = find_system(path)
+    if path.suffix.lower() == ".ssp":
+        from cosim.ssp import load_ssp
+
+        return load_ssp(path)
     src = str(path)
     try:
         data = tomllib.loads(path.read_text(encoding="utf-8"))

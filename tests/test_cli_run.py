@@ -73,28 +73,55 @@ def test_clear_errors_for_missing_things(tmp_path):
     assert p.returncode == 1 and "no results.csv" in p.stderr
 
 
+#: data rows (1 ms each) the interrupted run must have written before it is signalled: past
+#: the 1 s in which the stand settles, so that the last row is a settled stand
+INTERRUPT_AFTER_ROWS = 1500
+#: how long the run may take to get there (s of wall time; ~3 s unloaded)
+INTERRUPT_DEADLINE = 240
+
+
+def _data_rows(csv: Path) -> int:
+    if not csv.exists():
+        return 0
+    with open(csv, "rb") as f:
+        return max(sum(1 for _ in f) - 1, 0)
+
+
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_interrupted_run_keeps_valid_partial_results(plant_fmu, test_fmus, tmp_path, sig):
+    """Signalled mid-run: a valid partial results.csv and summary.json, exit status 130.
+
+    The signal is sent once the run has *written* INTERRUPT_AFTER_ROWS rows, counted in the
+    file. (It used to be sent when the file passed 200 kB, about 170 rows of 1.2 kB. The
+    recorder writes every 512 rows or, if sooner, after 1 s of wall time; below 0.5x real
+    time (a loaded machine) that first time-based write held fewer than 500 rows, so the run
+    was stopped before t = 0.5 s: fewer rows than the test required, and a stand whose
+    total normal force had not settled to m g within 2 %.)
+    """
     out = tmp_path / "run"
     proc = subprocess.Popen(
         [sys.executable, "-m", "cosim", "run", "--system", "stand", "--controller",
          str(test_fmus["stand_pd"]), "--stop-time", "60", "--out", str(out), "--no-plots"],
         cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     csv = out / "results.csv"
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline:
-        if csv.exists() and csv.stat().st_size > 200_000:  # several flushed blocks
-            break
+    t_start = time.monotonic()
+    seen = 0
+    while (seen := _data_rows(csv)) < INTERRUPT_AFTER_ROWS:
+        if proc.poll() is not None or time.monotonic() - t_start > INTERRUPT_DEADLINE:
+            proc.kill()
+            stdout, stderr = proc.communicate()
+            pytest.fail(f"the run wrote {seen} rows in {time.monotonic() - t_start:.0f} s "
+                        f"(exit {proc.returncode}): {stderr[-2000:]}")
         time.sleep(0.05)
     proc.send_signal(sig)
-    stdout, stderr = proc.communicate(timeout=60)
+    stdout, stderr = proc.communicate(timeout=120)
     assert proc.returncode == 130, stderr
     assert "interrupted" in stdout
     summary = json.loads((out / "summary.json").read_text())
     assert summary["status"] == "interrupted" and summary["message"].startswith("interrupted at")
     r = read_csv(csv)
     n = len(r)
-    assert 500 < n < 60_000
+    assert seen <= n < 60_000  # nothing written before the signal is lost
     np.testing.assert_allclose(r["time"], np.arange(n) * 1e-3, rtol=0, atol=1e-12)
     assert r["time"][-1] == pytest.approx(summary["end_time"], abs=1e-12)
     assert summary["steps"] == n - 1 and not summary["fell"]
