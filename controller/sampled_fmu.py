@@ -25,6 +25,9 @@ from params.contract import N_JOINTS, N_LEGS, N_Q
 
 #: no output depends directly on an input (sampled controller, see module docstring)
 OUTPUT_DEPENDENCIES: dict[str, list[str]] = {}
+#: relative tolerance on the communication step: a master that counts time in integers
+#: (libcosim: ns) passes t_{n+1} - t_n, which for 1 ms varies in the last bit
+_STEP_RTOL = 1e-9
 #: fmi2GetFMUstate/fmi2SetFMUstate: a deep copy of the core and of every variable (in memory)
 CAN_GET_AND_SET_STATE = True
 
@@ -130,7 +133,7 @@ class SampledController(BlockSlave):
             except Exception as exc:
                 return self.fail(f"t = {current_time} s: {exc}")
             self._h = step_size
-        elif step_size != self._h:
+        elif abs(step_size - self._h) > _STEP_RTOL * self._h:  # round-off (libcosim) is fine
             return self.fail(f"t = {current_time} s: communication step changed from "
                              f"{self._h!r} s to {step_size!r} s; the sample grid needs a fixed "
                              "step")

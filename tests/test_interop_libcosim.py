@@ -126,23 +126,17 @@ def test_jittered_1ms_step_differs_by_round_off_only(plant_fmu, test_fmus, tmp_p
     assert compare_results(other, theirs).worst("T[")[1] > 1e-3
 
 
-def test_our_sampled_controller_rejects_libcosims_changed_step(plant_fmu, tmp_path):
-    """With h = 1 ms, StandPD (controller/sampled_fmu.py) stops libcosim at t = 8 ms.
-
-    The controller compares the step size exactly; libcosim's t_{n+1} - t_n in double is
-    0.0009999999999999992 s there. When the controller accepts a step equal to h within
-    round-off, this test should become a comparison like the one above.
-    """
-    p, theirs, summary = run_libcosim_cli(tmp_path, "stand", 0.05, 1e-3)
-    assert p.returncode == 1
-    assert ("t = 0.008 s: communication step changed from 0.001 s to 0.0009999999999999992 "
-            "s; the sample grid needs a fixed step") in p.stderr  # the FMU's own log message
-    assert p.stderr.strip().splitlines()[-1] == (
-        "quadcosim run-libcosim: failed: libcosim stopped at t = 0.008 s: Simulation error: "
-        "controller: Step not complete")
-    assert summary["status"] == "failed" and summary["end_time"] == pytest.approx(0.008)
-    # the partial results up to the failure are kept
-    np.testing.assert_allclose(theirs["time"], np.arange(9) * 1e-3, rtol=0, atol=1e-15)
+def test_our_sampled_controller_runs_libcosims_jittered_1ms_step(plant_fmu, tmp_path):
+    """With h = 1 ms libcosim passes 0.0009999999999999992 s from t = 8 ms on; StandPD
+    (controller/sampled_fmu.py) accepts a step equal to h within round-off and its results
+    match ours to round-off, like QcStandPD's above."""
+    p, theirs, summary = run_libcosim_cli(tmp_path, "stand", 1.0, 1e-3)
+    assert p.returncode == 0 and summary["status"] == "completed", p.stderr
+    ours, _ = run_master(load_system("stand"), 1.0, 1e-3)
+    cmp = compare_results(ours, theirs)
+    assert cmp.rows == 1001
+    assert cmp.worst("q[")[1] < 1e-13  # m, rad
+    assert cmp.worst("T[")[1] < 1e-10  # N m
 
 
 #: a non-Python FMI host: libcosim's C API (libcosimc from the libcosimpy wheel), no Python
