@@ -360,8 +360,11 @@ class Master:
                 if (name, var) in driven:
                     self.notes.append(f"unit '{name}': start value of connected input {var} "
                                       "is overwritten by its connection")
+                source = cfg.start_sources.get(var)
+                label = f"start value (from {source})" if source else "start value"
                 by_kind.setdefault("Integer" if v.type == "Enumeration" else v.type,
-                                   []).append((v.valueReference, convert_start(name, v, value)))
+                                   []).append((v.valueReference,
+                                               convert_start(name, v, value, label)))
             self._start[name] = by_kind
 
     def _parameter_value(self, u: Unit, name: str) -> float | None:

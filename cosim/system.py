@@ -78,6 +78,9 @@ class UnitConfig:
         Parameter files whose values became entries of ``start``.
     start : dict
         Variable name -> start value, applied in order before initialization.
+    start_sources : dict
+        Variable name -> where its start value came from (a parameter file, the system file,
+        a scenario, ``--set``), for error messages.
     """
 
     name: str
@@ -85,6 +88,12 @@ class UnitConfig:
     role: str = ""
     parameter_files: list[Path] = field(default_factory=list)
     start: dict[str, Any] = field(default_factory=dict)
+    start_sources: dict[str, str] = field(default_factory=dict)
+
+    def set_start(self, var: str, value: Any, source: str) -> None:
+        """Set the start value of ``var`` and remember its source (later wins)."""
+        self.start[var] = value
+        self.start_sources[var] = source
 
 
 @dataclass(frozen=True)
@@ -156,7 +165,7 @@ class SystemConfig:
         if unit_name not in self.units:
             raise ConfigError(f"{source} {target}: no unit {unit_name!r}; units: "
                               f"{', '.join(self.units)}")
-        self.units[unit_name].start[var] = value
+        self.units[unit_name].set_start(var, value, source)
 
     # ------------------------------------------------------------ output
     def to_dict(self) -> dict[str, Any]:
@@ -300,11 +309,13 @@ def system_from_dict(data: Mapping[str, Any], path: Path | None = None) -> Syste
         for raw in files:
             p = _resolve_path(raw, base, ROOT, f"{where} parameters")
             unit.parameter_files.append(p)
-            unit.start.update(read_parameter_file(p))
+            for var, value in read_parameter_file(p).items():
+                unit.set_start(var, value, f"parameter file {p}")
         start = table.get("start", {})
         if not isinstance(start, Mapping):
             raise ConfigError(f"{where} start must be a table of variable = value")
-        unit.start.update(flatten_values(start, f"{where} start"))
+        for var, value in flatten_values(start, f"{where} start").items():
+            unit.set_start(var, value, f"{where} start")
         units[name] = unit
     roles = [u.role for u in units.values() if u.role]
     for role in set(roles):

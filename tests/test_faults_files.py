@@ -78,8 +78,9 @@ def test_wrong_type_in_a_parameter_file(plant_fmu, tmp_path):
                       'parameters = ["heavy.toml"]\n[units.controller]\nfmu = "StandPD.fmu"\n'
                       'role = "controller"\n')
     p = quadcosim("run", "--system", system, "--out", tmp_path / "run")
-    assert one_line_error(p) == ("quadcosim run: error: unit 'plant': start value body.mass = "
-                                 "'heavy': expected a number (Real)")
+    assert one_line_error(p) == (f"quadcosim run: error: unit 'plant': start value (from "
+                                 f"parameter file {tmp_path}/heavy.toml) body.mass = 'heavy': "
+                                 "expected a number (Real)")
     (tmp_path / "heavy.toml").write_text('[body]\nmass = { value = 10.0 \n')
     p = quadcosim("run", "--system", system, "--out", tmp_path / "run")
     assert one_line_error(p).startswith(f"quadcosim run: error: parameter file {tmp_path}/"
@@ -92,7 +93,8 @@ def test_wrong_type_in_a_parameter_file(plant_fmu, tmp_path):
     ('system = "stand"\n[[events]]\ntime = "soon"\nset = { "controller.vx_des" = 0.1 }\n',
      "{f}: events[0]: time = 'soon': expected a number >= 0"),
     ('system = "stand"\nstop_time = 0.1\n[set]\n"plant.body.mass" = "heavy"\n',
-     "unit 'plant': start value body.mass = 'heavy': expected a number (Real)"),
+     "unit 'plant': start value (from scenario {f}: [set]) body.mass = 'heavy': expected a "
+     "number (Real)"),
     ('system = "stand"\nduration = 3\n', "{f}: unknown key(s) duration; expected description, "
      "events, extra, fall, metric_options, metrics, name, ramps, set, step, stop_time, system"),
 ])

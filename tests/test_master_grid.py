@@ -112,7 +112,8 @@ def test_stepping_a_finished_or_unready_master_raises(test_fmus):
 
 @pytest.mark.parametrize(("start", "match"), [
     ({"y": 1.0}, r"unit 'lin': start value y cannot be set \(causality output"),
-    ({"a": "fast"}, r"unit 'lin': start value a = 'fast': expected a number \(Real\)"),
+    ({"a": "fast"}, r"unit 'lin': start value \(from .*\[units.lin\] start\) a = 'fast': "
+                    r"expected a number \(Real\)"),
     ({"x_0": 1.0}, r"unit 'lin'.*has no variable 'x_0'; did you mean x0\?"),
 ])
 def test_bad_start_values_are_rejected(test_fmus, start, match):
