@@ -33,12 +33,12 @@ def wrap_angle(x: float) -> float:
 
 def guard_liftoff(
     knees: Sequence[float], force_z: float, touched: Sequence[bool], contact: Sequence[bool],
-    knee_liftoff: float, elapsed: float, min_stance: float,
+    knee_liftoff: float, elapsed: float, min_stance: float, all_lost: bool = False,
 ) -> bool:
     """Guard G(stance, flight), eq. 3.9, for the stance pair.
 
     ``elapsed >= min_stance and (any(knee < knee_liftoff) or F_z < 0 or a stance leg lost
-    contact)``.
+    contact)``; with ``all_lost`` the last condition is "every stance leg lost contact".
 
     Parameters
     ----------
@@ -57,6 +57,10 @@ def guard_liftoff(
         Time since the stance began (s).
     min_stance : float
         Dwell time before the guard may fire (s); 0 is the thesis.
+    all_lost : bool
+        False: one stance leg that lost contact ends the stance (thesis); true: only when all
+        did (a disturbance that lifts one foot of the pair must not start a flight while the
+        other carries the robot).
 
     Notes
     -----
@@ -74,10 +78,10 @@ def guard_liftoff(
         return False
     if force_z < 0.0:
         return True
-    for knee, was, now in zip(knees, touched, contact, strict=True):
-        if knee < knee_liftoff or (was and not now):
-            return True
-    return False
+    lost = [was and not now for was, now in zip(touched, contact, strict=True)]
+    if any(knee < knee_liftoff for knee in knees):
+        return True
+    return all(lost) if all_lost else any(lost)
 
 
 def guard_touchdown(
@@ -273,6 +277,30 @@ def placement_offset(
         dx, dy = dx * max_offset / n, dy * max_offset / n
     cb, sb = cos(beta), sin(beta)
     return cb * hip_x - sb * hip_y + dx, sb * hip_x + cb * hip_y + dy
+
+
+def leg_weight_torques(
+    jac_foot: Sequence[float], jac_com: Sequence[float], up_body: Vec3, total_mass: float,
+    leg_mass: float, gravity: float,
+) -> Vec3:
+    """Joint torques that let a stance leg carry its own weight to the ground (N m).
+
+    Added to ``T = J^T F`` of eq. 3.7, which holds for a massless leg. ``up_body`` is the world
+    z axis in the body frame (``R^T e_z``); ``jac_foot`` the foot Jacobian and ``jac_com`` that
+    of the leg's share of the robot CoM (``sum m_l p_l / M``), both row-major 3x3, hip frame.
+    With the ground force ``F + m_leg g e_z`` on the foot, the static balance of the leg gives
+
+    ``tau_g = g (M J_com - m_leg J_foot)^T R^T e_z``,
+
+    so that the leg still exerts ``F`` on the body and the ground, not the hip, carries the leg.
+    """
+    ux, uy, uz = up_body
+    out = []
+    for j in range(3):
+        out.append(gravity * ((total_mass * jac_com[j] - leg_mass * jac_foot[j]) * ux
+                              + (total_mass * jac_com[3 + j] - leg_mass * jac_foot[3 + j]) * uy
+                              + (total_mass * jac_com[6 + j] - leg_mass * jac_foot[6 + j]) * uz))
+    return (out[0], out[1], out[2])
 
 
 def swing_pd(q_des: float, q: float, dq: float, kp: float, kd: float, limit: float) -> float:

@@ -205,6 +205,16 @@ class VirtualLeg:
 
 
 @dataclass(frozen=True)
+class Extensions:
+    """Departures from the thesis's laws, each switchable (evidence in params/raibert.toml)."""
+
+    carry_leg_weight: bool = param("-", kind=bool)
+    rest_length_floor: bool = param("-", kind=bool)
+    lateral_integral: bool = param("-", kind=bool)
+    liftoff_all_feet_lost: bool = param("-", kind=bool)
+
+
+@dataclass(frozen=True)
 class Placement:
     touchdown_height: float = param("m")
     max_offset: float = param("m")
@@ -254,6 +264,7 @@ class RaibertParams:
     stance: Stance
     guards: Guards
     virtual_leg: VirtualLeg
+    extensions: Extensions
     placement: Placement
     swing: Swing
     energy: Energy

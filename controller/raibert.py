@@ -22,7 +22,8 @@ Per sample, with the whole robot's CoM as the virtual hip (see below):
   control, in parallel without, see :func:`controller.laws.leg_thrust`), plus half the
   energy-shaping force 3.18-3.19 (vertical, while the leg extends), plus the attitude forces
   3.14-3.15 (vertical, opposite on the two hips); mapped to joint torques by ``T = J^T F``
-  (3.7-3.8) with the compensating hip torques 3.16-3.17 added;
+  (3.7-3.8) with the compensating hip torques 3.16-3.17 added, and the torques with which each
+  stance leg carries its own weight (:func:`controller.laws.leg_weight_torques`);
 * preparing pair: foot targets 3.1/3.4-3.5 (yaw 3.6) relative to the CoM in the heading frame,
   at the same world height below the CoM for both feet (Fig. 3.8), through IK to joint targets
   for the swing PD 3.11;
@@ -38,6 +39,12 @@ Force sign: ``F`` is the force a leg exerts on the body at its hip (equal to the
 on the foot for a massless leg), so the joint torques are ``T = -J^T R^T F`` with ``J`` of the
 foot in the hip frame; the thesis's ``T = J^T F`` (3.7) writes the force the foot exerts on the
 ground.
+
+Departures from the laws as printed are switchable in ``[extensions]`` of the parameter file
+(evidence there): stance legs carry their own weight (3.7 assumes massless legs); the spring's
+rest length of 3.12 is at least the planned touchdown length; the integral term of the foot
+placement acts on the forward axis only; guard 3.9's lost-contact condition needs both stance
+feet to have lost contact.
 """
 
 from __future__ import annotations
@@ -120,6 +127,10 @@ class RaibertController:
         self._com_chain = rb.com_chain
         self._hips = rb.hip_offsets
         self._mass = rb.total_mass
+        self._leg_mass = rb.leg_mass
+        self._carry_leg_weight = params.extensions.carry_leg_weight
+        self._lateral_integral = params.extensions.lateral_integral
+        self._rest_length_floor = params.extensions.rest_length_floor
         self._gravity = rb.gravity
         self._width = rb.body_width
         self._length = rb.body_length
@@ -224,8 +235,9 @@ class RaibertController:
             lim = p.placement.max_integral
             self._integral[0] = laws.saturate(
                 self._integral[0] + self._k_foot_int * (vhx - vx_des) * dt, lim)
-            self._integral[1] = laws.saturate(
-                self._integral[1] + self._k_foot_int * (vhy - vy_des) * dt, lim)
+            if self._lateral_integral:
+                self._integral[1] = laws.saturate(
+                    self._integral[1] + self._k_foot_int * (vhy - vy_des) * dt, lim)
 
         e_ref_apex = self._mass * (
             self._gravity * (p.placement.touchdown_height + p.energy.hop_height)
@@ -244,6 +256,7 @@ class RaibertController:
                 [qv[_Q_KFE[i]] for i in pair], forces[1],
                 [self._touched[i] for i in pair], [cv[i] for i in pair],
                 p.guards.knee_liftoff, t - self._t_touchdown, p.guards.min_stance,
+                p.extensions.liftoff_all_feet_lost,
             ):
                 self._end_stance(t)
                 forces = None
@@ -370,6 +383,7 @@ class RaibertController:
         ux = uy = uz = 0.0  # its rate of change due to the joints, body frame
         feet = []
         jacs = []
+        com_jacs = []
         for i in range(N_LEGS):
             j0 = _Q_HAA[i]
             a, b, c = qv[j0], qv[j0 + 1], qv[j0 + 2]
@@ -378,6 +392,7 @@ class RaibertController:
             feet.append(pf)
             jacs.append(jf)
             pc, jc = chain_fk_jacobian(a, b, c, m0, m1, m2)
+            com_jacs.append(jc)
             ox += pc[0]
             oy += pc[1]
             oz += pc[2]
@@ -396,7 +411,7 @@ class RaibertController:
             dv[2] + w[0] * wy_ - w[1] * wx_ + r[6] * ux + r[7] * uy + r[8] * uz,
         )
         self._com, self._v_com = com, v_com
-        return _Kin(qv, dv, rot, com, v_com, feet, jacs)
+        return _Kin(qv, dv, rot, com, v_com, feet, jacs, com_jacs)
 
     def _foot_world(self, k: _Kin, i: int) -> tuple[float, float, float]:
         h, f, r, q = self._hips[i], k.feet[i], k.rot, k.q
@@ -421,6 +436,9 @@ class RaibertController:
         pair = stance_pair(self.phase)
         r = self._spring(k, pair)
         self._r0 = (r[0] * r[0] + r[1] * r[1] + r[2] * r[2]) ** 0.5
+        if measured and self._rest_length_floor:
+            # a touchdown below the planned height must not shorten the spring (see params)
+            self._r0 = max(self._r0, self.params.placement.touchdown_height)
         self._e_touchdown = laws.energy(self._mass, self._gravity, k.com[2], k.v_com)
         if self._energy_ref is None and self.params.energy.reference == "first_touchdown":
             self._energy_ref = self._e_touchdown  # thesis: the first calculation is the reference
@@ -518,6 +536,12 @@ class RaibertController:
             tau[j0] = -(jac[0] * bx + jac[3] * by + jac[6] * bz) + t_haa
             tau[j0 + 1] = -(jac[1] * bx + jac[4] * by + jac[7] * bz) + t_hfe
             tau[j0 + 2] = -(jac[2] * bx + jac[5] * by + jac[8] * bz)
+            if self._carry_leg_weight:
+                g = laws.leg_weight_torques(jac, k.com_jacs[i], (r[6], r[7], r[8]), self._mass,
+                                            self._leg_mass, self._gravity)
+                tau[j0] += g[0]
+                tau[j0 + 1] += g[1]
+                tau[j0 + 2] += g[2]
 
     def _prepare_target(self, k: _Kin, i: int, beta: float, dx: float,
                         dy: float) -> tuple[float, float, float]:  # fmt: skip
@@ -544,7 +568,8 @@ class RaibertController:
 class _Kin:
     """One sample's kinematics in plain floats (world frame unless said otherwise)."""
 
-    __slots__ = ("com", "cos_yaw", "dq", "feet", "jacs", "q", "rot", "sin_yaw", "v_com")
+    __slots__ = ("com", "com_jacs", "cos_yaw", "dq", "feet", "jacs", "q", "rot", "sin_yaw",
+                 "v_com")
 
     def __init__(
         self,
@@ -555,7 +580,9 @@ class _Kin:
         v_com: tuple[float, float, float],
         feet: list[tuple[float, float, float]],
         jacs: list[tuple[float, ...]],
+        com_jacs: list[tuple[float, ...]],
     ) -> None:
         self.q, self.dq, self.rot, self.com, self.v_com = q, dq, rot, com, v_com
         self.feet, self.jacs = feet, jacs  # hip frame positions and Jacobians per leg
+        self.com_jacs = com_jacs  # Jacobians of each leg's share of the CoM (com_chain)
         self.cos_yaw, self.sin_yaw = cos(q[5]), sin(q[5])  # heading frame = world rotated by yaw

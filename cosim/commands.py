@@ -115,6 +115,12 @@ def cmd_run(args: argparse.Namespace) -> int:
           + (f", {rtf:.2f}x real time" if rtf else ""))
     if s.get("fell"):
         print(f"the robot fell at t = {s['fall']['time']:.4f} s: {s['fall']['message']}")
+    targets = s.get("metrics", {}).get("targets")
+    if isinstance(targets, dict) and "targets" in targets:
+        from cosim.scenario_metrics import format_targets
+
+        print(f"scenario {s.get('scenario')}: targets (issue 5)")
+        print(format_targets(targets))
     print(f"results: {result.run_dir}")
     return 130 if s["status"] == "interrupted" else 0
 

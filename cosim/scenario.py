@@ -16,6 +16,12 @@ The master understands these keys (the scenario issue may add its own under ``[e
     time = 2.0
     set = { "controller.v_des[1]" = 0.2 }
 
+    [[ramps]]                       # a linear ramp, as events every `interval` seconds
+    start = 2.0                     # s, the first value is set here
+    end = 3.0                       # s, the last value is set here
+    interval = 0.01                 # s (optional, default RAMP_INTERVAL)
+    set = { "controller.vx_des" = [0.0, 0.5] }   # [from, to]
+
     [fall]                          # overrides of the system's fall detection
     min_height = 0.15
 
@@ -37,7 +43,10 @@ from cosim.system import SystemConfig, split_target
 
 SCENARIOS_DIR = ROOT / "params" / "scenarios"
 _KEYS = {"description", "system", "stop_time", "step", "metrics", "metric_options", "set",
-         "events", "fall", "extra", "name"}
+         "events", "ramps", "fall", "extra", "name"}
+#: default time between the events of a ramp (s): 10 ms steps of a 1 s ramp to 0.5 m/s are
+#: 5 mm/s each, far below what a trot stride resolves
+RAMP_INTERVAL = 0.01
 
 
 @dataclass
@@ -126,4 +135,36 @@ def load_scenario(name_or_path: str) -> Scenario:
         for target, value in ev["set"].items():
             unit, var = split_target(target, f"{where} set")
             sc.events.append(InputEvent(float(t), unit, var, value))
+    for i, ramp in enumerate(data.get("ramps", [])):
+        sc.events.extend(_ramp_events(ramp, f"{src}: ramps[{i}]"))
     return sc
+
+
+def _ramp_events(ramp: Any, where: str) -> list[InputEvent]:
+    """The events of one ``[[ramps]]`` table: linear from ``start`` to ``end``."""
+    if not isinstance(ramp, Mapping) or not {"start", "end", "set"} <= set(ramp) or \
+            set(ramp) - {"start", "end", "interval", "set"}:
+        raise ConfigError(f"{where}: expected a table with 'start', 'end', 'set' and optionally "
+                          "'interval'")
+    nums = {k: ramp[k] for k in ("start", "end", "interval") if k in ramp}
+    for k, v in nums.items():
+        if isinstance(v, bool) or not isinstance(v, int | float) or v < 0:
+            raise ConfigError(f"{where}: {k} = {v!r}: expected a number >= 0")
+    t0, t1 = float(ramp["start"]), float(ramp["end"])
+    dt = float(ramp.get("interval", RAMP_INTERVAL))
+    if t1 <= t0 or dt <= 0:
+        raise ConfigError(f"{where}: expected start < end and interval > 0, got start = {t0}, "
+                          f"end = {t1}, interval = {dt}")
+    if not isinstance(ramp["set"], Mapping):
+        raise ConfigError(f"{where}: set must be a table of UNIT.VARIABLE = [from, to]")
+    n = max(1, round((t1 - t0) / dt))
+    events = []
+    for target, pair in ramp["set"].items():
+        unit, var = split_target(target, f"{where} set")
+        if (not isinstance(pair, list) or len(pair) != 2
+                or not all(isinstance(x, int | float) and not isinstance(x, bool) for x in pair)):
+            raise ConfigError(f"{where}: {target} = {pair!r}: expected [from, to] (numbers)")
+        a, b = float(pair[0]), float(pair[1])
+        events += [InputEvent(t0 + (t1 - t0) * k / n, unit, var, a + (b - a) * k / n)
+                   for k in range(n + 1)]
+    return events

@@ -45,18 +45,19 @@ def phase_changes(run):
 def test_trots_in_place_with_both_pairs_alternating():
     run = simulate(RaibertController(load_raibert()), 4.0)
     q = run["q"]
-    assert q[:, 2].min() > 0.3  # body never below 0.30 m
-    assert np.abs(q[:, 3:5]).max() < 0.05  # roll, pitch within 3 degrees
+    assert q[:, 2].min() > 0.33  # body never below 0.33 m
+    assert np.abs(q[:, 3:5]).max() < 0.02  # roll, pitch within 1.1 degrees
+    assert np.abs(q[run["t"] > 1.0, 3:5]).max() < 0.008  # and within 0.5 degrees after 1 s
     t, seq = phase_changes(run)
     assert np.all(np.diff(seq) % N_PHASES == 1)  # 0 -> 1 -> 2 -> 3 -> 0, no skipped phase
     durations = np.diff(t)
     stance = durations[seq[:-1] % 2 == 0][2:]  # the first cycle starts from standing
     flight = durations[seq[:-1] % 2 == 1][2:]
-    assert stance == pytest.approx(0.19, abs=0.01)
-    assert flight == pytest.approx(0.13, abs=0.01)
+    assert stance == pytest.approx(0.182, abs=0.003)
+    assert flight[2:] == pytest.approx(0.130, abs=0.003)
     stride = np.diff(t[seq == 0])
-    assert stride[1:] == pytest.approx(0.64, abs=0.02)
-    assert np.abs(q[-1, :2]).max() < 0.2  # stays near where it started
+    assert stride[1:] == pytest.approx(0.624, abs=0.005)
+    assert np.abs(q[-1, :2]).max() < 0.06  # stays near where it started (0.043 m)
 
 
 @pytest.mark.slow

@@ -43,6 +43,18 @@ def test_liftoff_guard_lost_contact():
     assert not liftoff(touched=(True, False), contact=(True, False))
 
 
+def test_liftoff_guard_lost_contact_of_all_feet():
+    # extensions.liftoff_all_feet_lost: one foot off the ground is not a flight
+    assert not liftoff(contact=(True, False), all_lost=True)
+    assert not liftoff(contact=(False, True), all_lost=True)
+    assert liftoff(contact=(False, False), all_lost=True)
+    # a foot that never touched down does not count as lost
+    assert not liftoff(touched=(True, False), contact=(False, False), all_lost=True)
+    # the knee and force conditions are unchanged
+    assert liftoff(knees=(1.2, 0.89), all_lost=True)
+    assert liftoff(force_z=-1.0, all_lost=True)
+
+
 def test_liftoff_guard_waits_for_the_dwell():
     for change in (dict(knees=(0.5, 0.5)), dict(force_z=-100.0), dict(contact=(False, False))):
         assert not liftoff(elapsed=DWELL - 1e-6, **change), change
@@ -169,6 +181,50 @@ def test_yaw_angle():
     # the error is wrapped: yaw_des = -3.1, yaw = 3.1 is an error of +0.083 rad, not -6.2
     assert laws.yaw_angle(3.1, -3.1, 0.0, 0.2, 1.0, 0.0, 1.0) == pytest.approx(
         -(2 * math.pi - 6.2), abs=1e-12)
+
+
+# --- stance legs that carry their own weight (extensions.carry_leg_weight) ------------------
+
+
+def _leg_points(a: float, b: float, c: float) -> list[tuple[float, tuple[float, ...]]]:
+    """(mass, hip-frame position) of each link CoG and of the foot, link by link."""
+    from controller.kinematics import chain_fk
+    from controller.params import load_raibert
+
+    r = load_raibert().robot
+    links = [(r.hip_mass, (r.hip_com, 0.0, 0.0)),
+             (r.thigh_mass, (r.hip_length, r.thigh_com, 0.0)),
+             (r.shank_mass, (r.hip_length, r.thigh_length, r.shank_com))]
+    return [(m, chain_fk(a, b, c, *lengths)) for m, lengths in links] + [
+        (-r.leg_mass, chain_fk(a, b, c, *r.foot_chain))]
+
+
+def test_leg_weight_torques_are_the_gradient_of_the_legs_weight_above_its_foot():
+    """tau_g = dW/dq with W = g sum_l m_l (z_l - z_foot): the weight carried to the foot."""
+    from controller.kinematics import chain_fk_jacobian
+    from controller.params import load_raibert
+
+    r = load_raibert().robot
+    g, q = r.gravity, (0.1, -0.55, 1.3)
+    up = (0.05, -0.1, math.sqrt(1 - 0.05**2 - 0.1**2))  # world z in a tilted body frame
+
+    def weight_above_foot(qq) -> float:
+        return g * sum(m * (p[0] * up[0] + p[1] * up[1] + p[2] * up[2])
+                       for m, p in _leg_points(*qq))
+
+    h = 1e-6
+    grad = []
+    for j in range(3):
+        qp, qm = list(q), list(q)
+        qp[j] += h
+        qm[j] -= h
+        grad.append((weight_above_foot(qp) - weight_above_foot(qm)) / (2 * h))
+    _, jf = chain_fk_jacobian(*q, *r.foot_chain)
+    _, jc = chain_fk_jacobian(*q, *r.com_chain)
+    tau = laws.leg_weight_torques(jf, jc, up, r.total_mass, r.leg_mass, g)
+    assert tau == pytest.approx(grad, abs=1e-6)
+    # the knee carries the shank: 0.548 kg at 0.1 m against 2.828 kg at the foot, 0.2 m
+    assert abs(tau[2]) > 0.1
 
 
 def test_swing_pd_with_limit():

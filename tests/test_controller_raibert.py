@@ -117,13 +117,28 @@ def test_liftoff_on_a_negative_leg_force():
     assert c.phase == raibert.FLIGHT_FLRR
 
 
+#: the guard 3.9 and VMC 3.7 as printed (extensions tested on their own below)
+THESIS = params.replace(P, {"extensions.liftoff_all_feet_lost": False,
+                            "extensions.carry_leg_weight": False}, source="tests")
+
+
 def test_liftoff_on_lost_contact_only_after_touching():
-    c = controller()
+    c = controller(p=THESIS)
     c.step(0.0, Q0, DQ0, [True, True, True, False], STILL)  # RR has not landed yet
     c.step(LATE, Q0, DQ0, [True, True, True, False], STILL)
     assert c.phase == raibert.STANCE_FLRR  # RR never touched: it has not lost contact
     c.step(LATE + 0.001, Q0, DQ0, [False, True, True, False], STILL)
     assert c.phase == raibert.FLIGHT_FLRR  # FL touched and lost contact
+
+
+def test_with_all_feet_lost_one_foot_off_the_ground_is_no_flight():
+    c = controller()
+    assert P.extensions.liftoff_all_feet_lost
+    c.step(0.0, Q0, DQ0, ALL, STILL)
+    c.step(LATE, Q0, DQ0, [False, True, True, True], STILL)
+    assert c.phase == raibert.STANCE_FLRR  # FL off, RR still carries the robot
+    c.step(LATE + 0.001, Q0, DQ0, [False, True, True, False], STILL)
+    assert c.phase == raibert.FLIGHT_FLRR
 
 
 def test_liftoff_waits_for_the_dwell():
@@ -188,6 +203,21 @@ def test_stance_time_is_measured_from_touchdown_to_liftoff():
     assert c.stance_time == pytest.approx((1 - w) * ((1 - w) * 0.2 + w * 0.25) + w * 0.5)
 
 
+def test_a_low_touchdown_does_not_shorten_the_spring():
+    """extensions.rest_length_floor: |r0| of eq. 3.12 is at least placement.touchdown_height."""
+    rv = com_by_links(Q0) - (foot_world(Q0, FR) + foot_world(Q0, RL)) / 2
+    r = np.linalg.norm(rv)
+    assert r == pytest.approx(0.3224, abs=1e-4) and r < P.placement.touchdown_height  # 0.335 m
+    for floor, r0 in ((True, P.placement.touchdown_height), (False, r)):
+        c = controller(raibert.FLIGHT_FLRR, p=params.replace(
+            P, {"extensions.rest_length_floor": floor}, source="tests"))
+        c.step(1.0, Q0, DQ0, ALL, STILL)  # touchdown of FR, RL with the CoM at rest
+        assert c.phase == raibert.STANCE_FRRL
+        expected = P.virtual_leg.stiffness * (r0 - r) * rv / r  # 3.13, 154 N up with the floor
+        np.testing.assert_allclose(c.virtual_force, expected, atol=1e-9)
+    assert expected[2] == pytest.approx(0.0, abs=1e-12)
+
+
 def test_the_stance_begun_at_reset_is_not_measured():
     c = controller()
     c.step(0.0, Q0, DQ0, ALL, STILL)
@@ -206,7 +236,7 @@ def compressed() -> np.ndarray:
 
 
 def test_virtual_leg_force_and_vmc_torques_by_hand():
-    c = controller()
+    c = controller(p=THESIS)
     q = compressed()
     tau = c.step(0.001, q, DQ0, ALL, STILL)
     r0 = np.linalg.norm(com_by_links(Q0) - (foot_world(Q0, FL) + foot_world(Q0, RR)) / 2)
@@ -256,11 +286,11 @@ def test_attitude_forces_and_compensating_hip_torques_by_hand(phase):
     q[3], q[4] = 0.04, 0.05  # roll, pitch
     dq = DQ0.copy()
     dq[3], dq[4] = 0.5, -0.2  # their rates
-    c = controller(phase, q, dq)
+    c = controller(phase, q, dq, p=THESIS)
     tau = c.step(0.0, q, dq, ALL, STILL)  # spring at its rest length: attitude terms only
-    f_pitch = g.k_pitch * 0.05 + g.d_pitch * -0.2  # 3.14: 300 * 0.05 - 40 * 0.2 = 7 N
-    f_roll = g.k_roll * 0.04 + g.d_roll * 0.5  # 3.15: 300 * 0.04 + 40 * 0.5 = 32 N
-    assert (f_pitch, f_roll) == pytest.approx((7.0, 32.0))
+    f_pitch = g.k_pitch * 0.05 + g.d_pitch * -0.2  # 3.14: 450 * 0.05 - 60 * 0.2 = 10.5 N
+    f_roll = g.k_roll * 0.04 + g.d_roll * 0.5  # 3.15: 300 * 0.04 + 50 * 0.5 = 37 N
+    assert (f_pitch, f_roll) == pytest.approx((10.5, 37.0))
     np.testing.assert_array_equal(c.virtual_force, 0.0)
     rot = rotation_matrix(q[3:6])
     for leg in raibert.PAIRS[phase // 2]:

@@ -1,0 +1,52 @@
+"""A minute of trotting in place through the FMUs (thesis §4.1: "stable for an arbitrary long
+time"), and the heading held over it (yaw control, eq. 3.6 finished).
+
+These are the suite's two longest runs (60 simulated seconds each, about 10 s of wall time);
+each is done once.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scenario_runs import ARTIFACTS, comparison_figure, scenario_run
+
+from cosim.scenario_metrics import format_targets
+
+#: measured with the tuned gains (regression values; the targets are in the scenario files)
+DRIFT = 0.044  # m, largest distance from the start over 60 s (target < 0.10 m)
+STRIDE_PEAK_ROLL = 0.0038  # rad (target < 0.03 rad)
+STRIDE_PEAK_PITCH = 0.0044  # rad (target < 0.03 rad)
+STRIDE_PERIOD = 0.626  # s, between FL touchdowns
+HEADING_ERROR_DEG = 0.52  # deg over 60 s (target <= 2 deg)
+
+
+def test_trot_in_place_for_a_minute():
+    r = scenario_run("trot-in-place")
+    t = r.targets
+    assert not r.fell
+    assert r.all_met, format_targets(r.summary["metrics"]["targets"])
+    assert t["horizontal drift over 60 s"]["value"] == pytest.approx(DRIFT, abs=0.01)
+    assert t["apex heights after 2 s"]["value"] < 0.002  # m, 5x inside the +-0.01 m target
+    assert t["steady stride-peak |roll|"]["value"] == pytest.approx(STRIDE_PEAK_ROLL, abs=0.001)
+    assert t["steady stride-peak |pitch|"]["value"] == pytest.approx(STRIDE_PEAK_PITCH,
+                                                                     abs=0.001)
+    gait = r.summary["metrics"]["gait"]
+    assert gait["stride_period_median"] == pytest.approx(STRIDE_PERIOD, abs=0.005)
+    assert gait["strides"] >= 95  # 60 s / 0.624 s
+    # no slow drift: after the first 10 s the CoG stays within 1 cm of where it was (2.7 mm)
+    late = r.cols["time"] >= 10.0
+    x, y = r.cols["q[1]"][late], r.cols["q[2]"][late]
+    assert float(np.max(np.hypot(x - x[0], y - y[0]))) < 0.01
+    comparison_figure([r], ["z", "roll", "pitch", "vx"], ARTIFACTS / "trot-in-place.png",
+                      "trot in place, 60 s (thesis §4.1)")
+
+
+def test_heading_held_for_a_minute():
+    r = scenario_run("yaw-hold")
+    err = r.targets["heading error over 60 s"]
+    assert not r.fell and r.all_met
+    assert err["value"] == pytest.approx(HEADING_ERROR_DEG, abs=0.1)
+    # the largest error is the standing start; after 2 s it stays within a tenth of a degree
+    yaw = np.degrees(np.abs(r.cols["q[6]"][r.cols["time"] > 2.0]))
+    assert float(yaw.max()) < 0.1
