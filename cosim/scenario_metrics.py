@@ -443,6 +443,9 @@ def _turn(ctx: Context, spec: Mapping[str, Any]) -> dict[str, Any]:
     band, t_lim = float(_need(spec, "band_deg")), float(_need(spec, "max_settle_time"))
     os_lim = float(_need(spec, "max_overshoot_deg"))
     after = ctx.t >= t_c
+    goal = f"settled (+-{band:g} deg) <= {t_lim:g} s, overshoot < {os_lim:g} deg"
+    if not after.any():  # the run ended (fell) before the command
+        return _result(None, "s", goal, False, shown="ended before the command")
     err = np.degrees(_heading_error(ctx.cols))[after]  # yaw - yaw_des
     t = ctx.t[after]
     yaw_des = np.asarray(ctx.cols["yaw_des"], dtype=float)[after]
@@ -457,8 +460,7 @@ def _turn(ctx: Context, spec: Mapping[str, Any]) -> dict[str, Any]:
     else:
         settle = float(t[out[-1] + 1] - t_c)
     ok = settle <= t_lim and overshoot < os_lim and not ctx.fell
-    return _result(_finite(settle), "s", f"settled (+-{band:g} deg) <= {t_lim:g} s, "
-                   f"overshoot < {os_lim:g} deg", ok, overshoot_deg=overshoot, step_deg=step,
+    return _result(_finite(settle), "s", goal, ok, overshoot_deg=overshoot, step_deg=step,
                    shown=(f"{settle:.2f} s, overshoot {overshoot:.2f} deg"
                           if math.isfinite(settle) else "never settled"))
 

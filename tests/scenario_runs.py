@@ -34,7 +34,7 @@ from cosim.system import load_system
 
 ARTIFACTS = ROOT / "build" / "test-artifacts" / "scenarios"
 REFERENCE_DIR = Path(__file__).parent / "reference"
-DOCS_DIR = ROOT / "docs" / "results"
+DOCS_DIR = ROOT / "docs" / "scenarios"
 UPDATE_REFERENCES = os.environ.get("QUADCOSIM_UPDATE_REFERENCES") == "1"
 DOCS_FIGURES = os.environ.get("QUADCOSIM_DOCS_FIGURES") == "1"
 
@@ -119,6 +119,8 @@ def scenario_run(name: str, variant: str = "tuned") -> ScenarioRun:
 
 
 # ------------------------------------------------------------------------------ figures
+#: resolution of the figures in ARTIFACTS and of the smaller copies in DOCS_DIR (dots per inch)
+FIGURE_DPI, DOCS_DPI = 90, 60
 #: signal -> (axis label, scale to the plotted unit)
 PLOTTED: dict[str, tuple[str, float]] = {
     "roll": ("roll q[4] (rad)", 1.0),
@@ -183,12 +185,12 @@ def comparison_figure(runs: Sequence[ScenarioRun], signals: Sequence[str], path:
         axes[0, 0].set_title(title, fontsize=10)
         axes[-1, 0].set_xlabel("time (s)")
         fig.tight_layout()
-        fig.savefig(path, dpi=90)
+        fig.savefig(path, dpi=FIGURE_DPI)
+        if DOCS_FIGURES:
+            DOCS_DIR.mkdir(parents=True, exist_ok=True)
+            fig.savefig(DOCS_DIR / path.name, dpi=DOCS_DPI)
     finally:
         plt.close(fig)
-    if DOCS_FIGURES:
-        DOCS_DIR.mkdir(parents=True, exist_ok=True)
-        shutil.copy(path, DOCS_DIR / path.name)
     return path
 
 

@@ -137,6 +137,15 @@ def test_tracking_turn_and_push_targets():
     assert turn["overshoot_deg"] == pytest.approx(3.0, abs=1e-6)
 
 
+def test_a_run_that_fell_before_the_command_has_no_turn():
+    opts = {"targets": [{"kind": "turn", "command_time": 5.0, "band_deg": 2.0,
+                         "max_settle_time": 5.0, "max_overshoot_deg": 5.0}]}
+    res = evaluate_targets(gait(3.6), opts, fell=True, fall_time=3.6)
+    turn = res["targets"][1]
+    assert turn["value"] is None and not turn["met"] and "error" not in turn
+    assert "ended before the command" in format_targets(res)
+
+
 def test_unknown_target_kind_and_missing_key_are_reported_not_raised():
     res = evaluate_targets(gait(3.0), {"targets": [{"kind": "teleport"},
                                                    {"kind": "drift", "name": "d"}]})

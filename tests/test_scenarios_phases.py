@@ -20,10 +20,12 @@ from cosim.runner import RunRequest, run
 from cosim.scenario import load_scenario
 from cosim.system import load_system
 
-STRIDE = 0.624  # s, the tuned trot's stride (tests/test_scenarios_steady.py)
+STRIDE = 0.626  # s, the tuned trot's stride (tests/test_scenarios_steady.py)
 PHASES = 8
-#: scenario -> least number of the PHASES kicks after which the target is met (measured)
-MIN_MET = {"roll-0.1": 7, "pitch-0.1": 8, "vx-0.1": 8, "vy-0.1": 8}
+#: scenario -> least number of the PHASES kicks after which the target is met; measured 8 of 8
+#: for each, but a kick at the bottom of a stance can leave roll and pitch one stride later
+#: (on a finer grid of 16 phases 15 and 14 of 16 met, none fell)
+MIN_MET = {"roll-0.1": 7, "pitch-0.1": 7, "vx-0.1": 8, "vy-0.1": 8}
 
 
 def shifted(name: str, offset: float):
