@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import params as _params
-from controller.params import Placement, Stance, VirtualLeg
+from controller.params import LegChain, Placement, Stance, VirtualLeg
 from params import PARAMS_DIR, ParameterError, param
 from params.contract_leg2d import N_JOINTS
 
@@ -26,44 +26,13 @@ class Control:
 
 
 @dataclass(frozen=True)
-class Robot:
-    body_mass: float = param("kg")
-    hip_mass: float = param("kg")
-    hip_length: float = param("m")
-    hip_com: float = param("m", check="nonnegative")
-    thigh_mass: float = param("kg")
-    thigh_length: float = param("m")
-    thigh_com: float = param("m", check="nonnegative")
-    shank_mass: float = param("kg")
-    shank_length: float = param("m")
-    shank_com: float = param("m", check="nonnegative")
-    gravity: float = param("m/s^2")
+class Robot(LegChain):
+    """The planar leg: one leg below the body CoG."""
 
     @property
     def total_mass(self) -> float:
         """Mass of the whole planar leg (body, hip link, thigh, shank), kg."""
         return self.body_mass + self.hip_mass + self.thigh_mass + self.shank_mass
-
-    @property
-    def foot_chain(self) -> tuple[float, float, float]:
-        """Link lengths (body CoG-hip, hip-knee, knee-foot) of the leg chain, m."""
-        return (self.hip_length, self.thigh_length, self.shank_length)
-
-    @property
-    def com_chain(self) -> tuple[float, float, float]:
-        """Mass-weighted chain lengths whose end point is the CoM's offset from the body CoG.
-
-        The planar counterpart of :attr:`controller.params.Robot.com_chain`: evaluated with
-        the leg's joint angles, the chain ends at ``sum_links m_link p_link_com / M`` in the
-        body frame (m), the body's own mass sitting at the origin.
-        """
-        m = self.total_mass
-        return (
-            (self.hip_mass * self.hip_com + (self.thigh_mass + self.shank_mass) * self.hip_length)
-            / m,
-            (self.thigh_mass * self.thigh_com + self.shank_mass * self.thigh_length) / m,
-            self.shank_mass * self.shank_com / m,
-        )
 
 
 @dataclass(frozen=True)

@@ -99,10 +99,10 @@ class Control:
 
 
 @dataclass(frozen=True)
-class Robot:
+class LegChain:
+    """The controller's model of a leg on a body (shared by the quadruped and the 2D hopper)."""
+
     body_mass: float = param("kg")
-    body_length: float = param("m")
-    body_width: float = param("m")
     hip_mass: float = param("kg")
     hip_length: float = param("m")
     hip_com: float = param("m", check="nonnegative")
@@ -115,25 +115,12 @@ class Robot:
     gravity: float = param("m/s^2")
 
     @property
-    def leg_mass(self) -> float:
-        """Mass of one leg (hip + thigh + shank), kg."""
-        return self.hip_mass + self.thigh_mass + self.shank_mass
-
-    @property
-    def total_mass(self) -> float:
-        """Mass of the whole robot, kg."""
-        return self.body_mass + 4 * self.leg_mass
-
-    @property
-    def hip_offsets(self) -> tuple[tuple[float, float, float], ...]:
-        """HAA joint positions in the body frame, legs FL, FR, RL, RR, shape (4, 3) (m)."""
-        return tuple(
-            (sx * self.body_length / 2, sy * self.body_width / 2, 0.0) for sx, sy in LEG_SIGNS
-        )
+    def total_mass(self) -> float:  # pragma: no cover - each robot defines it
+        raise NotImplementedError
 
     @property
     def foot_chain(self) -> tuple[float, float, float]:
-        """Link lengths (HAA-HFE, HFE-KFE, KFE-foot) of the leg chain, m."""
+        """Link lengths (hip, thigh, shank) of the leg chain, m."""
         return (self.hip_length, self.thigh_length, self.shank_length)
 
     @property
@@ -141,8 +128,9 @@ class Robot:
         """Mass-weighted chain lengths whose end point is one leg's share of the robot CoM.
 
         The chain with these lengths, evaluated with the leg's joint angles, gives
-        ``sum_links m_link * p_link_com / M_total`` in the hip frame (m), because every link CoG
-        lies on the -z axis of its link frame. See :func:`controller.kinematics.chain_fk`.
+        ``sum_links m_link * p_link_com / M_total`` relative to the leg's first joint (m),
+        because every link CoG lies on the -z axis of its link frame. See
+        :func:`controller.kinematics.chain_fk`.
         """
         m = self.total_mass
         return (
@@ -160,6 +148,31 @@ class Robot:
                     f"robot.{name}_com = {com}: the CoG must lie on the link, expected "
                     f"<= robot.{name}_length = {length} m"
                 )
+
+
+@dataclass(frozen=True)
+class Robot(LegChain):
+    """The quadruped: four legs at the body corners."""
+
+    body_length: float = param("m")
+    body_width: float = param("m")
+
+    @property
+    def leg_mass(self) -> float:
+        """Mass of one leg (hip + thigh + shank), kg."""
+        return self.hip_mass + self.thigh_mass + self.shank_mass
+
+    @property
+    def total_mass(self) -> float:
+        """Mass of the whole robot, kg."""
+        return self.body_mass + 4 * self.leg_mass
+
+    @property
+    def hip_offsets(self) -> tuple[tuple[float, float, float], ...]:
+        """HAA joint positions in the body frame, legs FL, FR, RL, RR, shape (4, 3) (m)."""
+        return tuple(
+            (sx * self.body_length / 2, sy * self.body_width / 2, 0.0) for sx, sy in LEG_SIGNS
+        )
 
 
 # --- the control laws' sections -------------------------------------------------------------
