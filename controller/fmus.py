@@ -8,3 +8,9 @@ FMU_SCRIPTS: dict[str, str] = {
     "standpd": "standpd_fmu.py",
     "hopper": "hopper_fmu.py",
 }
+
+#: modules compiled with mypyc into an FMU (paths relative to the repository root), shipped
+#: beside their sources; ``QUADCOSIM_COMPILE=0`` builds without (see cosim.build)
+FMU_COMPILED: dict[str, tuple[str, ...]] = {
+    "raibert": ("controller/kinematics.py", "controller/laws.py", "controller/raibert.py"),
+}

@@ -220,13 +220,15 @@ class LegKinematics:
             Feet relative to their hips, body-aligned axes (m).
         """
         j = _legs(joints, "joints")
-        return np.array([chain_fk(*row, *self.lengths) for row in j.tolist()])
+        l0, l1, l2 = self.lengths
+        return np.array([chain_fk(a, b, c, l0, l1, l2) for a, b, c in j.tolist()])
 
     def jacobian(self, joints: np.ndarray) -> np.ndarray:
         """Leg Jacobians ``d p_foot / d q_leg`` (eq. 3.8), shape (4, 3, 3) (m/rad)."""
         j = _legs(joints, "joints")
+        l0, l1, l2 = self.lengths
         return np.array(
-            [chain_fk_jacobian(*row, *self.lengths)[1] for row in j.tolist()]
+            [chain_fk_jacobian(a, b, c, l0, l1, l2)[1] for a, b, c in j.tolist()]
         ).reshape(N_LEGS, 3, 3)
 
     def ik(self, feet: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -245,7 +247,8 @@ class LegKinematics:
             True where the target was outside the workspace and was moved onto its boundary.
         """
         f = _legs(feet, "feet")
-        sol = [chain_ik(*row, *self.lengths) for row in f.tolist()]
+        l0, l1, l2 = self.lengths
+        sol = [chain_ik(x, y, z, l0, l1, l2) for x, y, z in f.tolist()]
         return np.array([s[:3] for s in sol]), np.array([s[3] for s in sol], dtype=bool)
 
     def feet_body(self, joints: np.ndarray) -> np.ndarray:
@@ -258,7 +261,7 @@ class LegKinematics:
         return body_to_world(q[:3], q[3:6], self.feet_body(q[6:].reshape(N_LEGS, 3)))
 
 
-def rotation_matrix(rpy: Sequence[float]) -> np.ndarray:
+def rotation_matrix(rpy: Sequence[float] | np.ndarray) -> np.ndarray:
     """``R = Rz(yaw) Ry(pitch) Rx(roll)``, shape (3, 3), body to world."""
     return np.array(rotation(*(float(v) for v in rpy))).reshape(3, 3)
 
@@ -269,7 +272,7 @@ def yaw_matrix(yaw: float) -> np.ndarray:
 
 
 def body_to_world(
-    position: Sequence[float], rpy: Sequence[float], points: np.ndarray
+    position: Sequence[float] | np.ndarray, rpy: Sequence[float] | np.ndarray, points: np.ndarray
 ) -> np.ndarray:
     """Map points from the body frame to the world frame.
 
@@ -286,7 +289,7 @@ def body_to_world(
 
 
 def world_to_body(
-    position: Sequence[float], rpy: Sequence[float], points: np.ndarray
+    position: Sequence[float] | np.ndarray, rpy: Sequence[float] | np.ndarray, points: np.ndarray
 ) -> np.ndarray:
     """Inverse of :func:`body_to_world`; ``points`` shape (..., 3) in the world frame (m)."""
     return (np.asarray(points, float) - np.asarray(position, float)) @ rotation_matrix(rpy)

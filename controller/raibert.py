@@ -57,7 +57,7 @@ import numpy as np
 
 from controller import laws
 from controller.base import as_contact, as_floats, as_state
-from controller.kinematics import chain_fk_jacobian, chain_ik, omega_world, rotation
+from controller.kinematics import Mat3, chain_fk_jacobian, chain_ik, omega_world, rotation
 from controller.params import RaibertParams
 from params import ParameterError
 from params.contract import JOINTS, LEG_SIGNS, LEGS, N_LEGS, joint_index
@@ -120,6 +120,20 @@ class RaibertController:
         Bounded energy error ``dE`` of eq. 3.19 for the current stance (J).
     """
 
+    # discrete and sampled state (set by _clear_state and reset)
+    _virtual_force: tuple[float, float, float]
+    _leg_forces: list[tuple[float, float, float]]
+    _joint_targets: list[tuple[float, float, float]]
+    _ik_clamped: list[bool]
+    _touched: list[bool]
+    _com: tuple[float, float, float]
+    _v_com: tuple[float, float, float]
+    _beta: float
+    _r0: float
+    _e_touchdown: float
+    _t_touchdown: float
+    _measure_stance: bool
+
     def __init__(self, params: RaibertParams) -> None:
         self.params = params
         rb = params.robot
@@ -155,6 +169,11 @@ class RaibertController:
         self.stance_time = params.stance.t_initial
         self.energy_error = 0.0
         self._clear_state()
+
+    def __reduce__(self) -> tuple:
+        """Copy/pickle support (FMU state snapshots) that also holds when this module is
+        compiled with mypyc (:mod:`cosim.build`), whose classes are built by ``__init__``."""
+        return (RaibertController, (self.params,), self.__getstate__())
 
     # --- public ---------------------------------------------------------------------------
 
@@ -361,9 +380,9 @@ class RaibertController:
     # --- internals ------------------------------------------------------------------------
 
     def _clear_state(self) -> None:
-        self._virtual_force: tuple[float, float, float] = (0.0, 0.0, 0.0)
-        self._leg_forces: list[tuple[float, float, float]] = [(0.0, 0.0, 0.0)] * N_LEGS
-        self._joint_targets: list[tuple[float, float, float]] = [self._q_retract] * N_LEGS
+        self._virtual_force = (0.0, 0.0, 0.0)
+        self._leg_forces = [(0.0, 0.0, 0.0)] * N_LEGS
+        self._joint_targets = [self._q_retract] * N_LEGS
         self._ik_clamped = [False] * N_LEGS
         self._touched = [False] * N_LEGS
         self._com = self._v_com = (0.0, 0.0, 0.0)
@@ -579,8 +598,8 @@ class _Kin:
         com: tuple[float, float, float],
         v_com: tuple[float, float, float],
         feet: list[tuple[float, float, float]],
-        jacs: list[tuple[float, ...]],
-        com_jacs: list[tuple[float, ...]],
+        jacs: list[Mat3],
+        com_jacs: list[Mat3],
     ) -> None:
         self.q, self.dq, self.rot, self.com, self.v_com = q, dq, rot, com, v_com
         self.feet, self.jacs = feet, jacs  # hip frame positions and Jacobians per leg

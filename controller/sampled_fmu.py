@@ -51,6 +51,15 @@ COMMANDS = (
 )
 
 
+def core_build(core) -> str:
+    """``compiled (FILE)`` if the core's class comes from an extension module (mypyc, see
+    :mod:`cosim.build`), else ``interpreted (FILE)``."""
+    import sys
+
+    path = str(getattr(sys.modules.get(type(core).__module__), "__file__", "") or "")
+    return f"{'compiled' if path.endswith(('.so', '.pyd')) else 'interpreted'} ({path})"
+
+
 class SampledController(BlockSlave):
     """Base of the controller FMU classes; subclasses set the class attributes below."""
 
@@ -70,11 +79,13 @@ class SampledController(BlockSlave):
         self.add_parameter_file(self.shipped_file(rel, fallback), schema)
         for block in self.CONTRACT:
             self.add_block(block, 0.0)
-        for block, start in self.COMMANDS:
-            self.add_block(block, start)
-        self._commands = tuple(self.values[b.name] for b, _ in self.COMMANDS)
+        # the commands side by side in one array: handed to the core as its command vector
+        self._commands = np.zeros(len(self.COMMANDS))
+        for k, (block, start) in enumerate(self.COMMANDS):
+            self.add_block(block, start, buffer=self._commands[k:k + 1])
         for block, _ in self.DIAGNOSTICS:
             self.add_block(block, 0)
+        self._diagnostics = tuple((self.values[b.name], read) for b, read in self.DIAGNOSTICS)
         self._core = None
         self._t0 = 0.0
         self._every = 0  # steps per sample, known at the first do_step
@@ -100,6 +111,7 @@ class SampledController(BlockSlave):
             self.fail(f"initialization failed: {exc}")
             raise
         self._n = 0
+        self.log(f"controller core {type(self._core).__name__}: {core_build(self._core)}")
 
     def _get_fmu_state(self):
         import copy
@@ -145,16 +157,18 @@ class SampledController(BlockSlave):
             v = self.values
             try:
                 torques = self._core.step(current_time, v["q"], v["dq"], v["contact"],
-                                          tuple(c.item() for c in self._commands))
+                                          self._commands)
+                if not (isinstance(torques, np.ndarray) and torques.shape == (self.N_TORQUES,)):
+                    torques = np.asarray(torques, dtype=float)
             except Exception as exc:
                 return self.fail(f"controller core failed at t = {current_time:.6f} s: "
                                  f"{type(exc).__name__}: {exc}")
-            torques = np.asarray(torques, dtype=float)
-            if torques.shape != (self.N_TORQUES,) or not math.isfinite(torques.sum()):
-                return self.fail(f"controller core returned non-finite or malformed torques at "
-                                 f"t = {current_time:.6f} s: {torques.tolist()}")
+            if torques.shape != (self.N_TORQUES,) or not math.isfinite(torques.dot(torques)):
+                if torques.shape != (self.N_TORQUES,) or not np.isfinite(torques).all():
+                    return self.fail(f"controller core returned non-finite or malformed torques "
+                                     f"at t = {current_time:.6f} s: {torques.tolist()}")
             v["T"][:] = torques
-            for block, read in self.DIAGNOSTICS:
-                v[block.name][:] = read(self._core)
+            for out, read in self._diagnostics:
+                out[:] = read(self._core)
         self._n += 1
         return True

@@ -62,6 +62,8 @@ class BenchResult:
     runs: int
     rtf: list[float]
     cost_us: dict[str, float] = field(default_factory=dict)
+    #: how the controller core ran: "compiled (FILE)" or "interpreted (FILE)"
+    controller: str = ""
 
     @property
     def rtf_median(self) -> float:
@@ -69,15 +71,17 @@ class BenchResult:
 
     def line(self) -> str:
         cost = ", ".join(f"{k} {v:.1f}" for k, v in self.cost_us.items())
-        return (f"{self.variant:12s} {self.job:5s} RTF {self.rtf_median:6.2f} "
-                f"(min {min(self.rtf):.2f}, max {max(self.rtf):.2f}, n={self.runs})  "
-                f"us/step: {cost}")
+        kind = self.controller.split(" ", 1)[0]
+        return (f"{self.variant:13s} {self.job:5s} RTF {self.rtf_median:6.2f} "
+                f"(min {min(self.rtf):.2f}, max {max(self.rtf):.2f}, n={self.runs}, "
+                f"controller {kind})  us/step: {cost}")
 
 
 def machine() -> dict[str, str]:
     """What the numbers were measured on."""
-    import exudyn
     import fmpy
+
+    from plant.exudyn_module import compiled_module_name, exudyn
 
     cpu = platform.processor() or ""
     try:
@@ -88,7 +92,8 @@ def machine() -> dict[str, str]:
     except OSError:
         pass
     return {"cpu": cpu, "cores": str(os.cpu_count()), "python": platform.python_version(),
-            "exudyn": exudyn.__version__, "fmpy": fmpy.__version__, "numpy": np.__version__}
+            "exudyn": f"{exudyn().__version__} ({compiled_module_name()})",
+            "fmpy": fmpy.__version__, "numpy": np.__version__}
 
 
 # ----------------------------------------------------------------------------- controllers
@@ -253,23 +258,45 @@ VARIANTS: dict[str, Callable[[str, float, float], tuple[float, dict[str, float]]
 JOBS = ("stand", "trot")
 
 
+def _controller_build(job: str) -> str:
+    """How this process ran the job's controller core (after a run)."""
+    import sys
+
+    module = sys.modules.get("controller.standpd" if job == "stand" else "controller.raibert")
+    path = str(getattr(module, "__file__", "") or "")
+    return f"{'compiled' if path.endswith(('.so', '.pyd')) else 'interpreted'} ({path})"
+
+
+def _variant_worker(name: str, job: str, sim_time: float, h: float, runs: int) -> BenchResult:
+    VARIANTS[name](job, 0.5, h)  # warm-up: numba compile, FMU extraction, imports
+    walls, costs = [], []
+    for _ in range(runs):
+        wall, cost = VARIANTS[name](job, sim_time, h)
+        walls.append(wall)
+        costs.append(cost)
+    cost = {k: statistics.median(c[k] for c in costs) for k in costs[0]}
+    return BenchResult(variant=name, job=job, sim_time=sim_time, step=h, runs=runs,
+                       rtf=[sim_time / w for w in walls], cost_us=cost,
+                       controller=_controller_build(job))
+
+
 def run_bench(variants: list[str], jobs: tuple[str, ...] | list[str] = JOBS,
               sim_time: float = 10.0, h: float = 1e-3, runs: int = 5) -> list[BenchResult]:
-    """Time every (job, variant) ``runs`` times, after a 0.5 s warm-up run of each."""
+    """Time every (job, variant) ``runs`` times, after a 0.5 s warm-up run of each.
+
+    Each (job, variant) runs in a fresh process, one after the other: in-process FMUs share
+    the interpreter's modules, so a variant that imported the repository's plain-Python
+    controller would otherwise hand it to the next one's FMU instead of the FMU's own
+    (compiled) modules, and no variant inherits another's warm caches.
+    """
+    import multiprocessing as mp
+
+    ctx = mp.get_context("spawn")
     results = []
     for job in jobs:
         for name in variants:
-            fn = VARIANTS[name]
-            fn(job, 0.5, h)  # warm-up: numba compile, FMU extraction, imports
-            walls, costs = [], []
-            for _ in range(runs):
-                wall, cost = fn(job, sim_time, h)
-                walls.append(wall)
-                costs.append(cost)
-            cost = {k: statistics.median(c[k] for c in costs) for k in costs[0]}
-            results.append(BenchResult(variant=name, job=job, sim_time=sim_time, step=h,
-                                       runs=runs, rtf=[sim_time / w for w in walls],
-                                       cost_us=cost))
+            with ctx.Pool(1) as pool:
+                results.append(pool.apply(_variant_worker, (name, job, sim_time, h, runs)))
     return results
 
 
@@ -280,38 +307,62 @@ def plant_breakdown(h: float = 1e-3) -> dict[str, float]:
             "contact kernel, 4 calls": 4 * kernel}
 
 
-def accuracy_guard(h: float = 1e-3) -> dict[str, float | bool]:
-    """Body height of a 2 s drop-and-stand against a 20x finer inner step (m)."""
+def _guard_run(job: str, inner: float, h: float) -> tuple[np.ndarray, np.ndarray]:
+    """Body height (m) and controller phase at every step of a GUARD_TIME closed-loop run of
+    the plant and controller cores with inner step ``inner``: ``stand`` drops the robot from
+    GUARD_DROP above its standing height, ``trot`` trots in place from the nominal state."""
     import params
-    from controller.params import load_standpd
-    from controller.standpd import StandPD
     from plant.model import QuadrupedPlant
     from plant.params import load_mech
 
-    mech = load_mech()
-    h_in = mech.integrator.inner_step
-
-    def heights(inner: float) -> np.ndarray:
-        m = params.replace(mech, {"integrator.inner_step": inner})
-        q0 = np.array(m.initial.q)
+    mech = params.replace(load_mech(), {"integrator.inner_step": inner})
+    q0 = np.array(mech.initial.q)
+    if job == "stand":
         q0[2] += GUARD_DROP
-        plant = QuadrupedPlant(m)
-        plant.reset(q0)
-        ctrl = StandPD(load_standpd())
-        ctrl.reset(0.0, q0, np.zeros(18))
-        torque, z = np.zeros(12), []
-        for k in range(round(GUARD_TIME / h)):
-            q, dq, c = plant.q, plant.dq, plant.contact
-            plant.set_torques(torque)
-            plant.step(h)
-            torque = ctrl.step(k * h, q, dq, c, TROT_COMMAND)
-            z.append(plant.q[2])
-        return np.array(z)
+    plant = QuadrupedPlant(mech)
+    plant.reset(q0)
+    ctrl = _controller(job)
+    ctrl.reset(0.0, q0, np.zeros(18))
+    torque, z, phase = np.zeros(12), [], []
+    for k in range(round(GUARD_TIME / h)):
+        q, dq, c = plant.q, plant.dq, plant.contact
+        plant.set_torques(torque)
+        plant.step(h)
+        torque = ctrl.step(k * h, q, dq, c, TROT_COMMAND)
+        z.append(plant.q[2])
+        phase.append(getattr(ctrl, "phase", 0))
+    return np.array(z), np.array(phase)
 
-    dev = float(np.max(np.abs(heights(h_in) - heights(h_in / GUARD_REFINEMENT))))
-    return {"inner_step": h_in, "reference_inner_step": h_in / GUARD_REFINEMENT,
-            "max_height_deviation_m": dev, "tolerance_m": GUARD_TOLERANCE,
-            "passed": dev < GUARD_TOLERANCE}
+
+def accuracy_guard(h: float = 1e-3, jobs: tuple[str, ...] | list[str] = JOBS) -> dict:
+    """Body height over GUARD_TIME against a GUARD_REFINEMENT x finer inner step (m).
+
+    ``stand`` compares the whole window. ``trot`` compares the window in which both runs take
+    the same controller decisions: the sampled state machine switches phase at a sample
+    instant, when a foot height or knee angle has crossed its threshold; when one is within
+    the integration error (1e-5 m) of it at a sample, the two runs switch one sample (1 ms)
+    apart, and from there on they are different trots whose height difference (mm) measures
+    the controller's event timing, not the integrator. The window and the deviation after
+    it are reported too.
+    """
+    from plant.params import load_mech
+
+    h_in = load_mech().integrator.inner_step
+    out: dict[str, dict] = {}
+    for job in jobs:
+        z, ph = _guard_run(job, h_in, h)
+        z_ref, ph_ref = _guard_run(job, h_in / GUARD_REFINEMENT, h)
+        diff = np.abs(z - z_ref)
+        split = np.flatnonzero(ph != ph_ref)
+        n = int(split[0]) if split.size else len(z)
+        dev = float(np.max(diff[:n])) if n else 0.0
+        res = {"inner_step": h_in, "reference_inner_step": h_in / GUARD_REFINEMENT,
+               "compared_s": n * h, "max_height_deviation_m": dev,
+               "tolerance_m": GUARD_TOLERANCE, "passed": dev < GUARD_TOLERANCE}
+        if n < len(z):
+            res["deviation_after_first_phase_mismatch_m"] = float(np.max(diff[n:]))
+        out[job] = res
+    return out
 
 
 def _parallel_worker(args: tuple[str, float, float]) -> float:

@@ -21,6 +21,7 @@ from __future__ import annotations
 import hashlib
 import importlib.util
 import logging
+import os
 import shutil
 import sys
 import tempfile
@@ -51,10 +52,14 @@ class FmuSpec:
         identifier and the FMU file name).
     packages : tuple of Path
         Package folders shipped in ``resources/``.
+    compiled : tuple of str
+        Modules of those packages (``"controller/raibert.py"``) compiled with mypyc into
+        extension modules shipped beside their sources (see :func:`compile_modules`).
     """
 
     script: Path
     packages: tuple[Path, ...]
+    compiled: tuple[str, ...] = ()
 
     @property
     def inputs(self) -> list[Path]:
@@ -79,12 +84,66 @@ def register(name: str, spec: FmuSpec) -> None:
     FMU_SPECS[name] = spec
 
 
+#: environment variable: "0" builds every FMU without compiled modules
+COMPILE_ENV = "QUADCOSIM_COMPILE"
+
+
+def compile_enabled() -> bool:
+    """Whether FMU builds compile their ``compiled`` modules (:data:`COMPILE_ENV` != "0")."""
+    return os.environ.get(COMPILE_ENV, "1").strip() != "0"
+
+
+def compile_modules(src: Path, modules: tuple[str, ...]) -> list[Path]:
+    """Compile ``modules`` (paths relative to ``src``) with mypyc, in place.
+
+    mypyc turns type-annotated plain Python into C extension modules with the same behaviour
+    (the controller's torques are bit-identical, ``tests/test_compiled_controller.py``); each
+    ``NAME.cpython-311-*.so`` lies beside its ``NAME.py``, so an interpreter of another version
+    (or one that cannot load it) imports the source instead. Returns the extension files
+    created at the top of ``src`` (mypyc's shared runtime), which must ship at the top of
+    ``resources/``.
+
+    Raises
+    ------
+    BuildError
+        If mypyc is not installed or the compilation fails (with its output).
+    """
+    import subprocess
+
+    if importlib.util.find_spec("mypyc") is None:
+        raise BuildError("mypyc is not installed (pip install mypy)")
+    before = set(src.glob("*.so"))
+    env = dict(os.environ, MYPY_CACHE_DIR=str(src.parent / "mypy_cache"))
+    proc = subprocess.run([sys.executable, "-m", "mypyc", *modules], cwd=src, env=env,
+                          capture_output=True, text=True)
+    if proc.returncode != 0:
+        tail = "\n".join((proc.stdout + proc.stderr).strip().splitlines()[-15:])
+        raise BuildError(f"mypyc failed on {', '.join(modules)}:\n{tail}")
+    shutil.rmtree(src / "build", ignore_errors=True)
+    for m in modules:
+        stem = Path(m).with_suffix("")
+        if not list(src.glob(f"{stem}.*.so")):
+            raise BuildError(f"mypyc produced no extension module for {m}")
+    return sorted(set(src.glob("*.so")) - before)
+
+
 def _digest(spec: FmuSpec) -> str:
     h = hashlib.sha256()
+    if spec.compiled and compile_enabled():
+        h.update(("compiled:" + ",".join(spec.compiled) + ":" + _mypyc_version()).encode())
     for f in spec.inputs:
         h.update(str(f.relative_to(ROOT) if f.is_relative_to(ROOT) else f).encode())
         h.update(f.read_bytes())
     return h.hexdigest()
+
+
+def _mypyc_version() -> str:
+    try:
+        from importlib.metadata import version
+
+        return version("mypy")
+    except Exception:  # not installed: the build will say so
+        return "none"
 
 
 def _module_attr(script: Path, name: str, default):
@@ -158,6 +217,13 @@ def build_fmu(spec: FmuSpec, dest_dir: Path = DEFAULT_FMU_DIR, force: bool = Fal
                 shutil.copytree(pkg, clean, ignore=shutil.ignore_patterns(
                     "__pycache__", spec.script.name))
                 project.append(clean)
+            if spec.compiled and compile_enabled():
+                try:
+                    project += compile_modules(tmp / "src", spec.compiled)
+                    log.info("%s: compiled %s", spec.script.name, ", ".join(spec.compiled))
+                except BuildError as exc:  # the FMU works without: slower, same results
+                    log.warning("%s: building without compiled modules: %s",
+                                spec.script.name, exc)
             script = tmp / "src" / spec.script.name
             if not script.exists():
                 script.parent.mkdir(parents=True, exist_ok=True)  # a spec without packages
@@ -198,8 +264,10 @@ def _register_units() -> None:
     package and ``params``."""
     for pkg in UNIT_PACKAGES:
         path = ROOT / pkg / "fmus.py"
+        compiled = _module_attr(path, "FMU_COMPILED", {})
         for name, script in _module_attr(path, "FMU_SCRIPTS", {}).items():
-            register(name, FmuSpec(ROOT / pkg / script, (ROOT / pkg, ROOT / "params")))
+            register(name, FmuSpec(ROOT / pkg / script, (ROOT / pkg, ROOT / "params"),
+                                   tuple(compiled.get(name, ()))))
 
 
 _register_units()

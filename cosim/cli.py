@@ -73,13 +73,16 @@ def cmd_bench(args: argparse.Namespace) -> int:
                               args.job or list(bench.JOBS), args.stop_time, args.step,
                               args.runs)
     extra: dict = {"plant step breakdown (us)": bench.plant_breakdown(args.step)}
+    guards = {}
     if not args.no_guard:
-        extra["accuracy guard"] = bench.accuracy_guard(args.step)
+        guards = bench.accuracy_guard(args.step, args.job or list(bench.JOBS))
+        extra.update({f"accuracy guard ({job})": g for job, g in guards.items()})
     if args.scaling:
         extra.update(bench.scaling(args.step))
     print(bench.report(results, extra, as_json=args.json))
-    if not args.no_guard and not extra["accuracy guard"]["passed"]:
-        print("quadcosim bench: accuracy guard FAILED", file=sys.stderr)
+    failed = [job for job, g in guards.items() if not g["passed"]]
+    if failed:
+        print(f"quadcosim bench: accuracy guard FAILED for {', '.join(failed)}", file=sys.stderr)
         return 1
     return 0
 

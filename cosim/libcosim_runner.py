@@ -61,9 +61,10 @@ log = logging.getLogger(__name__)
 
 #: libcosim's time unit (s): its clock counts integer nanoseconds
 NANOSECOND = 1e-9
-#: modules imported on the main thread before libcosim calls an FMU from its worker threads
-#: (pybind11 keeps per-thread state; see the module docstring)
-PRELOAD_MODULES = ("exudyn",)
+#: (module, function) called on the main thread before libcosim calls an FMU from its worker
+#: threads (pybind11 keeps per-thread state; see the module docstring): Exudyn, imported the
+#: way our plants choose its compiled module (plant.exudyn_module)
+PRELOAD_MODULES = (("plant.exudyn_module", "exudyn"),)
 #: communication steps per libcosim ``step`` call (between Python-side checks)
 CHUNK_STEPS = 100
 #: significant digits in the results file (17: every double round-trips exactly)
@@ -138,11 +139,11 @@ def _last_error() -> str:
 
 
 def _preload() -> None:
-    for mod in PRELOAD_MODULES:
+    for mod, fn in PRELOAD_MODULES:
         try:
-            importlib.import_module(mod)
+            getattr(importlib.import_module(mod), fn)()
         except ImportError:
-            log.debug("%s not installed: not preloaded", mod)
+            log.debug("%s.%s: not installed, not preloaded", mod, fn)
 
 
 def _columns(master: Master) -> list[tuple[str, str, Any]]:

@@ -545,7 +545,9 @@ class Master:
         """Read all outputs of ``u`` into its output buffers; reject non-finite Reals."""
         for kind, port in self.out_ports[u.name].items():
             port.get()
-            if kind == "Real" and not math.isfinite(port.values.sum()):
+            # v.v is finite iff every v is finite (or |v| > 1e154: then check element-wise)
+            if kind == "Real" and not math.isfinite(port.values.dot(port.values)) and not (
+                    np.isfinite(port.values).all()):
                 bad = [f"{nm} = {x}" for nm, x in zip(port.names, port.values.tolist(), strict=True)
                        if not math.isfinite(x)]
                 raise CosimError(f"unit '{u.name}': fmi2GetReal at t = {u.time:.9g} s returned "
@@ -556,7 +558,7 @@ class Master:
         gathers, ports = self._gathers[u.name]
         for src, src_idx, dst, dst_idx in gathers:
             if dst_idx is None:
-                np.take(src, src_idx, out=dst)
+                dst[:] = src[src_idx]  # (np.take with out= costs 5x more for these sizes)
             else:  # several sources of one type: scatter into the positions
                 dst[dst_idx] = src[src_idx]
         for port in ports:

@@ -95,6 +95,9 @@ def frame_graphics(runs: Sequence[Frames], k: int, offsets: np.ndarray,
     force_scale : float
         Arrow length per newton (m/N).
     """
+    from plant.exudyn_module import exudyn
+
+    exudyn()
     import exudyn.graphics as gr
 
     from cosim.render_scene import rotation_matrices
@@ -153,7 +156,9 @@ def replay(runs: Sequence[Frames], fps: float, layout: str = "side",
     problem = display_problem()
     if problem:
         raise NoDisplayError(problem)
-    import exudyn as exu
+    from plant.exudyn_module import exudyn
+
+    exu = exudyn()
     import exudyn.graphics as gr
     from exudyn.itemInterface import ObjectGround, VObjectGround
 

@@ -16,6 +16,7 @@ from __future__ import annotations
 import logging
 import platform
 import signal
+import sys
 import threading
 import time as _time
 from collections.abc import Callable
@@ -224,10 +225,20 @@ def _summary_head(request: RunRequest, master: Master, name: str) -> dict[str, A
         "units": {u.name: {"fmu": str(u.path), "sha256": u.sha256, "role": u.role,
                            "model": u.model_identifier} for u in master.units.values()},
         "notes": list(master.notes),
-        "host": {"python": platform.python_version(), "machine": platform.machine()},
+        "host": _host(),
         "started": datetime.now().isoformat(timespec="seconds"),
         **request.extra_summary,
     }
+
+
+def _host() -> dict[str, str]:
+    """Python, machine and, when an in-process FMU loaded it, which Exudyn module ran."""
+    host = {"python": platform.python_version(), "machine": platform.machine()}
+    exudyn = sys.modules.get("exudyn")
+    if exudyn is not None:
+        host["exudyn"] = (f"{getattr(exudyn, '__version__', '?')} "
+                          f"({getattr(exudyn, '_compiledModuleName', 'exudynCPP')})")
+    return host
 
 
 def _finish(result: RunResult, status: str, master: Master, outcome: RunOutcome | None,

@@ -112,7 +112,7 @@ def _convert_leaf(where: str, f: dataclasses.Field, raw: Any) -> Any:
 def _build(cls: type[T], table: Mapping[str, Any], where: str, source: str) -> T:
     if not isinstance(table, Mapping):
         raise ParameterError(f"{source}: [{where}] must be a table, got {table!r}")
-    fields = {f.name: f for f in dataclasses.fields(cls)}
+    fields = {f.name: f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
     unknown = sorted(set(table) - set(fields))
     if unknown:
         raise ParameterError(

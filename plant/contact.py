@@ -256,3 +256,41 @@ def state_is_sane(qt, qt_t, max_position, max_velocity):
         if abs(qt[j]) >= max_position:
             return False
     return True
+
+
+@njit(cache=True, fastmath=False)
+def finish_step(qt, qt_t, geom, contact, anchors, anchored, prev, torques, joint_damping, wrench,
+                max_position, max_velocity, out_q, out_pos, out_vel, out_grf):
+    """Everything the quadruped does after an integrator step, in one call.
+
+    Returns False (and changes nothing) if the state is not sane (:func:`state_is_sane`);
+    otherwise evaluates the kernel outputs at the new state, stores/releases touchdown points
+    (:func:`latch_anchors`) and, if one changed, evaluates again so that the outputs show it.
+    """
+    if not state_is_sane(qt, qt_t, max_position, max_velocity):
+        return False
+    generalized_forces(qt, qt_t, geom, contact, anchors, anchored, torques, joint_damping,
+                       wrench, out_q, out_pos, out_vel, out_grf)
+    if latch_anchors(out_pos, prev, anchors, anchored):
+        generalized_forces(qt, qt_t, geom, contact, anchors, anchored, torques, joint_damping,
+                           wrench, out_q, out_pos, out_vel, out_grf)
+    return True
+
+
+@njit(cache=True, fastmath=False)
+def write_outputs(qt, qt_t, pos, grf, q, dq, contact, grf_out, p_foot):
+    """Copy the plant outputs into the FMU's arrays: q, dq in thesis order (18,), contact flags
+    (4,) of eq. 2.6, grf and foot positions (12,) as (x, y, z) per leg, world frame."""
+    for j in range(18):
+        k = j
+        if j == TROLL:
+            k = 3
+        elif j == 3:
+            k = TROLL
+        q[j] = qt[k]
+        dq[j] = qt_t[k]
+    for i in range(4):
+        contact[i] = pos[i, 2] <= 0.0
+        for k in range(3):
+            grf_out[3 * i + k] = grf[i, k]
+            p_foot[3 * i + k] = pos[i, k]

@@ -114,7 +114,9 @@ class Leg2DPlant(TreePlant):
 
     def _add_sensors(self, mbs, tree) -> None:
         """Foot position and velocity sensors (``sensors=True``): Exudyn's own kinematics."""
-        import exudyn as exu
+        from plant.exudyn_module import exudyn
+
+        exu = exudyn()
 
         self._foot_sensors = [
             mbs.AddSensor(exu.itemInterface.SensorKinematicTree(
@@ -125,7 +127,9 @@ class Leg2DPlant(TreePlant):
         ] if self._sensors else []
 
     def _tree_links(self) -> list:
-        import exudyn as exu
+        from plant.exudyn_module import exudyn
+
+        exu = exudyn()
         from exudyn.rigidBodyUtilities import HTtranslate, RigidBodyInertia, TreeLink
 
         p = self.params
@@ -177,7 +181,9 @@ class Leg2DPlant(TreePlant):
             raise PlantError(f"torques must have shape ({N_JOINTS},), got {t.shape}")
         self._torques[:] = t
 
-    def _after_step(self, t_next: float) -> None:
+    def _after_step(self, t_next: float) -> bool:
+        if not self._state_is_sane():
+            return False
         self._force_user_function(None, 0.0, 0, self._qt, self._qt_t)
         q = self.q
         z_hip = q[Z] - self.params.hip.length * math.cos(q[PITCH])
@@ -186,6 +192,7 @@ class Leg2DPlant(TreePlant):
                       f"(z = {z_hip:.4f} m): the model has contact at its foot only",
                       BodyOnGroundError)
         self._latch()
+        return True
 
     def _describe_state(self) -> str:
         return f"q = {self.q}"

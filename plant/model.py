@@ -31,6 +31,8 @@ from params.contract import N_JOINTS, N_LEGS, N_Q
 from plant import contact as kc
 from plant.params import MechParams
 from plant.tree_plant import (  # noqa: F401 - the errors are part of this module's API
+    MAX_ABS_POSITION,
+    MAX_ABS_VELOCITY,
     PlantDivergedError,
     PlantError,
     TreePlant,
@@ -79,6 +81,7 @@ class QuadrupedPlant(TreePlant):
         )
         c = mech.contact
         self._contact = np.array([c.k_z, c.d_z, c.k_xy, c.d_xy])
+        self._damping = float(mech.joint.damping)
         self._torques = np.zeros(N_JOINTS)
         self._wrench = np.zeros(6)
         self._anchors = np.zeros((N_LEGS, 2))
@@ -123,7 +126,9 @@ class QuadrupedPlant(TreePlant):
     def _add_sensors(self, mbs, tree) -> None:
         """Exudyn sensors at every link CoG and at the feet (``energy_sensors=True`` only):
         Exudyn's own forward kinematics, for the energy and the kernel checks."""
-        import exudyn as exu
+        from plant.exudyn_module import exudyn
+
+        exu = exudyn()
 
         self._link_masses = np.array(mbs.GetObject(tree)["linkMasses"], dtype=float)
         if not self._energy_sensors:
@@ -142,7 +147,9 @@ class QuadrupedPlant(TreePlant):
                               for leg in range(N_LEGS)]
 
     def _tree_links(self) -> list:
-        import exudyn as exu
+        from plant.exudyn_module import exudyn
+
+        exu = exudyn()
         from exudyn.rigidBodyUtilities import HTtranslate, RigidBodyInertia, TreeLink
 
         m = self.mech
@@ -186,7 +193,7 @@ class QuadrupedPlant(TreePlant):
     def _force_user_function(self, mbs, t, itemNumber, q, q_t):
         kc.generalized_forces(
             np.asarray(q), np.asarray(q_t), self._geom, self._contact, self._anchors,
-            self._anchored, self._torques, self.mech.joint.damping, self._wrench,
+            self._anchored, self._torques, self._damping, self._wrench,
             self._gen, self._pos, self._vel, self._grf,
         )
         return self._gen
@@ -208,16 +215,18 @@ class QuadrupedPlant(TreePlant):
         """Recompute the kernel outputs (foot kinematics, contact forces) at a given state."""
         kc.generalized_forces(
             qt, qt_t, self._geom, self._contact, self._anchors, self._anchored, self._torques,
-            self.mech.joint.damping, self._wrench, self._gen, self._pos, self._vel, self._grf,
+            self._damping, self._wrench, self._gen, self._pos, self._vel, self._grf,
         )
 
     # ------------------------------------------------------------------ stepping
 
     def set_torques(self, torques) -> None:
         """Joint torques T (N m), shape (12,), held constant over the next step."""
-        t = np.asarray(torques, dtype=float)
-        if t.shape != (N_JOINTS,):
-            raise PlantError(f"torques must have shape (12,), got {t.shape}")
+        t = torques
+        if type(t) is not np.ndarray or t.shape != (N_JOINTS,):
+            t = np.asarray(t, dtype=float)
+            if t.shape != (N_JOINTS,):
+                raise PlantError(f"torques must have shape (12,), got {t.shape}")
         self._torques[:] = t
 
     def set_wrench(self, force, torque=None) -> None:
@@ -260,11 +269,13 @@ class QuadrupedPlant(TreePlant):
         self._latch_anchors(self._pos)
         self._evaluate(qt, qt_t)
 
-    def _after_step(self, t_next: float) -> None:
-        qt, qt_t = self._qt, self._qt_t
-        self._evaluate(qt, qt_t)
-        if self._latch_anchors(self._pos):  # touchdown in the last inner step: store it now
-            self._evaluate(qt, qt_t)
+    def _after_step(self, t_next: float) -> bool:
+        # kernel outputs at the new state; a touchdown in the last inner step is stored now
+        return kc.finish_step(
+            self._qt, self._qt_t, self._geom, self._contact, self._anchors, self._anchored,
+            self._prev_foot, self._torques, self._damping, self._wrench, MAX_ABS_POSITION,
+            MAX_ABS_VELOCITY, self._gen, self._pos, self._vel, self._grf,
+        )
 
     def _describe_state(self) -> str:
         return f"q = {np.asarray(self._qt)[kc.Q_TO_TREE]}"
@@ -283,11 +294,7 @@ class QuadrupedPlant(TreePlant):
     def write_outputs(self, q, dq, contact, grf, p_foot) -> None:
         """Fill output arrays in place (the FMU shell's fast path): q, dq shape (18,); contact
         (4,); grf and p_foot (12,) as (x, y, z) per leg, world frame."""
-        np.take(self._qt, kc.Q_TO_TREE, out=q)
-        np.take(self._qt_t, kc.Q_TO_TREE, out=dq)
-        np.less_equal(self._pos[:, 2], 0.0, out=contact)
-        grf[:] = self._grf.reshape(-1)
-        p_foot[:] = self._pos.reshape(-1)
+        kc.write_outputs(self._qt, self._qt_t, self._pos, self._grf, q, dq, contact, grf, p_foot)
 
     @property
     def contact(self) -> np.ndarray:

@@ -55,7 +55,9 @@ class TreePlant:
 
         ``add_sensors(mbs, tree)`` may add sensors before the system is assembled.
         """
-        import exudyn as exu
+        from plant.exudyn_module import exudyn
+
+        exu = exudyn()
 
         self._t0, self._n, self._h = float(t0), 0, 0.0
         self._failed: str | None = None
@@ -107,9 +109,17 @@ class TreePlant:
     def _pre_step(self, mbs, t) -> bool:  # pragma: no cover
         raise NotImplementedError
 
-    def _after_step(self, t_next: float) -> None:  # pragma: no cover
-        """Update outputs and discrete state after a step (self._qt, self._qt_t are fresh)."""
+    def _after_step(self, t_next: float) -> bool:  # pragma: no cover
+        """Update outputs and discrete state after a step (self._qt, self._qt_t are fresh).
+
+        Returns False, before changing anything, if the new state is not sane
+        (:func:`plant.contact.state_is_sane` with :data:`MAX_ABS_POSITION`,
+        :data:`MAX_ABS_VELOCITY`); :meth:`step` then fails the plant.
+        """
         raise NotImplementedError
+
+    def _state_is_sane(self) -> bool:
+        return kc.state_is_sane(self._qt, self._qt_t, MAX_ABS_POSITION, MAX_ABS_VELOCITY)
 
     def _describe_state(self) -> str:
         return f"tree coordinates {self._qt}"
@@ -172,10 +182,9 @@ class TreePlant:
         self._solver.it.currentTime = t_next
         self._qt = self._mbs.systemData.GetODE2Coordinates()
         self._qt_t = self._mbs.systemData.GetODE2Coordinates_t()
-        if not kc.state_is_sane(self._qt, self._qt_t, MAX_ABS_POSITION, MAX_ABS_VELOCITY):
+        if not self._after_step(t_next):
             self.fail(f"state diverged at t = {t_next:.6f} s (non-finite or beyond "
                       f"{MAX_ABS_POSITION} m / {MAX_ABS_VELOCITY} m/s): {self._describe_state()}")
-        self._after_step(t_next)
 
     # ------------------------------------------------------------------ state
     def _grid(self) -> tuple[float, int, float]:

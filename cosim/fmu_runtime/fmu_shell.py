@@ -59,13 +59,23 @@ class BlockSlave(Fmi2Slave):
         self._slots: dict[int, tuple[np.ndarray, int]] = {}
         self._kinds: dict[int, str] = {}
         self._plans: dict[tuple, tuple] = {}
+        self._quick: dict[tuple | None, tuple[list, tuple]] = {}
         self._strings: dict[str, str] = {}
         self.failed: str | None = None
 
-    def add_block(self, block: Block, start) -> None:
+    def add_block(self, block: Block, start, buffer: np.ndarray | None = None) -> None:
+        """Register ``block`` with start value ``start``; its values live in ``buffer`` (a
+        1-D array of the block's length and type, e.g. a view into a larger array) or in a new
+        array."""
         cls, dtype = _TYPES[block.kind]
         n = 1 if block.n is None else block.n
-        arr = np.zeros(n, dtype=dtype)
+        if buffer is None:
+            arr = np.zeros(n, dtype=dtype)
+        elif buffer.shape != (n,) or buffer.dtype != dtype:
+            raise ValueError(f"block {block.name!r}: buffer of shape {buffer.shape} and type "
+                             f"{buffer.dtype}, expected ({n},) {np.dtype(dtype)}")
+        else:
+            arr = buffer
         arr[:] = start
         self.values[block.name] = arr
         causality = _CAUSALITY[block.causality]
@@ -155,9 +165,16 @@ class BlockSlave(Fmi2Slave):
     # fast vectorised accessors: pythonfmu calls these with a list of value references; the
     # list is turned once into a plan of contiguous (array, start, stop) slices and cached
     def _plan(self, vrs, kind: str) -> tuple:
+        # fast path: a master asks for the same lists every step; compare the list itself
+        # (cheaper than hashing a tuple of it) with the one last seen for its length and ends
+        quick = (kind, len(vrs), vrs[0], vrs[-1]) if vrs else None
+        hit = self._quick.get(quick)
+        if hit is not None and hit[0] == vrs:
+            return hit[1]
         key = (kind, tuple(vrs))
         plan = self._plans.get(key)
         if plan is not None:
+            self._quick[quick] = (list(vrs), plan)
             return plan
         segments: list[list] = []
         for vr in key[1]:
@@ -171,6 +188,7 @@ class BlockSlave(Fmi2Slave):
             else:
                 segments.append([arr, i, i + 1])
         plan = self._plans[key] = tuple((a, b, c) for a, b, c in segments)
+        self._quick[quick] = (list(vrs), plan)
         return plan
 
     def _get(self, vrs, kind):

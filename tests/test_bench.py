@@ -1,0 +1,70 @@
+"""``quadcosim bench``: what it reports (its interface), not how fast this machine is.
+
+Speed is never asserted in a test (the numbers depend on the machine and its load); these
+tests check that the benchmark measures what it says: real-time factors of every run, the
+per-step breakdown of each variant, which controller build ran, and the accuracy guard.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from cosim import bench
+
+
+def _bench(*args: str) -> dict:
+    proc = subprocess.run([sys.executable, "-m", "cosim", "bench", "--json", *args],
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    return json.loads(proc.stdout)
+
+
+@pytest.fixture(scope="module")
+def report() -> dict:
+    return _bench("--variant", "core", "--variant", "full", "--job", "trot",
+                  "--stop-time", "0.4", "--runs", "2")
+
+
+def test_each_variant_reports_every_run_and_its_breakdown(report):
+    results = {r["variant"]: r for r in report["results"]}
+    assert set(results) == {"core", "full"}
+    for r in results.values():
+        assert r["job"] == "trot" and r["sim_time"] == 0.4 and r["step"] == 1e-3
+        assert r["runs"] == 2 and len(r["rtf"]) == 2 and all(x > 0 for x in r["rtf"])
+        assert min(r["rtf"]) <= r["rtf_median"] <= max(r["rtf"])
+    assert set(results["core"]["cost_us"]) == {"plant", "controller", "loop"}
+    full = results["full"]["cost_us"]
+    assert {"plant.doStep", "plant.get", "plant.set", "controller.doStep", "controller.get",
+            "controller.set", "record", "master"} <= set(full)
+    assert all(v >= 0 for v in full.values())
+    # the parts add up to the wall time of a step: 1e6 / RTF us per simulated ms
+    per_step = 1e3 / results["full"]["rtf_median"]
+    assert sum(full.values()) == pytest.approx(per_step, rel=0.35)
+
+
+def test_the_full_stack_runs_the_fmus_compiled_controller(report):
+    results = {r["variant"]: r for r in report["results"]}
+    assert results["full"]["controller"].startswith("compiled")
+    assert ".extracted" in results["full"]["controller"]  # the FMU's own module
+    assert results["core"]["controller"].startswith("interpreted")  # the repository's source
+    assert "exudyn" in report["machine"] and "numpy" in report["machine"]
+
+
+def test_accuracy_guard_numbers(report):
+    stand, trot = report.get("accuracy guard (stand)"), report["accuracy guard (trot)"]
+    assert stand is None  # only the requested job is guarded
+    assert trot["reference_inner_step"] == pytest.approx(trot["inner_step"] / 20)
+    assert trot["passed"] and 0.0 < trot["max_height_deviation_m"] < 1e-4
+    assert 0.2 < trot["compared_s"] <= bench.GUARD_TIME
+    # after the first differing controller decision the runs are different trots (mm apart)
+    assert trot["deviation_after_first_phase_mismatch_m"] > trot["max_height_deviation_m"]
+
+
+def test_standing_guard_covers_the_whole_window():
+    g = bench.accuracy_guard(1e-3, ["stand"])["stand"]
+    assert g["compared_s"] == pytest.approx(bench.GUARD_TIME)
+    assert g["passed"] and 1e-7 < g["max_height_deviation_m"] < 1e-4
