@@ -28,6 +28,7 @@ says which one.
 from __future__ import annotations
 
 import json
+import math
 import os
 import platform
 import statistics
@@ -64,6 +65,8 @@ class BenchResult:
     cost_us: dict[str, float] = field(default_factory=dict)
     #: how the controller core ran: "compiled (FILE)" or "interpreted (FILE)"
     controller: str = ""
+    #: machine speed when this variant ran: :func:`reference_loop` (ns), before and after
+    baseline_ns: tuple[float, float] = (0.0, 0.0)
 
     @property
     def rtf_median(self) -> float:
@@ -74,7 +77,8 @@ class BenchResult:
         kind = self.controller.split(" ", 1)[0]
         return (f"{self.variant:13s} {self.job:5s} RTF {self.rtf_median:6.2f} "
                 f"(min {min(self.rtf):.2f}, max {max(self.rtf):.2f}, n={self.runs}, "
-                f"controller {kind})  us/step: {cost}")
+                f"controller {kind}, baseline {self.baseline_ns[0]:.0f}/"
+                f"{self.baseline_ns[1]:.0f} ns)  us/step: {cost}")
 
 
 def machine() -> dict[str, str]:
@@ -267,8 +271,24 @@ def _controller_build(job: str) -> str:
     return f"{'compiled' if path.endswith(('.so', '.pyd')) else 'interpreted'} ({path})"
 
 
+def reference_loop(n: int = 200_000, repeats: int = 5) -> float:
+    """The machine baseline: ns per iteration of a fixed plain-Python float loop (best of
+    ``repeats``). Measured before and after each variant, in its process, it tells whether the
+    machine ran at the same speed for all variants (shared VMs drift by tens of percent)."""
+    best = math.inf
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        acc, x = 0.0, 1.0
+        for _ in range(n):
+            acc += x * 0.5
+            x = -x
+        best = min(best, time.perf_counter() - t0)
+    return 1e9 * best / n
+
+
 def _variant_worker(name: str, job: str, sim_time: float, h: float, runs: int) -> BenchResult:
     VARIANTS[name](job, 0.5, h)  # warm-up: numba compile, FMU extraction, imports
+    before = reference_loop()
     walls, costs = [], []
     for _ in range(runs):
         wall, cost = VARIANTS[name](job, sim_time, h)
@@ -277,7 +297,8 @@ def _variant_worker(name: str, job: str, sim_time: float, h: float, runs: int) -
     cost = {k: statistics.median(c[k] for c in costs) for k in costs[0]}
     return BenchResult(variant=name, job=job, sim_time=sim_time, step=h, runs=runs,
                        rtf=[sim_time / w for w in walls], cost_us=cost,
-                       controller=_controller_build(job))
+                       controller=_controller_build(job),
+                       baseline_ns=(before, reference_loop()))
 
 
 def run_bench(variants: list[str], jobs: tuple[str, ...] | list[str] = JOBS,

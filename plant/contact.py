@@ -55,6 +55,17 @@ Q_TO_TREE = np.array([0, 1, 2, 5, 4, 3, *range(6, 18)], dtype=np.int64)
 GEOM_SIZE = 4 * 3 + 3
 
 
+#: packed arrays of :class:`plant.model.QuadrupedPlant` (fewer arguments per kernel call:
+#: numba's dispatcher costs ~70 ns per argument, and the kernel runs at every RK stage).
+#: parameters: geometry (15), contact k_z d_z k_xy d_xy (4), joint damping (1)
+PAR_SIZE = GEOM_SIZE + 4 + 1
+#: inputs: joint torques (12), body wrench force + torque, world frame (6)
+INP_SIZE = 12 + 6
+#: outputs: generalized forces (18, tree order), foot positions, velocities, ground forces
+#: (4 x 3 each, world frame)
+OUT_SIZE = 18 + 3 * 12
+
+
 def geometry_vector(hip_offsets, l_hip: float, l_thigh: float, l_shank: float) -> np.ndarray:
     """Pack the leg geometry for the kernel: 4 hip offsets (body frame, m), then link lengths."""
     g = np.zeros(GEOM_SIZE)
@@ -259,9 +270,19 @@ def state_is_sane(qt, qt_t, max_position, max_velocity):
 
 
 @njit(cache=True, fastmath=False)
-def finish_step(qt, qt_t, geom, contact, anchors, anchored, prev, torques, joint_damping, wrench,
-                max_position, max_velocity, out_q, out_pos, out_vel, out_grf):
-    """Everything the quadruped does after an integrator step, in one call.
+def packed_forces(qt, qt_t, par, inp, anchors, anchored, out):
+    """:func:`generalized_forces` on the packed arrays (layouts: :data:`PAR_SIZE`,
+    :data:`INP_SIZE`, :data:`OUT_SIZE`)."""
+    g = GEOM_SIZE
+    generalized_forces(qt, qt_t, par[:g], par[g:g + 4], anchors,
+                       anchored, inp[:12], par[g + 4], inp[12:18], out[:18],
+                       out[18:30].reshape((4, 3)), out[30:42].reshape((4, 3)),
+                       out[42:54].reshape((4, 3)))
+
+
+@njit(cache=True, fastmath=False)
+def finish_step(qt, qt_t, par, inp, anchors, anchored, prev, max_position, max_velocity, out):
+    """Everything the quadruped does after an integrator step, in one call (packed arrays).
 
     Returns False (and changes nothing) if the state is not sane (:func:`state_is_sane`);
     otherwise evaluates the kernel outputs at the new state, stores/releases touchdown points
@@ -269,11 +290,9 @@ def finish_step(qt, qt_t, geom, contact, anchors, anchored, prev, torques, joint
     """
     if not state_is_sane(qt, qt_t, max_position, max_velocity):
         return False
-    generalized_forces(qt, qt_t, geom, contact, anchors, anchored, torques, joint_damping,
-                       wrench, out_q, out_pos, out_vel, out_grf)
-    if latch_anchors(out_pos, prev, anchors, anchored):
-        generalized_forces(qt, qt_t, geom, contact, anchors, anchored, torques, joint_damping,
-                           wrench, out_q, out_pos, out_vel, out_grf)
+    packed_forces(qt, qt_t, par, inp, anchors, anchored, out)
+    if latch_anchors(out[18:30].reshape((4, 3)), prev, anchors, anchored):
+        packed_forces(qt, qt_t, par, inp, anchors, anchored, out)
     return True
 
 

@@ -76,22 +76,26 @@ class QuadrupedPlant(TreePlant):
         self.mech = mech
         self.inner_step = mech.integrator.inner_step
         self._energy_sensors = energy_sensors
-        self._geom = kc.geometry_vector(
-            mech.hip_offsets, mech.hip.length, mech.thigh.length, mech.shank.length
-        )
+        # packed kernel arrays (plant.contact PAR/INP/OUT layouts); the names below are views
         c = mech.contact
-        self._contact = np.array([c.k_z, c.d_z, c.k_xy, c.d_xy])
+        self._par = np.concatenate([
+            kc.geometry_vector(mech.hip_offsets, mech.hip.length, mech.thigh.length,
+                               mech.shank.length),
+            [c.k_z, c.d_z, c.k_xy, c.d_xy, mech.joint.damping]])
+        g = kc.GEOM_SIZE
+        self._geom, self._contact = self._par[:g], self._par[g:g + 4]
         self._damping = float(mech.joint.damping)
-        self._torques = np.zeros(N_JOINTS)
-        self._wrench = np.zeros(6)
+        self._inp = np.zeros(kc.INP_SIZE)
+        self._torques, self._wrench = self._inp[:N_JOINTS], self._inp[N_JOINTS:]
+        self._out = np.zeros(kc.OUT_SIZE)
         self._anchors = np.zeros((N_LEGS, 2))
         self._anchored = np.zeros(N_LEGS, dtype=np.bool_)
         self._prev_foot = np.zeros((N_LEGS, 3))
-        # scratch outputs of the kernel
-        self._gen = np.zeros(N_Q)
-        self._pos = np.zeros((N_LEGS, 3))
-        self._vel = np.zeros((N_LEGS, 3))
-        self._grf = np.zeros((N_LEGS, 3))
+        # outputs of the kernel (views into self._out)
+        self._gen = self._out[:N_Q]
+        self._pos = self._out[18:30].reshape(N_LEGS, 3)
+        self._vel = self._out[30:42].reshape(N_LEGS, 3)
+        self._grf = self._out[42:54].reshape(N_LEGS, 3)
         self._failed: str | None = None
         self.reset()
 
@@ -191,11 +195,8 @@ class QuadrupedPlant(TreePlant):
 
     # ------------------------------------------------------------------ Exudyn hooks
     def _force_user_function(self, mbs, t, itemNumber, q, q_t):
-        kc.generalized_forces(
-            np.asarray(q), np.asarray(q_t), self._geom, self._contact, self._anchors,
-            self._anchored, self._torques, self._damping, self._wrench,
-            self._gen, self._pos, self._vel, self._grf,
-        )
+        kc.packed_forces(np.asarray(q), np.asarray(q_t), self._par, self._inp, self._anchors,
+                         self._anchored, self._out)
         return self._gen
 
     def _pre_step(self, mbs, t) -> bool:
@@ -271,11 +272,9 @@ class QuadrupedPlant(TreePlant):
 
     def _after_step(self, t_next: float) -> bool:
         # kernel outputs at the new state; a touchdown in the last inner step is stored now
-        return kc.finish_step(
-            self._qt, self._qt_t, self._geom, self._contact, self._anchors, self._anchored,
-            self._prev_foot, self._torques, self._damping, self._wrench, MAX_ABS_POSITION,
-            MAX_ABS_VELOCITY, self._gen, self._pos, self._vel, self._grf,
-        )
+        return kc.finish_step(self._qt, self._qt_t, self._par, self._inp, self._anchors,
+                              self._anchored, self._prev_foot, MAX_ABS_POSITION,
+                              MAX_ABS_VELOCITY, self._out)
 
     def _describe_state(self) -> str:
         return f"q = {np.asarray(self._qt)[kc.Q_TO_TREE]}"
