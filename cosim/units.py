@@ -192,6 +192,7 @@ class Unit:
         self.model_identifier = self.md.coSimulation.modelIdentifier
         self.fmu = None
         self.component = None
+        self._pydll = None  # the binary seen through ctypes.PyDLL (fast_function)
         self.state = "loaded"  # loaded, instantiated, initializing, stepping, terminated, freed
         self.failed_status = 0  # worst failure status returned by a call (2..4)
         self.time: float | None = None
@@ -344,8 +345,33 @@ class Unit:
             raise FmuCallError(self.name, "fmi2Instantiate", None, -1,
                                f"{exc} {self.last_error()}".strip()) from None
         self.component = self.fmu.component
-        self._do_step = self.raw_function("fmi2DoStep")
+        self._do_step = self.fast_function("fmi2DoStep", keep_argtypes=True) or \
+            self.raw_function("fmi2DoStep")
         self.state = "instantiated"
+
+    def fast_function(self, fname: str, keep_argtypes: bool = False):
+        """``fname`` of the loaded binary for the per-step calls, or None if not available.
+
+        Called through ``ctypes.PyDLL`` (the GIL stays held: an in-process Python FMU takes it
+        at once instead of waiting for it) and, unless ``keep_argtypes``, without ctypes'
+        per-argument conversion: the caller passes ready ctypes objects (``c_void_p``
+        component, ``c_size_t`` counts, ctypes arrays). Together about 1 us less per call.
+        The master calls FMUs from one thread only, so holding the GIL blocks nothing.
+        """
+        dll = getattr(self.fmu, "dll", None)
+        if dll is None or not getattr(dll, "_name", None):
+            return None
+        if self._pydll is None:
+            self._pydll = ctypes.PyDLL(dll._name, handle=dll._handle)
+        try:
+            fn = self._pydll[fname]
+        except AttributeError:
+            return None
+        raw = self.raw_function(fname)
+        fn.restype = ctypes.c_int
+        if keep_argtypes:
+            fn.argtypes = getattr(raw, "argtypes", None)
+        return fn
 
     def raw_function(self, fname: str):
         """The ctypes function ``fname`` of the loaded binary (argument types set by FMPy).
@@ -453,6 +479,7 @@ class Unit:
             self.fmu.freeInstance()
         except Exception as exc:
             log.error("unit '%s': fmi2FreeInstance failed: %s", self.name, exc)
+        self._pydll = None
         self.state = "freed"
 
 
@@ -475,15 +502,21 @@ class Port:
         self.values = np.ctypeslib.as_array(self.buf)[:n]
         fname = f"fmi2{'Get' if direction == 'out' else 'Set'}{kind}"
         self.fname = fname
-        self._fn = unit.raw_function(fname)
-        self._component = unit.component
+        fast = unit.fast_function(fname)
+        if fast is not None:  # ready ctypes arguments, no conversion per call
+            self._fn = fast
+            self._args = (ctypes.c_void_p(unit.component), self.vr, ctypes.c_size_t(n),
+                          self.buf)
+        else:
+            self._fn = unit.raw_function(fname)
+            self._args = (unit.component, self.vr, n, self.buf)
 
     def get(self) -> None:
         """Read the variables into :attr:`values` (``fmi2Get<kind>``)."""
         unit = self.unit
         mark = unit.n_messages
         t = _time.perf_counter()
-        status = self._fn(self._component, self.vr, self.n, self.buf)
+        status = self._fn(*self._args)
         unit.stats.get += _time.perf_counter() - t
         if status:
             unit.check_status(self.fname, status, mark)
@@ -493,7 +526,7 @@ class Port:
         unit = self.unit
         mark = unit.n_messages
         t = _time.perf_counter()
-        status = self._fn(self._component, self.vr, self.n, self.buf)
+        status = self._fn(*self._args)
         unit.stats.set += _time.perf_counter() - t
         if status:
             unit.check_status(self.fname, status, mark)
