@@ -93,6 +93,21 @@ def compile_enabled() -> bool:
     return os.environ.get(COMPILE_ENV, "1").strip() != "0"
 
 
+def cannot_compile() -> str | None:
+    """Why FMU builds here ship plain sources instead of compiled modules, or None."""
+    import sysconfig
+
+    if not compile_enabled():
+        return f"{COMPILE_ENV}=0"
+    if importlib.util.find_spec("mypyc") is None:
+        return "mypyc is not installed (pip install mypy)"
+    if not (shutil.which("cc") or shutil.which("gcc")):
+        return "no C compiler (cc/gcc) on PATH"
+    if not (Path(sysconfig.get_paths()["include"]) / "Python.h").is_file():
+        return "no Python.h (the interpreter's development headers)"
+    return None
+
+
 def compile_modules(src: Path, modules: tuple[str, ...]) -> list[Path]:
     """Compile ``modules`` (paths relative to ``src``) with mypyc, in place.
 
@@ -110,8 +125,9 @@ def compile_modules(src: Path, modules: tuple[str, ...]) -> list[Path]:
     """
     import subprocess
 
-    if importlib.util.find_spec("mypyc") is None:
-        raise BuildError("mypyc is not installed (pip install mypy)")
+    reason = cannot_compile()
+    if reason:
+        raise BuildError(reason)
     before = set(src.glob("*.so"))
     env = dict(os.environ, MYPY_CACHE_DIR=str(src.parent / "mypy_cache"))
     proc = subprocess.run([sys.executable, "-m", "mypyc", *modules], cwd=src, env=env,
@@ -129,7 +145,7 @@ def compile_modules(src: Path, modules: tuple[str, ...]) -> list[Path]:
 
 def _digest(spec: FmuSpec) -> str:
     h = hashlib.sha256()
-    if spec.compiled and compile_enabled():
+    if spec.compiled and cannot_compile() is None:
         h.update(("compiled:" + ",".join(spec.compiled) + ":" + _mypyc_version()).encode())
     for f in spec.inputs:
         h.update(str(f.relative_to(ROOT) if f.is_relative_to(ROOT) else f).encode())
@@ -217,7 +233,7 @@ def build_fmu(spec: FmuSpec, dest_dir: Path = DEFAULT_FMU_DIR, force: bool = Fal
                 shutil.copytree(pkg, clean, ignore=shutil.ignore_patterns(
                     "__pycache__", spec.script.name))
                 project.append(clean)
-            if spec.compiled and compile_enabled():
+            if spec.compiled and compile_enabled():  # a failure is logged, not raised
                 try:
                     project += compile_modules(tmp / "src", spec.compiled)
                     log.info("%s: compiled %s", spec.script.name, ", ".join(spec.compiled))

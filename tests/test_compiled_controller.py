@@ -20,7 +20,7 @@ import pytest
 
 from controller.params import load_raibert
 from controller.raibert import RaibertController
-from cosim.build import FMU_SPECS, build_fmu
+from cosim.build import FMU_SPECS, build_fmu, cannot_compile
 from plant.model import QuadrupedPlant
 from plant.params import load_mech
 
@@ -75,6 +75,9 @@ print(json.dumps({m: sys.modules["controller." + m].__file__ for m in ("kinemati
 
 @pytest.fixture(scope="module")
 def resources(tmp_path_factory) -> Path:
+    reason = cannot_compile()
+    if reason:
+        pytest.skip(reason)
     fmu = build_fmu(FMU_SPECS["raibert"])
     out = tmp_path_factory.mktemp("raibert_fmu")
     with zipfile.ZipFile(fmu) as z:
