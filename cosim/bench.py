@@ -65,8 +65,10 @@ class BenchResult:
     cost_us: dict[str, float] = field(default_factory=dict)
     #: how the controller core ran: "compiled (FILE)" or "interpreted (FILE)"
     controller: str = ""
-    #: machine speed when this variant ran: :func:`reference_loop` (ns), before and after
+    #: machine speed when this variant ran, before and after it: :func:`reference_loop` (ns)
     baseline_ns: tuple[float, float] = (0.0, 0.0)
+    #: and :func:`bench_tree_only`, Exudyn's tree RK4 step with a null force function (us)
+    baseline_tree_us: tuple[float, float] = (0.0, 0.0)
 
     @property
     def rtf_median(self) -> float:
@@ -77,8 +79,9 @@ class BenchResult:
         kind = self.controller.split(" ", 1)[0]
         return (f"{self.variant:13s} {self.job:5s} RTF {self.rtf_median:6.2f} "
                 f"(min {min(self.rtf):.2f}, max {max(self.rtf):.2f}, n={self.runs}, "
-                f"controller {kind}, baseline {self.baseline_ns[0]:.0f}/"
-                f"{self.baseline_ns[1]:.0f} ns)  us/step: {cost}")
+                f"controller {kind}, baseline loop {self.baseline_ns[0]:.0f}/"
+                f"{self.baseline_ns[1]:.0f} ns, tree {self.baseline_tree_us[0]:.0f}/"
+                f"{self.baseline_tree_us[1]:.0f} us)  us/step: {cost}")
 
 
 def machine() -> dict[str, str]:
@@ -272,9 +275,11 @@ def _controller_build(job: str) -> str:
 
 
 def reference_loop(n: int = 200_000, repeats: int = 5) -> float:
-    """The machine baseline: ns per iteration of a fixed plain-Python float loop (best of
-    ``repeats``). Measured before and after each variant, in its process, it tells whether the
-    machine ran at the same speed for all variants (shared VMs drift by tens of percent)."""
+    """A machine baseline: ns per iteration of a fixed plain-Python float loop (best of
+    ``repeats``). Measured before and after each variant, in its process, with
+    :func:`bench_tree_only` (which also feels memory and cache contention, which this loop
+    does not), it tells whether the machine ran at the same speed for all variants: shared
+    VMs drift by tens of percent within minutes."""
     best = math.inf
     for _ in range(repeats):
         t0 = time.perf_counter()
@@ -288,7 +293,7 @@ def reference_loop(n: int = 200_000, repeats: int = 5) -> float:
 
 def _variant_worker(name: str, job: str, sim_time: float, h: float, runs: int) -> BenchResult:
     VARIANTS[name](job, 0.5, h)  # warm-up: numba compile, FMU extraction, imports
-    before = reference_loop()
+    before, tree_before = reference_loop(), bench_tree_only(h, 500)
     walls, costs = [], []
     for _ in range(runs):
         wall, cost = VARIANTS[name](job, sim_time, h)
@@ -298,7 +303,8 @@ def _variant_worker(name: str, job: str, sim_time: float, h: float, runs: int) -
     return BenchResult(variant=name, job=job, sim_time=sim_time, step=h, runs=runs,
                        rtf=[sim_time / w for w in walls], cost_us=cost,
                        controller=_controller_build(job),
-                       baseline_ns=(before, reference_loop()))
+                       baseline_ns=(before, reference_loop()),
+                       baseline_tree_us=(tree_before, bench_tree_only(h, 500)))
 
 
 def run_bench(variants: list[str], jobs: tuple[str, ...] | list[str] = JOBS,

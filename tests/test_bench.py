@@ -38,6 +38,7 @@ def test_each_variant_reports_every_run_and_its_breakdown(report):
         assert r["runs"] == 2 and len(r["rtf"]) == 2 and all(x > 0 for x in r["rtf"])
         assert min(r["rtf"]) <= r["rtf_median"] <= max(r["rtf"])
         assert len(r["baseline_ns"]) == 2 and all(0.0 < b < 1e4 for b in r["baseline_ns"])
+        assert all(1.0 < b < 1e4 for b in r["baseline_tree_us"])  # a real Exudyn step
     assert set(results["core"]["cost_us"]) == {"plant", "controller", "loop"}
     full = results["full"]["cost_us"]
     assert {"plant.doStep", "plant.get", "plant.set", "controller.doStep", "controller.get",
