@@ -77,14 +77,15 @@ class SampledController(BlockSlave):
         super().__init__(**kwargs)
         rel, fallback, schema = self.PARAMETERS
         self.add_parameter_file(self.shipped_file(rel, fallback), schema)
+        buffers = self.shared_buffers(self.CONTRACT + tuple(b for b, _ in self.DIAGNOSTICS))
         for block in self.CONTRACT:
-            self.add_block(block, 0.0)
+            self.add_block(block, 0.0, buffer=buffers[block.name])
         # the commands side by side in one array: handed to the core as its command vector
         self._commands = np.zeros(len(self.COMMANDS))
         for k, (block, start) in enumerate(self.COMMANDS):
             self.add_block(block, start, buffer=self._commands[k:k + 1])
         for block, _ in self.DIAGNOSTICS:
-            self.add_block(block, 0)
+            self.add_block(block, 0, buffer=buffers[block.name])
         self._diagnostics = tuple((self.values[b.name], read) for b, read in self.DIAGNOSTICS)
         self._core = None
         self._t0 = 0.0

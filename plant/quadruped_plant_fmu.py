@@ -62,8 +62,9 @@ class QuadrupedPlant(PlantSlave):
 
     def __init__(self, **kwargs) -> None:
         super().__init__(**kwargs)
+        buffers = self.shared_buffers(IO_BLOCKS)
         for block in IO_BLOCKS:
-            self.add_block(block, 0.0)
+            self.add_block(block, 0.0, buffer=buffers[block.name])
         self._kicks_applied = 0
 
     def make_core(self, mech):

@@ -77,6 +77,11 @@ class BlockSlave(Fmi2Slave):
         else:
             arr = buffer
         arr[:] = start
+        # get/set plans work on the root array, so blocks that share one merge into one slice
+        root, offset = arr, 0
+        base = arr.base
+        if isinstance(base, np.ndarray) and base.ndim == 1 and base.dtype == arr.dtype:
+            root, offset = base, (arr.ctypes.data - base.ctypes.data) // arr.itemsize
         self.values[block.name] = arr
         causality = _CAUSALITY[block.causality]
         extra = {}
@@ -95,8 +100,26 @@ class BlockSlave(Fmi2Slave):
             if block.unit and block.kind == "Real":
                 var.unit = block.unit if hasattr(var, "unit") else None
             self.register_variable(var, nested=False)
-            self._slots[var.value_reference] = (arr, i)
+            self._slots[var.value_reference] = (root, offset + i)
             self._kinds[var.value_reference] = block.kind
+
+    @staticmethod
+    def shared_buffers(blocks) -> dict[str, np.ndarray]:
+        """One array per (kind, causality) of ``blocks``, cut into a view per block (name ->
+        view, for ``add_block(..., buffer=)``): a master's get/set of those variables then
+        copies one slice instead of one per block."""
+        groups: dict[tuple[str, str], list[Block]] = {}
+        for b in blocks:
+            groups.setdefault((b.kind, b.causality), []).append(b)
+        views: dict[str, np.ndarray] = {}
+        for (kind, _), members in groups.items():
+            sizes = [1 if b.n is None else b.n for b in members]
+            root = np.zeros(sum(sizes), dtype=_TYPES[kind][1])
+            k = 0
+            for b, n in zip(members, sizes, strict=True):
+                views[b.name] = root[k:k + n]
+                k += n
+        return views
 
     def add_parameter_file(self, path, schema: type) -> None:
         """Register every entry of the parameter file ``path`` (schema ``schema``)."""
