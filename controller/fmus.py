@@ -13,4 +13,5 @@ FMU_SCRIPTS: dict[str, str] = {
 #: beside their sources; ``QUADCOSIM_COMPILE=0`` builds without (see cosim.build)
 FMU_COMPILED: dict[str, tuple[str, ...]] = {
     "raibert": ("controller/kinematics.py", "controller/laws.py", "controller/raibert.py"),
+    "standpd": ("controller/laws.py", "controller/standpd.py"),
 }

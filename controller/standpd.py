@@ -34,6 +34,10 @@ class StandPD:
         self._limit = g.torque_limit
         self._t_prev: float | None = None
 
+    def __reduce__(self) -> tuple:
+        """Copy/pickle support that also holds when compiled with mypyc (:mod:`cosim.build`)."""
+        return (StandPD, (self.params,), self.__getstate__())
+
     def reset(self, t0: float, q: np.ndarray, dq: np.ndarray) -> None:
         """Start at time ``t0`` (s); ``q``, ``dq`` shape (18,) are only checked."""
         as_state(q, dq)
