@@ -392,6 +392,15 @@ def accuracy_guard(h: float = 1e-3, jobs: tuple[str, ...] | list[str] = JOBS) ->
     return out
 
 
+def _stop_time_worker(job: str, h: float) -> dict[str, float]:
+    bench_full(job, 0.5, h)  # warm-up
+    by_time = {}
+    for stop in (2.0, 5.0, 10.0, 20.0):
+        wall, _ = bench_full(job, stop, h)
+        by_time[f"{stop:g} s"] = stop / wall
+    return by_time
+
+
 def _parallel_worker(args: tuple[str, float, float]) -> float:
     job, sim_time, h = args
     wall, _ = bench_core(job, sim_time, h)
@@ -403,12 +412,10 @@ def scaling(h: float = 1e-3, job: str = "trot") -> dict[str, dict[str, float]]:
     the number of parallel runs (processes) on this machine."""
     import multiprocessing as mp
 
-    by_time = {}
-    for stop in (2.0, 5.0, 10.0, 20.0):
-        wall, _ = bench_full(job, stop, h)
-        by_time[f"{stop:g} s"] = stop / wall
-    by_procs = {}
     ctx = mp.get_context("spawn")
+    with ctx.Pool(1) as pool:  # a fresh process: the FMUs' own (compiled) modules
+        by_time = pool.apply(_stop_time_worker, (job, h))
+    by_procs = {}
     for n in sorted({1, 2, os.cpu_count() or 1}):
         with ctx.Pool(n) as pool:
             pool.map(_parallel_worker, [(job, 0.3, h)] * n)  # warm-up in each worker

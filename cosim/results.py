@@ -59,7 +59,12 @@ class CsvRecorder:
         self._last_flush = _time.perf_counter()
         self.rows = 0
         self.last_time: float | None = None
-        self._fmt = "%r" + f",%.{DIGITS}g" * len(self.columns)  # time: shortest exact repr
+        # time: shortest exact repr; Integer/Boolean sources as integers; Reals DIGITS digits
+        self._specs = ["%r"] + [f"%.{DIGITS}g"] * len(self.columns)
+        for a, b, arr in self.sources:
+            if np.issubdtype(np.asarray(arr).dtype, np.integer):
+                self._specs[a:b] = ["%d"] * (b - a)
+        self._fmt = ",".join(self._specs)
         self._file = open(self.path, "w", encoding="utf-8", newline="\n")
         self._file.write(",".join(f'"{c}"' for c in ["time", *self.columns]) + "\n")
         self._file.flush()
@@ -80,8 +85,20 @@ class CsvRecorder:
         """Write the buffered rows and flush the file."""
         k = self._k
         if k:
-            fmt = self._fmt
-            self._file.write("".join((fmt % tuple(r)) + "\n" for r in self._block[:k].tolist()))
+            block = self._block[:k]
+            # columns constant over the block (free inputs, mostly) are formatted once and
+            # written into this block's row format: the same text, a fifth of the work
+            bits = block.view(np.uint64)  # bit-equal: -0.0 and 0.0 print differently
+            const = (bits == bits[0]).all(axis=0)
+            const[0] = False
+            if const.any():
+                first = block[0].tolist()
+                fmt = ",".join((spec % first[j]).replace("%", "%%") if const[j] else spec
+                               for j, spec in enumerate(self._specs))
+                rows = block[:, ~const].tolist()
+            else:
+                fmt, rows = self._fmt, block.tolist()
+            self._file.write("".join((fmt % tuple(r)) + "\n" for r in rows))
             self.rows += k
             self.last_time = float(self._block[k - 1, 0])
             self._k = 0
