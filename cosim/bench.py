@@ -334,10 +334,10 @@ def plant_breakdown(h: float = 1e-3) -> dict[str, float]:
             "contact kernel, 4 calls": 4 * kernel}
 
 
-def _guard_run(job: str, inner: float, h: float) -> tuple[np.ndarray, np.ndarray]:
-    """Body height (m) and controller phase at every step of a GUARD_TIME closed-loop run of
-    the plant and controller cores with inner step ``inner``: ``stand`` drops the robot from
-    GUARD_DROP above its standing height, ``trot`` trots in place from the nominal state."""
+def _guard_start(job: str, inner: float):
+    """Plant and controller cores at the start of a guard run with inner step ``inner``:
+    ``stand`` drops the robot from GUARD_DROP above its standing height, ``trot`` trots in
+    place from the nominal state."""
     import params
     from plant.model import QuadrupedPlant
     from plant.params import load_mech
@@ -350,45 +350,58 @@ def _guard_run(job: str, inner: float, h: float) -> tuple[np.ndarray, np.ndarray
     plant.reset(q0)
     ctrl = _controller(job)
     ctrl.reset(0.0, q0, np.zeros(18))
-    torque, z, phase = np.zeros(12), [], []
-    for k in range(round(GUARD_TIME / h)):
-        q, dq, c = plant.q, plant.dq, plant.contact
-        plant.set_torques(torque)
-        plant.step(h)
-        torque = ctrl.step(k * h, q, dq, c, TROT_COMMAND)
-        z.append(plant.q[2])
-        phase.append(getattr(ctrl, "phase", 0))
-    return np.array(z), np.array(phase)
+    return plant, ctrl
 
 
 def accuracy_guard(h: float = 1e-3, jobs: tuple[str, ...] | list[str] = JOBS) -> dict:
     """Body height over GUARD_TIME against a GUARD_REFINEMENT x finer inner step (m).
 
-    ``stand`` compares the whole window. ``trot`` compares the window in which both runs take
-    the same controller decisions: the sampled state machine switches phase at a sample
-    instant, when a foot height or knee angle has crossed its threshold; when one is within
-    the integration error (1e-5 m) of it at a sample, the two runs switch one sample (1 ms)
-    apart, and from there on they are different trots whose height difference (mm) measures
-    the controller's event timing, not the integrator. The window and the deviation after
-    it are reported too.
+    The two closed loops (plant and controller cores) run side by side. The sampled state
+    machine of the trot switches phase at a sample instant, when a knee angle or foot height
+    has crossed its threshold; when one is within the integration error (1e-5 m) of it at a
+    sample, the two runs switch one sample (1 ms) apart, and left alone they would go on as
+    two different trots whose difference (mm) measures the controller's event timing, not the
+    integrator. So at every sample where the controllers' phases differ, the reference is put
+    back onto the nominal run (plant state, controller state, held torque) and the comparison
+    goes on: ``max_height_deviation_m`` covers the whole GUARD_TIME and decides ``passed``;
+    ``resyncs`` says how often that happened, ``first_resync_s`` when first (``None``: never,
+    as standing) and ``first_window_max_deviation_m`` the deviation before it.
     """
+    import copy
+
     from plant.params import load_mech
 
     h_in = load_mech().integrator.inner_step
     out: dict[str, dict] = {}
     for job in jobs:
-        z, ph = _guard_run(job, h_in, h)
-        z_ref, ph_ref = _guard_run(job, h_in / GUARD_REFINEMENT, h)
-        diff = np.abs(z - z_ref)
-        split = np.flatnonzero(ph != ph_ref)
-        n = int(split[0]) if split.size else len(z)
-        dev = float(np.max(diff[:n])) if n else 0.0
-        res = {"inner_step": h_in, "reference_inner_step": h_in / GUARD_REFINEMENT,
-               "compared_s": n * h, "max_height_deviation_m": dev,
-               "tolerance_m": GUARD_TOLERANCE, "passed": dev < GUARD_TOLERANCE}
-        if n < len(z):
-            res["deviation_after_first_phase_mismatch_m"] = float(np.max(diff[n:]))
-        out[job] = res
+        (plant, ctrl), (ref, ref_ctrl) = (_guard_start(job, h_in),
+                                           _guard_start(job, h_in / GUARD_REFINEMENT))
+        torque, ref_torque = np.zeros(12), np.zeros(12)
+        dev, resyncs, first = 0.0, [], None
+        for k in range(round(GUARD_TIME / h)):
+            t = k * h
+            q, dq, c = plant.q, plant.dq, plant.contact
+            plant.set_torques(torque)
+            plant.step(h)
+            torque = ctrl.step(t, q, dq, c, TROT_COMMAND)
+            q, dq, c = ref.q, ref.dq, ref.contact
+            ref.set_torques(ref_torque)
+            ref.step(h)
+            ref_torque = ref_ctrl.step(t, q, dq, c, TROT_COMMAND)
+            dev = max(dev, abs(plant.q[2] - ref.q[2]))
+            if getattr(ctrl, "phase", 0) != getattr(ref_ctrl, "phase", 0):
+                if not resyncs:
+                    first = dev
+                resyncs.append(t)
+                ref.set_state(plant.get_state())
+                ref_ctrl = copy.deepcopy(ctrl)
+                ref_torque = torque.copy()
+        out[job] = {"inner_step": h_in, "reference_inner_step": h_in / GUARD_REFINEMENT,
+                    "compared_s": GUARD_TIME, "max_height_deviation_m": float(dev),
+                    "resyncs": len(resyncs),
+                    "first_resync_s": resyncs[0] if resyncs else None,
+                    "first_window_max_deviation_m": float(dev if first is None else first),
+                    "tolerance_m": GUARD_TOLERANCE, "passed": bool(dev < GUARD_TOLERANCE)}
     return out
 
 
