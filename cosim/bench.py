@@ -334,15 +334,15 @@ def plant_breakdown(h: float = 1e-3) -> dict[str, float]:
             "contact kernel, 4 calls": 4 * kernel}
 
 
-def _guard_start(job: str, inner: float):
-    """Plant and controller cores at the start of a guard run with inner step ``inner``:
-    ``stand`` drops the robot from GUARD_DROP above its standing height, ``trot`` trots in
-    place from the nominal state."""
+def _guard_start(job: str, inner: float, overrides: dict | None = None):
+    """Plant and controller cores at the start of a guard run with inner step ``inner`` (and
+    plant parameter ``overrides``): ``stand`` drops the robot from GUARD_DROP above its
+    standing height, ``trot`` trots in place from the nominal state."""
     import params
     from plant.model import QuadrupedPlant
     from plant.params import load_mech
 
-    mech = params.replace(load_mech(), {"integrator.inner_step": inner})
+    mech = params.replace(load_mech(), {**(overrides or {}), "integrator.inner_step": inner})
     q0 = np.array(mech.initial.q)
     if job == "stand":
         q0[2] += GUARD_DROP
@@ -353,7 +353,8 @@ def _guard_start(job: str, inner: float):
     return plant, ctrl
 
 
-def accuracy_guard(h: float = 1e-3, jobs: tuple[str, ...] | list[str] = JOBS) -> dict:
+def accuracy_guard(h: float = 1e-3, jobs: tuple[str, ...] | list[str] = JOBS,
+                   overrides: dict | None = None) -> dict:
     """Body height over GUARD_TIME against a GUARD_REFINEMENT x finer inner step (m).
 
     The two closed loops (plant and controller cores) run side by side. The sampled state
@@ -365,7 +366,8 @@ def accuracy_guard(h: float = 1e-3, jobs: tuple[str, ...] | list[str] = JOBS) ->
     back onto the nominal run (plant state, controller state, held torque) and the comparison
     goes on: ``max_height_deviation_m`` covers the whole GUARD_TIME and decides ``passed``;
     ``resyncs`` says how often that happened, ``first_resync_s`` when first (``None``: never,
-    as standing) and ``first_window_max_deviation_m`` the deviation before it.
+    as standing) and ``first_window_max_deviation_m`` the deviation before it. ``overrides``
+    (plant parameters, e.g. ``{"integrator.split_touchdown": True}``) apply to both runs.
     """
     import copy
 
@@ -374,8 +376,8 @@ def accuracy_guard(h: float = 1e-3, jobs: tuple[str, ...] | list[str] = JOBS) ->
     h_in = load_mech().integrator.inner_step
     out: dict[str, dict] = {}
     for job in jobs:
-        (plant, ctrl), (ref, ref_ctrl) = (_guard_start(job, h_in),
-                                           _guard_start(job, h_in / GUARD_REFINEMENT))
+        (plant, ctrl), (ref, ref_ctrl) = (_guard_start(job, h_in, overrides),
+                                           _guard_start(job, h_in / GUARD_REFINEMENT, overrides))
         torque, ref_torque = np.zeros(12), np.zeros(12)
         dev, resyncs, first = 0.0, [], None
         for k in range(round(GUARD_TIME / h)):

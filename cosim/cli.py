@@ -75,8 +75,12 @@ def cmd_bench(args: argparse.Namespace) -> int:
     extra: dict = {"plant step breakdown (us)": bench.plant_breakdown(args.step)}
     guards = {}
     if not args.no_guard:
-        guards = bench.accuracy_guard(args.step, args.job or list(bench.JOBS))
+        jobs = args.job or list(bench.JOBS)
+        guards = bench.accuracy_guard(args.step, jobs)
         extra.update({f"accuracy guard ({job})": g for job, g in guards.items()})
+        split = bench.accuracy_guard(args.step, jobs, {"integrator.split_touchdown": True})
+        extra.update({f"accuracy guard ({job}, integrator.split_touchdown = true)": g
+                      for job, g in split.items()})
     if args.scaling:
         extra.update(bench.scaling(args.step))
     print(bench.report(results, extra, as_json=args.json))

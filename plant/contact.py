@@ -280,20 +280,58 @@ def packed_forces(qt, qt_t, par, inp, anchors, anchored, out):
                        out[42:54].reshape((4, 3)))
 
 
-@njit(cache=True, fastmath=False)
-def finish_step(qt, qt_t, par, inp, anchors, anchored, prev, max_position, max_velocity, out):
-    """Everything the quadruped does after an integrator step, in one call (packed arrays).
+#: a touchdown this close to either end of an inner step (as a fraction of it) is not split off
+SPLIT_MARGIN = 1e-6
+#: :func:`finish_step` results other than a split fraction
+STEP_DONE, STATE_NOT_SANE = 2.0, -1.0
 
-    Returns False (and changes nothing) if the state is not sane (:func:`state_is_sane`);
-    otherwise evaluates the kernel outputs at the new state, stores/releases touchdown points
-    (:func:`latch_anchors`) and, if one changed, evaluates again so that the outputs show it.
+
+@njit(cache=True, fastmath=False)
+def touchdown_fraction(prev, pos, anchored):
+    """Where in the last inner step the first foot reached the ground, as a fraction of the
+    step: where the straight path from ``prev`` to ``pos`` crossed z = 0, smallest over the
+    feet that were above the ground (without an anchor) and are not anymore; 2.0 if none.
+
+    ``pos`` is the end of a step in which the contact force already acted, so this lies a
+    little after the foot's free-flight crossing (0.04 of the step for a 1 cm drop). Splitting
+    there was 3-18x more accurate against a 20x finer step, standing and trotting, than
+    splitting at the crossing extrapolated from the start of the step (measured; why is not
+    understood yet), so this is the one used.
+    """
+    s_min = STEP_DONE
+    for i in range(4):
+        z0, z1 = prev[i, 2], pos[i, 2]
+        if z0 > 0.0 and z1 <= 0.0 and not anchored[i]:
+            s = z0 / (z0 - z1)
+            if s < s_min:
+                s_min = s
+    return s_min
+
+
+@njit(cache=True, fastmath=False)
+def finish_step(qt, qt_t, par, inp, anchors, anchored, prev, max_position, max_velocity, out,
+                split):
+    """Everything the quadruped does after an inner step, in one call (packed arrays).
+
+    Returns :data:`STATE_NOT_SANE` (changing nothing) if the state is not sane
+    (:func:`state_is_sane`). With ``split`` true, a touchdown inside the step away from its
+    ends (:func:`touchdown_fraction`) is returned as its fraction s of the step, with nothing
+    stored: the caller redoes the step in two parts, so that the integrator does not step
+    across the jump of the contact damper force at z = 0 (eqs. 2.3-2.5). Otherwise evaluates
+    the kernel outputs at the new state, stores/releases touchdown points
+    (:func:`latch_anchors`), evaluates again if one changed, and returns :data:`STEP_DONE`.
     """
     if not state_is_sane(qt, qt_t, max_position, max_velocity):
-        return False
+        return STATE_NOT_SANE
     packed_forces(qt, qt_t, par, inp, anchors, anchored, out)
-    if latch_anchors(out[18:30].reshape((4, 3)), prev, anchors, anchored):
+    pos = out[18:30].reshape((4, 3))
+    if split:
+        s = touchdown_fraction(prev, pos, anchored)
+        if SPLIT_MARGIN < s < 1.0 - SPLIT_MARGIN:
+            return s
+    if latch_anchors(pos, prev, anchors, anchored):
         packed_forces(qt, qt_t, par, inp, anchors, anchored, out)
-    return True
+    return STEP_DONE
 
 
 @njit(cache=True, fastmath=False)

@@ -66,6 +66,9 @@ class Leg2DPlant(TreePlant):
     def __init__(self, params: Leg2DParams, sensors: bool = False) -> None:
         self.params = params
         self.inner_step = params.integrator.inner_step
+        if params.integrator.split_touchdown:
+            raise PlantError("integrator.split_touchdown = true: not available for the 2D leg "
+                             "(the quadruped's plant has it); expected false")
         self._sensors = sensors
         self._pitch_col = 2 if params.body.pitch_joint else -1
         #: contract index of every tree coordinate

@@ -14,10 +14,12 @@ optional external body wrench enter as generalized forces through the tree's
 
 Integration and stepping (:class:`plant.tree_plant.TreePlant`): Exudyn's explicit RK4
 (``MainSolverExplicit``, ``RK44``) with a fixed inner step; the solver is initialized once and
-each communication step calls ``SolveSteps`` to the next grid time ``t0 + n h`` (the time is
-reset to the grid value after each step, so no round-off drift accumulates). The touchdown
-points are stored at every inner step (pre-step hook, or after the step when it has one inner
-step), at the point where the foot path crossed z = 0.
+each inner step calls ``SolveSteps`` to the next grid time (the time is reset to the grid value
+after each step, so no round-off drift accumulates). The touchdown points are stored after
+every inner step, at the point where the foot path crossed z = 0; with
+``integrator.split_touchdown`` an inner step in which a foot touches down is redone in two
+parts split there (the contact damper's force jumps at z = 0; RK4 across the jump is
+first-order accurate).
 """
 
 from __future__ import annotations
@@ -85,6 +87,7 @@ class QuadrupedPlant(TreePlant):
         g = kc.GEOM_SIZE
         self._geom, self._contact = self._par[:g], self._par[g:g + 4]
         self._damping = float(mech.joint.damping)
+        self._split_touchdown = bool(mech.integrator.split_touchdown)
         self._inp = np.zeros(kc.INP_SIZE)
         self._torques, self._wrench = self._inp[:N_JOINTS], self._inp[N_JOINTS:]
         self._out = np.zeros(kc.OUT_SIZE)
@@ -199,15 +202,6 @@ class QuadrupedPlant(TreePlant):
                          self._anchored, self._out)
         return self._gen
 
-    def _pre_step(self, mbs, t) -> bool:
-        """Store/release touchdown points from the accepted state at the start of a step."""
-        qt = mbs.systemData.GetODE2Coordinates()
-        pos = np.empty((N_LEGS, 3))
-        jac = np.empty((N_LEGS, 3, 9))
-        kc.foot_jacobians(qt, self._geom, pos, jac)
-        self._latch_anchors(pos)
-        return True
-
     def _latch_anchors(self, pos: np.ndarray) -> bool:
         """Store touchdown points of feet that reached z <= 0; True if any anchor changed."""
         return kc.latch_anchors(pos, self._prev_foot, self._anchors, self._anchored)
@@ -270,11 +264,51 @@ class QuadrupedPlant(TreePlant):
         self._latch_anchors(self._pos)
         self._evaluate(qt, qt_t)
 
-    def _after_step(self, t_next: float) -> bool:
-        # kernel outputs at the new state; a touchdown in the last inner step is stored now
+    #: inner steps are stepped here (:meth:`_advance`), not in Exudyn's loop
+    PRE_STEP_HOOK = False
+
+    def _after_step(self, t_next: float, split: bool = False) -> float:
+        # kernel outputs at the new state; a touchdown in the last inner step is stored now,
+        # or (split) returned as the fraction of the step where it happened
         return kc.finish_step(self._qt, self._qt_t, self._par, self._inp, self._anchors,
                               self._anchored, self._prev_foot, MAX_ABS_POSITION,
-                              MAX_ABS_VELOCITY, self._out)
+                              MAX_ABS_VELOCITY, self._out, split)
+
+    def _advance(self, t_start: float, t_next: float, n_inner: int) -> bool:
+        """Inner steps one by one (:meth:`_inner_step`)."""
+        dt = (t_next - t_start) / n_inner
+        t = t_start
+        for j in range(1, n_inner + 1):
+            t_end = t_next if j == n_inner else t_start + j * dt
+            if not self._inner_step(t, t_end):
+                return False
+            t = t_end
+        return True
+
+    def _inner_step(self, t: float, t_end: float) -> bool:
+        """One inner step from ``t`` to ``t_end``; False if the state is not sane.
+
+        With ``integrator.split_touchdown``: the contact damper's force jumps when a foot
+        reaches z = 0, and an RK4 step across a jump is only first-order accurate; so a step
+        in which a foot touches down (:func:`plant.contact.finish_step`) is redone up to that
+        instant, the touchdown point is stored there, and the rest of the step is taken the
+        same way (each foot at most once).
+        """
+        split = self._split_touchdown
+        for _ in range(N_LEGS + 1):
+            qt0, qt0_t = self._qt, self._qt_t
+            self._solve_to(t_end)
+            s = self._after_step(t_end, split=split)
+            if s == kc.STEP_DONE or s == kc.STATE_NOT_SANE:
+                return s == kc.STEP_DONE
+            t_touch = t + s * (t_end - t)
+            self._rewind(qt0, qt0_t, t)
+            self._solve_to(t_touch)
+            if self._after_step(t_touch) == kc.STATE_NOT_SANE:
+                return False
+            t = t_touch
+        self._solve_to(t_end)  # not reached: every foot touches down at most once a step
+        return self._after_step(t_end) != kc.STATE_NOT_SANE
 
     def _describe_state(self) -> str:
         return f"q = {np.asarray(self._qt)[kc.Q_TO_TREE]}"

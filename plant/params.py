@@ -66,6 +66,7 @@ class Environment:
 class Integrator:
     method: str = param("-", kind=str, choices=("RK4",))
     inner_step: float = param("s")
+    split_touchdown: bool = param("-", kind=bool)
 
 
 @dataclass(frozen=True)

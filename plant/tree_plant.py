@@ -7,13 +7,16 @@ RK4 solver once and advances by communication steps ``h``:
 * ``h`` must be an integer multiple of the inner step (``integrator.inner_step``);
 * each step calls ``SolveSteps`` to the grid time ``t0 + (n+1) h`` and then resets Exudyn's time
   to that value, so no round-off accumulates;
-* a pre-step hook (touchdown bookkeeping) is installed only when a step has several inner
-  steps; with one inner step the subclass does it after the step;
+* by default several inner steps run in Exudyn's own loop with a pre-step hook (touchdown
+  bookkeeping) installed only then, and with one inner step the subclass does it after the
+  step; a subclass with ``PRE_STEP_HOOK = False`` steps the inner steps itself in
+  :meth:`TreePlant._advance` (the quadruped, to split steps at touchdowns);
 * a non-finite state, or one beyond :data:`MAX_ABS_POSITION` / :data:`MAX_ABS_VELOCITY`, raises
   :class:`PlantDivergedError`; after a failure every step raises :class:`PlantError`.
 
 Subclasses (:class:`plant.model.QuadrupedPlant`, :class:`plant.leg2d.Leg2DPlant`) supply the
-links, the force function, the pre-step hook and :meth:`TreePlant._after_step`.
+links, the force function, the pre-step hook (or :meth:`TreePlant._advance`) and
+:meth:`TreePlant._after_step`.
 """
 
 from __future__ import annotations
@@ -47,6 +50,9 @@ class TreePlant:
     """
 
     inner_step: float
+    #: whether several inner steps per communication step run in Exudyn's own loop with
+    #: :meth:`_pre_step` before each (False: the subclass's :meth:`_advance` steps them)
+    PRE_STEP_HOOK = True
 
     # ------------------------------------------------------------------ set-up
     def _build(self, links: list, qt0: np.ndarray, qt0_t: np.ndarray, gravity: float,
@@ -163,28 +169,48 @@ class TreePlant:
         n_inner = self._n_inner.get(h)
         if n_inner is None:
             n_inner = self._n_inner[h] = self.inner_steps_per(h)
-        if (n_inner > 1) != self._hooked:
+        if self.PRE_STEP_HOOK and (n_inner > 1) != self._hooked:
             self._hooked = n_inner > 1
             self._mbs.SetPreStepUserFunction(self._pre_step if self._hooked else 0)
         if self._n == 0:
             self._h = h
         elif h != self._h:  # the grid t0 + n h needs one h: a new step restarts it here
             self._t0, self._n, self._h = self.time, 0, h
+        t_start = self.time
         t_next = self._t0 + (self._n + 1) * h
-        self._solver.it.endTime = t_next
+        ok = self._advance(t_start, t_next, n_inner)
+        self._n += 1
+        if not ok:
+            self.fail(f"state diverged at t = {t_next:.6f} s (non-finite or beyond "
+                      f"{MAX_ABS_POSITION} m / {MAX_ABS_VELOCITY} m/s): {self._describe_state()}")
+
+    def _advance(self, t_start: float, t_next: float, n_inner: int) -> bool:
+        """Integrate from ``t_start`` to ``t_next`` (``n_inner`` inner steps, Exudyn's loop with
+        the pre-step hook); False if the new state is not sane. Subclasses may step the inner
+        steps themselves (:class:`plant.model.QuadrupedPlant` does, to split them at
+        touchdowns)."""
+        self._solve_to(t_next)
+        return self._after_step(t_next)
+
+    def _solve_to(self, t_end: float) -> None:
+        """Let Exudyn's RK4 integrate from the current time to ``t_end`` (its last step ends
+        exactly there), then put the time on ``t_end`` and read the new state."""
+        self._solver.it.endTime = t_end
         try:
             self._solver.SolveSteps(self._mbs, self._settings)
         except Exception as exc:  # Exudyn raises on solver failures
             self._failed = f"Exudyn solver failed at t = {self.time:.6f} s: {exc}"
             raise PlantDivergedError(self._failed) from exc
-        self._n += 1
-        self._mbs.systemData.SetTime(t_next)
-        self._solver.it.currentTime = t_next
+        self._mbs.systemData.SetTime(t_end)
+        self._solver.it.currentTime = t_end
         self._qt = self._mbs.systemData.GetODE2Coordinates()
         self._qt_t = self._mbs.systemData.GetODE2Coordinates_t()
-        if not self._after_step(t_next):
-            self.fail(f"state diverged at t = {t_next:.6f} s (non-finite or beyond "
-                      f"{MAX_ABS_POSITION} m / {MAX_ABS_VELOCITY} m/s): {self._describe_state()}")
+
+    def _rewind(self, qt, qt_t, t: float) -> None:
+        """Put the integrator back to state (qt, qt_t) at time ``t`` (to redo a step)."""
+        self._write_state(qt, qt_t)
+        self._mbs.systemData.SetTime(t)
+        self._solver.it.currentTime = t
 
     # ------------------------------------------------------------------ state
     def _grid(self) -> tuple[float, int, float]:

@@ -21,8 +21,9 @@ def _bench(*args: str) -> dict:
     proc = subprocess.run([sys.executable, "-m", "cosim", "bench", "--json", *args],
                           capture_output=True, text=True, timeout=600)
     report = json.loads(proc.stdout)
-    failed = [k for k, v in report.items() if k.startswith("accuracy guard") and not v["passed"]]
-    # exit status 1 exactly when a guard failed, and then it says which
+    failed = [k for k, v in report.items() if k.startswith("accuracy guard (") and
+              "split_touchdown" not in k and not v["passed"]]
+    # exit status 1 exactly when a guard of the default plant failed, and it says which
     assert proc.returncode == (1 if failed else 0), proc.stderr
     for k in failed:
         assert k.split("(")[1].rstrip(")") in proc.stderr
@@ -75,6 +76,10 @@ def test_trot_guard_numbers(report):
     # m at the default 1 ms inner step, README "Performance")
     assert 0.0 < trot["first_window_max_deviation_m"] < 1e-4
     assert trot["max_height_deviation_m"] >= trot["first_window_max_deviation_m"]
+    # splitting the inner steps at touchdowns brings the trot within the bound
+    split = report["accuracy guard (trot, integrator.split_touchdown = true)"]
+    assert split["passed"] and split["compared_s"] == pytest.approx(bench.GUARD_TIME)
+    assert split["max_height_deviation_m"] < 0.5 * trot["max_height_deviation_m"]
 
 
 def test_standing_guard_passes_over_the_whole_window():

@@ -61,8 +61,9 @@ def test_fmpy_reads_the_archive(trot_ssp):
     kinds = [c.kind for c in comps["plant"].connectors]
     assert (kinds.count("input"), kinds.count("output")) == (31, 64)
     params = {p.name: p for p in comps["plant"].parameterBindings[0].parameterValues[0].parameters}
-    assert len(params) == 69
+    assert len(params) == 70  # every entry of params/mech.toml
     assert (params["body.mass"].type, float(params["body.mass"].value)) == ("Real", 10.0)
+    assert params["integrator.split_touchdown"].type == "Boolean"
     ctrl = {p.name: p for p in comps["controller"].parameterBindings[0].parameterValues[0]
             .parameters}
     assert (ctrl["control.gain_set"].type, ctrl["control.gain_set"].value) == ("String", "tuned")

@@ -201,3 +201,51 @@ def test_runs_are_deterministic():
         return np.array(hold_stand(plant, 0.5))
 
     np.testing.assert_array_equal(run(), run())
+
+
+def test_rk4_ends_its_last_step_exactly_at_the_requested_time():
+    """Free fall (no contact, no torque) is a parabola, which RK4 integrates exactly: a partial
+    inner step of 0.3 ms lands on z0 - g t^2 / 2 (what the touchdown split relies on)."""
+    mech = load_mech()
+    q0 = np.array(mech.initial.q)
+    q0[2] = 2.0
+    plant = QuadrupedPlant(mech)
+    plant.reset(q0)
+    g = mech.environment.gravity
+    for t in (3e-4, 1e-3):
+        plant._solve_to(t)
+        assert plant._qt[2] - 2.0 == pytest.approx(-0.5 * g * t * t, rel=1e-9, abs=1e-15)
+
+
+def test_an_inner_step_with_a_touchdown_is_split_at_the_crossing():
+    """A 1 cm drop: the step in which the first feet reach the ground is integrated in two
+    parts, split just after the free-fall crossing time of the lowest foot (where the
+    attempted step's straight path crossed z = 0, see plant.contact.touchdown_fraction)."""
+    mech = params.replace(load_mech(), {"integrator.split_touchdown": True})
+    h = 1e-3
+    q0 = np.array(mech.initial.q)
+    q0[2] += 0.01
+    plant = QuadrupedPlant(mech)
+    plant.reset(q0)
+    z_foot = float(plant.p_foot[:, 2].min())
+    assert 0.005 < z_foot < 0.011
+    t_cross = (2.0 * z_foot / mech.environment.gravity) ** 0.5
+    ends: list[float] = []
+    solve = plant._solve_to
+
+    def recording(t: float) -> None:
+        ends.append(t)
+        solve(t)
+
+    plant._solve_to = recording
+    k = 0
+    while not plant.contact.any():
+        ends.clear()
+        plant.step(h)
+        k += 1
+        assert k < 100
+    t0 = (k - 1) * h
+    assert t0 < t_cross <= t0 + h
+    assert len(ends) == 3 and ends[0] == ends[2] == pytest.approx(t0 + h)  # tried, then 2 parts
+    assert t_cross < ends[1] < t_cross + 0.1 * h  # just after the crossing, inside the step
+    assert plant.anchors[plant.contact].shape[0] >= 1  # the touchdown point is stored
