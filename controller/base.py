@@ -61,4 +61,15 @@ def as_contact(contact: np.ndarray | Sequence[bool]) -> list[bool]:
     return out
 
 
-__all__ = ["N_COMMAND", "N_JOINTS", "Controller", "as_contact", "as_floats", "as_state"]
+def module_build(module_name: str) -> str:
+    """``compiled (FILE)`` if the imported module ``module_name`` is an extension module (the
+    controller FMUs ship their cores compiled with mypyc, see :mod:`cosim.build`), else
+    ``interpreted (FILE)``."""
+    import sys
+
+    path = str(getattr(sys.modules.get(module_name), "__file__", "") or "")
+    return f"{'compiled' if path.endswith(('.so', '.pyd')) else 'interpreted'} ({path})"
+
+
+__all__ = ["N_COMMAND", "N_JOINTS", "Controller", "as_contact", "as_floats", "as_state",
+           "module_build"]

@@ -21,6 +21,7 @@ import math
 import numpy as np
 from fmu_shell import Block, BlockSlave
 
+from controller.base import module_build
 from params.contract import N_JOINTS, N_LEGS, N_Q
 
 #: no output depends directly on an input (sampled controller, see module docstring)
@@ -49,15 +50,6 @@ COMMANDS = (
     (Block("yaw_des", None, "input", description="desired yaw angle, world frame", unit="rad"),
      0.0),
 )
-
-
-def core_build(core) -> str:
-    """``compiled (FILE)`` if the core's class comes from an extension module (mypyc, see
-    :mod:`cosim.build`), else ``interpreted (FILE)``."""
-    import sys
-
-    path = str(getattr(sys.modules.get(type(core).__module__), "__file__", "") or "")
-    return f"{'compiled' if path.endswith(('.so', '.pyd')) else 'interpreted'} ({path})"
 
 
 class SampledController(BlockSlave):
@@ -112,7 +104,8 @@ class SampledController(BlockSlave):
             self.fail(f"initialization failed: {exc}")
             raise
         self._n = 0
-        self.log(f"controller core {type(self._core).__name__}: {core_build(self._core)}")
+        self.log(f"controller core {type(self._core).__name__}: "
+                 f"{module_build(type(self._core).__module__)}")
 
     def _get_fmu_state(self):
         import copy

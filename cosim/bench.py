@@ -151,22 +151,20 @@ def bench_core(job: str, sim_time: float, h: float) -> tuple[float, dict[str, fl
 
 
 def bench_contact_kernel() -> float:
-    """Cost of one evaluation of the contact kernel (us); RK4 evaluates it 4 times a step."""
+    """Cost of one evaluation of the contact kernel (us), the call the plant makes at each of
+    the 4 RK4 stages of a step, at the nominal standing state."""
     from plant import contact as kc
+    from plant.model import QuadrupedPlant
     from plant.params import load_mech
 
-    mech = load_mech()
-    geom = kc.geometry_vector(mech.hip_offsets, mech.hip.length, mech.thigh.length,
-                              mech.shank.length)
-    qt = np.array(mech.initial.q)[kc.Q_TO_TREE]
-    args = (qt, np.zeros(18), geom, np.array([5e4, 300, 5e4, 300]), np.zeros((4, 2)),
-            np.zeros(4, dtype=np.bool_), np.zeros(12), 0.0, np.zeros(6), np.zeros(18),
-            np.zeros((4, 3)), np.zeros((4, 3)), np.zeros((4, 3)))
-    kc.generalized_forces(*args)
+    plant = QuadrupedPlant(load_mech())
+    args = (np.asarray(plant._qt), np.asarray(plant._qt_t), plant._par, plant._inp,
+            plant._anchors, plant._anchored, plant._out)
+    kc.packed_forces(*args)
     n = 20000
     t0 = time.perf_counter()
     for _ in range(n):
-        kc.generalized_forces(*args)
+        kc.packed_forces(*args)
     return 1e6 * (time.perf_counter() - t0) / n
 
 
@@ -267,11 +265,9 @@ JOBS = ("stand", "trot")
 
 def _controller_build(job: str) -> str:
     """How this process ran the job's controller core (after a run)."""
-    import sys
+    from controller.base import module_build
 
-    module = sys.modules.get("controller.standpd" if job == "stand" else "controller.raibert")
-    path = str(getattr(module, "__file__", "") or "")
-    return f"{'compiled' if path.endswith(('.so', '.pyd')) else 'interpreted'} ({path})"
+    return module_build("controller.standpd" if job == "stand" else "controller.raibert")
 
 
 def reference_loop(n: int = 200_000, repeats: int = 5) -> float:

@@ -367,10 +367,9 @@ class Unit:
             fn = self._pydll[fname]
         except AttributeError:
             return None
-        raw = self.raw_function(fname)
         fn.restype = ctypes.c_int
         if keep_argtypes:
-            fn.argtypes = getattr(raw, "argtypes", None)
+            fn.argtypes = getattr(self.raw_function(fname), "argtypes", None)
         return fn
 
     def raw_function(self, fname: str):

@@ -84,9 +84,6 @@ class QuadrupedPlant(TreePlant):
             kc.geometry_vector(mech.hip_offsets, mech.hip.length, mech.thigh.length,
                                mech.shank.length),
             [c.k_z, c.d_z, c.k_xy, c.d_xy, mech.joint.damping]])
-        g = kc.GEOM_SIZE
-        self._geom, self._contact = self._par[:g], self._par[g:g + 4]
-        self._damping = float(mech.joint.damping)
         self._split_touchdown = bool(mech.integrator.split_touchdown)
         self._inp = np.zeros(kc.INP_SIZE)
         self._torques, self._wrench = self._inp[:N_JOINTS], self._inp[N_JOINTS:]
@@ -208,10 +205,8 @@ class QuadrupedPlant(TreePlant):
 
     def _evaluate(self, qt: np.ndarray, qt_t: np.ndarray) -> None:
         """Recompute the kernel outputs (foot kinematics, contact forces) at a given state."""
-        kc.generalized_forces(
-            qt, qt_t, self._geom, self._contact, self._anchors, self._anchored, self._torques,
-            self._damping, self._wrench, self._gen, self._pos, self._vel, self._grf,
-        )
+        kc.packed_forces(qt, qt_t, self._par, self._inp, self._anchors, self._anchored,
+                         self._out)
 
     # ------------------------------------------------------------------ stepping
 
