@@ -5,7 +5,9 @@ pythonfmu 0.7 writes ``ModelStructure/Outputs`` without dependencies and no
 ``initial="calculated"``. :func:`fix_model_description` rewrites the model description: each
 output lists the inputs it depends on directly (taken from the FMU module's
 ``OUTPUT_DEPENDENCIES``; absent means no direct feedthrough, ``dependencies=""``), and every
-output is an initial unknown.
+output is an initial unknown. Its Linux binary releases the Python state twice at exit (a write
+into freed memory that can abort the process after a finished run); the build mends that with
+:func:`cosim.pythonfmu_fix.mend_exit_handler`.
 
 Each FMU ships in ``resources/`` its script module, the packages it imports (``plant`` or
 ``controller``, always ``params``) and the shell helper ``fmu_shell.py``. A host needs a
@@ -29,6 +31,8 @@ import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 from xml.etree import ElementTree as ET
+
+from cosim import pythonfmu_fix
 
 log = logging.getLogger(__name__)
 
@@ -63,7 +67,8 @@ class FmuSpec:
 
     @property
     def inputs(self) -> list[Path]:
-        files = [self.script, RUNTIME_DIR / "fmu_shell.py", Path(__file__)]
+        files = [self.script, RUNTIME_DIR / "fmu_shell.py", Path(__file__),
+                 Path(pythonfmu_fix.__file__)]
         for pkg in self.packages:
             files += sorted(p for p in pkg.rglob("*") if p.is_file() and _shipped(p))
         return files
@@ -262,6 +267,10 @@ def build_fmu(spec: FmuSpec, dest_dir: Path = DEFAULT_FMU_DIR, force: bool = Fal
                     data = zin.read(item.filename)
                     if item.filename == "modelDescription.xml":
                         data = fix_model_description(data, deps)
+                    elif item.filename.startswith("binaries/linux64/"):
+                        data, mended = pythonfmu_fix.mend_exit_handler(data)
+                        if mended:
+                            log.debug("%s: exit handler mended", item.filename)
                     zout.writestr(item.filename, data)
         stamp.write_text(f"{digest} {target.name}\n")
         log.info("built %s", target)
