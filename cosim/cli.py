@@ -66,6 +66,7 @@ def _setup_bench(p: argparse.ArgumentParser) -> None:
          _setup_bench)
 def cmd_bench(args: argparse.Namespace) -> int:
     from cosim import bench
+    from plant.params import load_mech
 
     if args.runs < 1:
         raise UserError(f"--runs {args.runs}: expected >= 1")
@@ -78,9 +79,11 @@ def cmd_bench(args: argparse.Namespace) -> int:
         jobs = args.job or list(bench.JOBS)
         guards = bench.accuracy_guard(args.step, jobs)
         extra.update({f"accuracy guard ({job})": g for job, g in guards.items()})
-        split = bench.accuracy_guard(args.step, jobs, {"integrator.split_touchdown": True})
-        extra.update({f"accuracy guard ({job}, integrator.split_touchdown = true)": g
-                      for job, g in split.items()})
+        # what the touchdown split buys: the same guard with the other setting
+        other = not load_mech().integrator.split_touchdown
+        versus = bench.accuracy_guard(args.step, jobs, {"integrator.split_touchdown": other})
+        extra.update({f"accuracy guard ({job}, integrator.split_touchdown = "
+                      f"{str(other).lower()})": g for job, g in versus.items()})
     if args.scaling:
         extra.update(bench.scaling(args.step))
     print(bench.report(results, extra, as_json=args.json))

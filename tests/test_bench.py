@@ -72,14 +72,16 @@ def test_trot_guard_numbers(report):
     assert trot["passed"] == (trot["max_height_deviation_m"] < trot["tolerance_m"] == 1e-4)
     # the two trots take a decision one sample apart at least once in 2 s (re-synchronized)
     assert trot["resyncs"] >= 1 and 0.0 < trot["first_resync_s"] < bench.GUARD_TIME
-    # before that the two integrations agree to 1e-5 m; over 2 s the deviation grows (3.6e-4
-    # m at the default 1 ms inner step, README "Performance")
+    # before that the two integrations agree to 1e-5 m, and over the whole 2 s the deviation
+    # stays within the bound (5.6e-5 m at the default 1 ms inner step, README "Performance")
     assert 0.0 < trot["first_window_max_deviation_m"] < 1e-4
     assert trot["max_height_deviation_m"] >= trot["first_window_max_deviation_m"]
-    # splitting the inner steps at touchdowns brings the trot within the bound
-    split = report["accuracy guard (trot, integrator.split_touchdown = true)"]
-    assert split["passed"] and split["compared_s"] == pytest.approx(bench.GUARD_TIME)
-    assert split["max_height_deviation_m"] < 0.5 * trot["max_height_deviation_m"]
+    assert trot["passed"]
+    # the default plant splits inner steps at touchdowns; without, RK4 steps across the contact
+    # damper's force jump and the trot leaves the bound (3.6e-4 m)
+    unsplit = report["accuracy guard (trot, integrator.split_touchdown = false)"]
+    assert not unsplit["passed"] and unsplit["compared_s"] == pytest.approx(bench.GUARD_TIME)
+    assert trot["max_height_deviation_m"] < 0.5 * unsplit["max_height_deviation_m"]
 
 
 def test_standing_guard_passes_over_the_whole_window():

@@ -35,8 +35,12 @@ def hold(plant: Leg2DPlant, seconds: float, q_ref=Q0) -> None:
 
 def test_the_leg_is_the_quadrupeds_and_the_model_a_quarter_of_it():
     mech = load_mech()
-    for name in ("hip", "thigh", "shank", "contact", "environment", "integrator", "joint"):
+    for name in ("hip", "thigh", "shank", "contact", "environment", "joint"):
         assert getattr(P, name) == getattr(mech, name), name
+    # the same RK4 and inner step; the leg has no touchdown split (Leg2DPlant refuses it)
+    assert (P.integrator.method, P.integrator.inner_step) == (mech.integrator.method,
+                                                              mech.integrator.inner_step)
+    assert not P.integrator.split_touchdown and mech.integrator.split_touchdown
     assert P.body.mass == pytest.approx(mech.body.mass / 4)
     np.testing.assert_allclose(P.body.inertia, np.array(mech.body.inertia) / 4)
     assert P.total_mass == pytest.approx(mech.total_mass / 4)

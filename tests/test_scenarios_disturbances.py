@@ -27,8 +27,8 @@ DISTURBANCES: dict[str, tuple[str, str, str]] = {
     "vy-0.1": ("vy recovery", "vy", "4.4"),
 }
 #: measured recovery times (s) of the tuned gains; a change beyond RECOVERY_TOL is a regression
-TUNED_RECOVERY: dict[str, float] = {"roll-0.1": 1.149, "pitch-0.1": 1.147, "vx-0.1": 0.519,
-                                    "vy-0.1": 0.511}
+TUNED_RECOVERY: dict[str, float] = {"roll-0.1": 1.144, "pitch-0.1": 1.139, "vx-0.1": 0.511,
+                                    "vy-0.1": 0.504}
 #: recovery times are starts of strides (0.62 s apart): allow a few samples of jitter
 RECOVERY_TOL = 0.05
 #: the kicks really disturb: the first stride after them leaves the band by at least this much
@@ -41,11 +41,11 @@ MIN_DEVIATION: dict[str, float] = {"roll-0.1": 0.08, "pitch-0.1": 0.08, "vx-0.1"
 #: "meets" pitch-0.1 at once only because its own pitch oscillation (stride peaks 0.052 rad) is
 #: as large as what the kick leaves: the band is around the level before the kick.
 EMPIRICAL: dict[str, tuple[bool, float]] = {
-    "roll-0.1": (False, 4.27), "pitch-0.1": (True, 0.0), "vx-0.1": (True, 0.56),
-    "vy-0.1": (False, 1.18)}
+    "roll-0.1": (False, 4.26), "pitch-0.1": (True, 0.0), "vx-0.1": (True, 0.56),
+    "vy-0.1": (False, 2.45)}
 #: the eigenvalue-optimized set (table 4.2) does not trot in place: it falls at this time (s),
 #: before any disturbance (the thesis: "the angles still tend to oscillate heavily")
-OPTIMIZED_FALL = 3.627
+OPTIMIZED_FALL = 3.023
 
 
 @pytest.mark.parametrize("name", DISTURBANCES)
