@@ -17,9 +17,9 @@ Integration and stepping (:class:`plant.tree_plant.TreePlant`): Exudyn's explici
 each inner step calls ``SolveSteps`` to the next grid time (the time is reset to the grid value
 after each step, so no round-off drift accumulates). The touchdown points are stored after
 every inner step, at the point where the foot path crossed z = 0; with
-``integrator.split_touchdown`` an inner step in which a foot touches down is redone in two
-parts split there (the contact damper's force jumps at z = 0; RK4 across the jump is
-first-order accurate).
+``integrator.split_touchdown`` (on by default) an inner step in which a foot touches down is
+redone in two parts split there (the contact damper's force jumps at z = 0; RK4 across the jump
+is first-order accurate).
 """
 
 from __future__ import annotations
