@@ -54,6 +54,13 @@ class CsvRecorder:
         self.columns = list(columns)
         self.sources = [(1 + a, 1 + b, arr) for a, b, arr in sources]
         self._block = np.zeros((flush_rows, 1 + len(self.columns)))
+        # sources that tile the row in order are copied by one concatenate (half the time of
+        # one slice assignment per source)
+        spans = sorted((a, b) for a, b, _ in self.sources)
+        tiled = [a for a, _ in spans] == [1] + [b for _, b in spans[:-1]] and \
+            (spans[-1][1] if spans else 1) == self._block.shape[1]
+        self._tiled = [arr for _, _, arr in sorted(self.sources, key=lambda s: s[0])] \
+            if tiled and spans else None
         self._k = 0
         self._flush_seconds = flush_seconds
         self._last_flush = _time.perf_counter()
@@ -73,8 +80,11 @@ class CsvRecorder:
         """Append the current values of the sources at time ``t`` (s)."""
         row = self._block[self._k]
         row[0] = t
-        for a, b, arr in self.sources:
-            row[a:b] = arr
+        if self._tiled is not None:
+            np.concatenate(self._tiled, out=row[1:])
+        else:
+            for a, b, arr in self.sources:
+                row[a:b] = arr
         self._k += 1
         if self._k == len(self._block) or (
                 self._k % 32 == 0

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from cosim.results import DIGITS, CsvRecorder
 
@@ -12,13 +13,16 @@ def _plain(rows: list[list[float]], specs: list[str]) -> str:
                    for r in rows)
 
 
-def test_block_writer_text_equals_plain_formatting(tmp_path):
+@pytest.mark.parametrize("order", [1, -1], ids=["sources-in-order", "sources-reversed"])
+def test_block_writer_text_equals_plain_formatting(tmp_path, order):
     rng = np.random.default_rng(7)
     real = np.zeros(5)
     flags = np.zeros(3, dtype=np.int32)
     free = np.array([0.3, -0.0, 1e-17])  # constant for a while, then changed
-    rec = CsvRecorder(tmp_path / "r.csv", [f"c{i}" for i in range(11)],
-                      [(0, 5, real), (5, 8, flags), (8, 11, free)], flush_rows=64)
+    sources = [(0, 5, real), (5, 8, flags), (8, 11, free)][::order]
+    rec = CsvRecorder(tmp_path / "r.csv", [f"c{i}" for i in range(11)], sources,
+                      flush_rows=64)
+    assert rec._tiled is not None  # one concatenate per row
     expected = []
     for k in range(300):
         real[:] = rng.standard_normal(5) * 10.0 ** rng.integers(-8, 8)
@@ -39,3 +43,12 @@ def test_block_writer_text_equals_plain_formatting(tmp_path):
     assert "".join(lines[1:]) == _plain(expected, specs)
     assert rec.rows == 300
     assert ",-0," in lines[1] and ",-0," not in lines[151 + 1]
+
+
+def test_sources_that_do_not_tile_the_row_are_copied_one_by_one(tmp_path):
+    a, b = np.array([1.5, 2.5]), np.array([7.0])
+    rec = CsvRecorder(tmp_path / "r.csv", ["a0", "a1", "gap", "b"], [(0, 2, a), (3, 4, b)])
+    assert rec._tiled is None
+    rec.record(0.0)
+    rec.close()
+    assert (tmp_path / "r.csv").read_text().splitlines()[1] == "0.0,1.5,2.5,0,7"
