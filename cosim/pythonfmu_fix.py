@@ -12,18 +12,21 @@ unloaded:
    destroyed shared pointer: that decrements the reference count inside the freed block.
 
 The second is a write into freed memory. Usually it changes nothing visible, but when the
-allocator has reused the block, or holds it in its unsorted free list (whose links lie where the
-count was), the process aborts at exit with ``corrupted double-linked list`` or
-``free(): corrupted unsorted chunks`` after the simulation finished and its results were
-written; CI saw exit status -6 this way once in a few hundred FMU processes. Upstream:
+allocator has reused the block or linked it into its free lists, the write corrupts them and the
+process can abort at exit (``corrupted double-linked list``, ``free(): corrupted unsorted
+chunks``) after the simulation finished and its results were written: CI saw a finished
+``quadcosim run`` exit with status -6 this way once. Only the first pythonfmu binary a process
+loads stays loaded until exit (glibc pins it for its GNU-unique C++ symbols); the others are
+unloaded at ``fmi2FreeInstance``, where the two releases run in the safe order. Upstream:
 NTNU-IHB/PythonFMU issue 229 (valgrind: "Invalid read of size 4 at finalizePythonInterpreter
 ... 8 bytes inside a block of size 128 free'd").
 
 :func:`mend_exit_handler` turns ``finalizePythonInterpreter`` into an immediate return. The
 shared pointer's destructor (1.) still destroys the state once, at exit or at ``dlclose``; that
 is all the state needs (it joins its helper thread, which finalizes Python only if the FMU
-started it). The Windows binary is not affected: there ``DllMain`` runs before the static
-destructors, so the second release sees an empty pointer; it is left as built.
+started it). The Windows binary is left as built: there ``DllMain`` (process detach) runs
+before the C runtime's static destructors, so the second release should find an empty pointer;
+not checked here (no Windows machine).
 
 The change is one byte at the function's entry, found through the ELF symbol tables; a binary
 without the function (a pythonfmu that no longer has it) is returned unchanged.

@@ -54,8 +54,8 @@ class CsvRecorder:
         self.columns = list(columns)
         self.sources = [(1 + a, 1 + b, arr) for a, b, arr in sources]
         self._block = np.zeros((flush_rows, 1 + len(self.columns)))
-        # sources that tile the row in order are copied by one concatenate (half the time of
-        # one slice assignment per source)
+        # sources that tile the row are copied by one concatenate (about half the time of one
+        # slice assignment per source)
         spans = sorted((a, b) for a, b, _ in self.sources)
         tiled = [a for a, _ in spans] == [1] + [b for _, b in spans[:-1]] and \
             (spans[-1][1] if spans else 1) == self._block.shape[1]
