@@ -17,7 +17,8 @@ process can abort at exit (``corrupted double-linked list``, ``free(): corrupted
 chunks``) after the simulation finished and its results were written: CI saw a finished
 ``quadcosim run`` exit with status -6 this way once. Only the first pythonfmu binary a process
 loads stays loaded until exit (glibc pins it for its GNU-unique C++ symbols); the others are
-unloaded at ``fmi2FreeInstance``, where the two releases run in the safe order. Upstream:
+unloaded when the host closes them (FMPy does after ``fmi2FreeInstance``), and there the two
+releases run in the safe order. Upstream:
 NTNU-IHB/PythonFMU issue 229 (valgrind: "Invalid read of size 4 at finalizePythonInterpreter
 ... 8 bytes inside a block of size 128 free'd").
 

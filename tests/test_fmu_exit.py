@@ -10,8 +10,8 @@ invalid access, the unmended one must show the known one.
 
 The libraries stay loaded until exit, as the first pythonfmu binary of a process does in a real
 run (glibc pins it: its GNU-unique C++ symbols are the ones the later binaries bind to). A binary
-unloaded at ``fmi2FreeInstance`` time runs its two releases in the safe order, so the loader
-frees the instances without unloading.
+that the host unloads (FMPy's ``freeInstance`` closes the library) runs its two releases in the
+safe order, so the loader frees the instances with ``fmi2FreeInstance`` alone.
 """
 
 from __future__ import annotations
