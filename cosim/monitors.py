@@ -87,14 +87,22 @@ MetricFn = Callable[["RunData", Mapping[str, Any]], dict[str, Any]]
 METRICS: dict[str, MetricFn] = {}
 
 
-def register_metric(name: str) -> Callable[[MetricFn], MetricFn]:
-    """Decorator: register a metric function under ``name``."""
+def registrar(table: dict[str, Any]) -> Callable[[str], Callable[[Any], Any]]:
+    """``register(name)``: a decorator that puts the function it decorates into ``table``
+    under ``name`` (the metric and target registries)."""
 
-    def deco(fn: MetricFn) -> MetricFn:
-        METRICS[name] = fn
-        return fn
+    def register(name: str) -> Callable[[Any], Any]:
+        def deco(fn: Any) -> Any:
+            table[name] = fn
+            return fn
 
-    return deco
+        return deco
+
+    return register
+
+
+#: decorator: register a metric function under a name
+register_metric = registrar(METRICS)
 
 
 #: modules that register further metrics when imported (if they exist)

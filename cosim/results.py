@@ -56,11 +56,12 @@ class CsvRecorder:
         self._block = np.zeros((flush_rows, 1 + len(self.columns)))
         # sources that tile the row are copied by one concatenate (about half the time of one
         # slice assignment per source)
-        spans = sorted((a, b) for a, b, _ in self.sources)
-        tiled = [a for a, _ in spans] == [1] + [b for _, b in spans[:-1]] and \
-            (spans[-1][1] if spans else 1) == self._block.shape[1]
-        self._tiled = [arr for _, _, arr in sorted(self.sources, key=lambda s: s[0])] \
-            if tiled and spans else None
+        ordered = sorted(self.sources, key=lambda s: s[0])
+        end = 1
+        for a, b, _ in ordered:
+            end = b if a == end else -1
+        self._tiled = [arr for _, _, arr in ordered] \
+            if ordered and end == self._block.shape[1] else None
         self._k = 0
         self._flush_seconds = flush_seconds
         self._last_flush = _time.perf_counter()

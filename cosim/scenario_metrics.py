@@ -68,7 +68,7 @@ from typing import Any
 
 import numpy as np
 
-from cosim.monitors import register_metric
+from cosim.monitors import register_metric, registrar
 
 log = logging.getLogger(__name__)
 
@@ -313,12 +313,7 @@ TargetFn = Callable[[Context, Mapping[str, Any]], dict[str, Any]]
 TARGETS: dict[str, TargetFn] = {}
 
 
-def _target(kind: str) -> Callable[[TargetFn], TargetFn]:
-    def deco(fn: TargetFn) -> TargetFn:
-        TARGETS[kind] = fn
-        return fn
-
-    return deco
+_target = registrar(TARGETS)
 
 
 def _need(spec: Mapping[str, Any], key: str) -> Any:
