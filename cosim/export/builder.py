@@ -1,18 +1,22 @@
-"""Build the project's FMUs with pythonfmu and fix what pythonfmu gets wrong in them.
+"""Build the project's FMUs: pythonfmu writes the model description, our binary runs them.
 
-pythonfmu 0.7 writes ``ModelStructure/Outputs`` without dependencies and no
+pythonfmu 0.7 is used at build time only: it instantiates the FMU class once to write
+``modelDescription.xml`` and zips the script and its project files. Its binary is not shipped:
+every FMU gets ours instead (:mod:`cosim.export.binary`, sources in ``fmu_shell/binary/``),
+which loads in any FMI host, starts the Python the FMU was built with when the host has none
+(``resources/python.cfg``), and copies values without Python objects.
+
+pythonfmu writes ``ModelStructure/Outputs`` without dependencies and no
 ``ModelStructure/InitialUnknowns`` at all, which FMI 2.0 requires for every output with
 ``initial="calculated"``. :func:`fix_model_description` rewrites the model description: each
 output lists the inputs it depends on directly (taken from the FMU module's
-``OUTPUT_DEPENDENCIES``; absent means no direct feedthrough, ``dependencies=""``), and every
-output is an initial unknown. Its Linux binary releases the Python state twice at exit (a write
-into freed memory that can abort the process after a finished run); the build mends that with
-:func:`cosim.export.pythonfmu_fix.mend_exit_handler`.
+``OUTPUT_DEPENDENCIES``; absent means no direct feedthrough, ``dependencies=""``), every output
+is an initial unknown, and the ``CoSimulation`` capabilities say what our binary does
+(FMU state get/set and serialization where the unit supports it).
 
 Each FMU ships in ``resources/`` its script module, the packages it imports (``plant`` or
-``controller``, always ``params``) and the shell helper ``fmu_shell.py``. A host needs a
-Python 3.11 with numpy, exudyn (plant only) and optionally numba; see README "Running our FMUs
-elsewhere".
+``controller``, always ``params``) and the FMU-side runtime ``fmu_shell``. The host needs
+nothing prepared: see README "Running our FMUs elsewhere".
 
 A build is skipped when the FMU exists and the SHA-256 of everything that goes into it is the
 one recorded beside it (``NAME.fmu.sha256``), so ``make run`` is fast when nothing changed.
@@ -37,7 +41,7 @@ from xml.etree import ElementTree as ET
 
 from pythonfmu.builder import FmuBuilder
 
-from cosim.export import pythonfmu_fix
+from cosim.export import binary
 from cosim.paths import DEFAULT_FMU_DIR, ROOT
 
 log = logging.getLogger(__name__)
@@ -72,7 +76,7 @@ class FmuSpec:
 
     @property
     def inputs(self) -> list[Path]:
-        files = [self.script, Path(__file__), Path(pythonfmu_fix.__file__)]
+        files = [self.script, Path(__file__), *binary.sources_digest_files()]
         for pkg in (SHELL_PACKAGE, *self.packages):
             files += sorted(p for p in pkg.rglob("*") if p.is_file() and _shipped(p))
         return files
@@ -151,6 +155,7 @@ def compile_modules(src: Path, modules: tuple[str, ...]) -> list[Path]:
 
 def _digest(spec: FmuSpec) -> str:
     h = hashlib.sha256()
+    h.update(binary.python_record().encode())  # another interpreter: another FMU
     if spec.compiled and cannot_compile() is None:
         h.update(("compiled:" + ",".join(spec.compiled) + ":" + _mypyc_version()).encode())
     for f in spec.inputs:
@@ -173,7 +178,8 @@ def _module_attr(script: Path, name: str, default):
     return getattr(mod, name, default)
 
 
-def fix_model_description(xml_bytes: bytes, output_dependencies: dict[str, list[str]]) -> bytes:
+def fix_model_description(xml_bytes: bytes, output_dependencies: dict[str, list[str]],
+                          fmu_state: bool = False) -> bytes:
     """Return the model description with complete ``Outputs`` and ``InitialUnknowns``.
 
     Parameters
@@ -183,8 +189,20 @@ def fix_model_description(xml_bytes: bytes, output_dependencies: dict[str, list[
     output_dependencies : dict
         Output name -> names of the inputs it depends on directly. Outputs not listed depend on
         no input.
+    fmu_state : bool
+        Whether the unit supports FMU state get/set (then serialization too).
     """
     root = ET.fromstring(xml_bytes)
+    cs = root.find("CoSimulation")
+    if cs is not None:
+        flag = "true" if fmu_state else "false"
+        cs.set("canGetAndSetFMUstate", flag)
+        cs.set("canSerializeFMUstate", flag)
+        cs.set("needsExecutionTool", "false")
+        cs.set("canBeInstantiatedOnlyOncePerProcess", "false")
+        cs.set("canInterpolateInputs", "false")
+        cs.set("maxOutputDerivativeOrder", "0")
+        cs.set("providesDirectionalDerivative", "false")
     variables = root.find("ModelVariables").findall("ScalarVariable")
     index = {v.get("name"): i + 1 for i, v in enumerate(variables)}
     outputs = [v for v in variables if v.get("causality") == "output"]
@@ -231,7 +249,7 @@ def build_fmu(spec: FmuSpec, dest_dir: Path = DEFAULT_FMU_DIR, force: bool = Fal
         for pkg in (SHELL_PACKAGE, *spec.packages):
             clean = tmp / "src" / pkg.name
             shutil.copytree(pkg, clean, ignore=shutil.ignore_patterns(
-                "__pycache__", spec.script.name))
+                "__pycache__", spec.script.name, "binary"))
             project.append(clean)
         if spec.compiled and compile_enabled():  # a failure is logged, not raised
             try:
@@ -255,18 +273,26 @@ def build_fmu(spec: FmuSpec, dest_dir: Path = DEFAULT_FMU_DIR, force: bool = Fal
             raise BuildError(f"pythonfmu failed to build {spec.script}: {exc}") from exc
         raw = Path(raw)
         target = dest_dir / raw.name
-        with zipfile.ZipFile(raw) as zin, zipfile.ZipFile(
-            target, "w", compression=zipfile.ZIP_DEFLATED
-        ) as zout:
-            for item in sorted(zin.infolist(), key=lambda i: i.filename):
-                data = zin.read(item.filename)
-                if item.filename == "modelDescription.xml":
-                    data = fix_model_description(data, deps)
-                elif item.filename.startswith("binaries/linux64/"):
-                    data, mended = pythonfmu_fix.mend_exit_handler(data)
-                    if mended:
-                        log.debug("%s: exit handler mended", item.filename)
-                zout.writestr(item.filename, data)
+        fmu_state = bool(_module_attr(spec.script, "CAN_GET_AND_SET_STATE", False))
+        with zipfile.ZipFile(raw) as zin:
+            items = {i.filename: zin.read(i.filename) for i in zin.infolist()
+                     if not i.filename.startswith("binaries/") and not i.is_dir()}
+        description = ET.fromstring(items["modelDescription.xml"])
+        identifier = description.find("CoSimulation").get("modelIdentifier")
+        items["modelDescription.xml"] = fix_model_description(
+            items["modelDescription.xml"], deps, fmu_state)
+        items["resources/python.cfg"] = binary.python_record().encode()
+        try:
+            libs = binary.build_binaries(identifier, description.get("guid"), tmp / "bin")
+        except binary.BinaryError as exc:
+            raise BuildError(f"{spec.script.name}: {exc}") from exc
+        for lib in libs:
+            items[f"binaries/{binary.PLATFORM}/{lib.name}"] = lib.read_bytes()
+        part = target.with_suffix(".fmu.part")
+        with zipfile.ZipFile(part, "w", compression=zipfile.ZIP_DEFLATED) as zout:
+            for name in sorted(items):
+                zout.writestr(name, items[name])
+        part.replace(target)
     stamp.write_text(f"{digest} {target.name}\n")
     log.info("built %s", target)
     return target
