@@ -17,6 +17,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import ClassVar
 
 import numpy as np
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability
@@ -200,7 +201,7 @@ class BlockSlave(Fmi2Slave):
         for vr in key[1]:
             slot = self._slots.get(vr)
             if slot is None or self._kinds[vr] != kind:
-                raise TypeError(f"value reference {vr} is not a variable of type {kind}")
+                return None  # not all in blocks: pythonfmu's getters and setters
             arr, i = slot
             last = segments[-1] if segments else None
             if last is not None and last[0] is arr and last[2] == i:
@@ -211,15 +212,27 @@ class BlockSlave(Fmi2Slave):
         self._quick[quick] = (list(vrs), plan)
         return plan
 
+    _GETTERS: ClassVar[dict] = {"Real": Fmi2Slave.get_real, "Boolean": Fmi2Slave.get_boolean,
+                "Integer": Fmi2Slave.get_integer}
+    _SETTERS: ClassVar[dict] = {"Real": Fmi2Slave.set_real, "Boolean": Fmi2Slave.set_boolean,
+                "Integer": Fmi2Slave.set_integer}
+
     def _get(self, vrs, kind):
+        plan = self._plan(vrs, kind)
+        if plan is None:
+            return self._GETTERS[kind](self, vrs)
         out: list = []
-        for arr, a, b in self._plan(vrs, kind):
+        for arr, a, b in plan:
             out += arr[a:b].tolist()
         return out
 
     def _set(self, vrs, values, kind):
+        plan = self._plan(vrs, kind)
+        if plan is None:
+            self._SETTERS[kind](self, vrs, values)
+            return
         k = 0
-        for arr, a, b in self._plan(vrs, kind):
+        for arr, a, b in plan:
             arr[a:b] = values[k:k + b - a]
             k += b - a
 

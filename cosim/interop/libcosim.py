@@ -28,11 +28,9 @@ What libcosim does differently (measured in ``tests/cosim/interop/test_libcosim.
   ``h`` every step. With a step that is an exact binary fraction (h = 2^-9 s = 1953125 ns) both
   grids are the same doubles.
 * **Threads.** libcosim calls every slave from a worker thread of its own pool, not from the
-  thread that created the execution. pythonfmu FMUs take the GIL with ``PyGILState_Ensure``;
-  pybind11 (Exudyn) keeps its own per-thread state and, when its module is first imported on
-  such a thread, keeps a pointer to a thread state that ``PyGILState_Release`` then deletes:
-  the next call deadlocks or crashes (pybind11 issue #2888). :data:`PRELOAD_MODULES` are
-  therefore imported on the main thread before the first FMI call.
+  thread that created the execution. Our FMU binary gives each such thread one Python thread
+  state for the thread's life (``fmu_shell/binary/bridge.c``), so nothing needs importing on
+  the main thread first (Exudyn's pybind11 keeps per-thread state, pybind11 issue #2888).
 * **Feedthrough.** libcosim does not re-read an output with direct feedthrough after setting
   the input it depends on: such an output lags one step behind ours where a connection feeds
   a feedthrough unit (no unit of ours has feedthrough).
@@ -50,7 +48,6 @@ writes ``results.csv`` (17 significant digits, so that a comparison sees every b
 from __future__ import annotations
 
 import ctypes
-import importlib
 import logging
 import math
 import time as _time
@@ -72,10 +69,6 @@ log = logging.getLogger(__name__)
 
 #: libcosim's time unit (s): its clock counts integer nanoseconds
 NANOSECOND = 1e-9
-#: (module, function) called on the main thread before libcosim calls an FMU from its worker
-#: threads (pybind11 keeps per-thread state; see the module docstring): Exudyn, imported the
-#: way our plants choose its compiled module (plant.exudyn_module)
-PRELOAD_MODULES = (("plant.exudyn_module", "exudyn"),)
 #: communication steps per libcosim ``step`` call (between Python-side checks)
 CHUNK_STEPS = 100
 #: significant digits in the results file (17: every double round-trips exactly)
@@ -170,14 +163,6 @@ def _connect_integer(execution):
     return connect
 
 
-def _preload() -> None:
-    for mod, fn in PRELOAD_MODULES:
-        try:
-            getattr(importlib.import_module(mod), fn)()
-        except ImportError:
-            log.debug("%s.%s: not installed, not preloaded", mod, fn)
-
-
 def _columns(master: Master) -> list[tuple[str, str, Any]]:
     """(column, unit, variable) recorded: the master's layout (outputs, then unconnected
     inputs, by type), Real and Integer only."""
@@ -243,7 +228,6 @@ def run_libcosim(system: SystemConfig, stop_time: float | None = None,
                           f"(h = {master.h!r} s): libcosim takes fixed steps only")
     h_ns = step_nanoseconds(master.h)
     n_steps = master.n_steps
-    _preload()
 
     _lib().cosim_log_setup_simple_console_logging()  # FMU messages to stderr
     log_output_level(CosimLogLevel.WARNING)

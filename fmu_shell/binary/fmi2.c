@@ -90,7 +90,9 @@ typedef struct {
     State state;
     void *handle; /* bridge handle */
     QcbTables t;
-    double last_time;
+    double last_time; /* where the next fmi2DoStep must start */
+    double stop_time; /* fmi2SetupExperiment's, or INFINITY */
+    int set_up;       /* fmi2SetupExperiment was called */
     int terminated;
     char **strings; /* results of the last fmi2GetString */
     size_t nstrings;
@@ -402,6 +404,7 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType,
     if (functions) in->cb = *functions;
     in->logging_on = loggingOn != fmi2False;
     in->state = ST_INSTANTIATED;
+    in->stop_time = INFINITY;
     char err[2048], resources[4096];
     PythonCfg cfg;
     if (!instanceName || !*instanceName) {
@@ -507,6 +510,8 @@ EXPORT fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefi
     double args[5] = {startTime, stopTime, stopTimeDefined ? 1 : 0, tolerance,
                       toleranceDefined ? 1 : 0};
     in->last_time = startTime;
+    in->stop_time = stopTimeDefined ? stopTime : INFINITY;
+    in->set_up = 1;
     return from_python(in, api->call(in->handle, "setup_experiment", 5, args, bridge_log, in));
 }
 
@@ -520,6 +525,9 @@ static fmi2Status simple_call(Instance *in, const char *fn, unsigned mask, const
 
 EXPORT fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
     INSTANCE("fmi2EnterInitializationMode");
+    if (in->state == ST_INSTANTIATED && !in->set_up)
+        return illegal(in, "fmi2EnterInitializationMode", "fmi2SetupExperiment must be called "
+                       "before (FMI 2.0 section 4.2.4)");
     return simple_call(in, "fmi2EnterInitializationMode", MASK_ENTER_INIT,
                        "enter_initialization_mode", ST_INIT);
 }
@@ -545,6 +553,8 @@ EXPORT fmi2Status fmi2Reset(fmi2Component c) {
     in->state = ST_INSTANTIATED;
     in->terminated = 0;
     in->last_time = 0.0;
+    in->set_up = 0;
+    in->stop_time = INFINITY;
     return (fmi2Status)s;
 }
 
@@ -712,6 +722,17 @@ EXPORT fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint
         return illegal(in, fn, "currentCommunicationPoint %g, communicationStepSize %g: the "
                        "step must be finite and > 0", currentCommunicationPoint,
                        communicationStepSize);
+    /* the same tolerance as the units' own check: hosts that count time in integers
+     * (libcosim: ns) pass t_{n+1} - t_n, which varies in the last bits */
+    double tol = 1e-9 * fmax(1.0, fabs(currentCommunicationPoint));
+    if (fabs(currentCommunicationPoint - in->last_time) > tol)
+        return illegal(in, fn, "currentCommunicationPoint %.17g differs from the FMU's time "
+                       "%.17g (the end of the last step, or where a restored FMU state was)",
+                       currentCommunicationPoint, in->last_time);
+    if (currentCommunicationPoint + communicationStepSize > in->stop_time + tol)
+        return illegal(in, fn, "a step to %.17g goes beyond the stopTime %.17g of "
+                       "fmi2SetupExperiment", currentCommunicationPoint + communicationStepSize,
+                       in->stop_time);
     double args[2] = {currentCommunicationPoint, communicationStepSize};
     int s = api->call(in->handle, "do_step", 2, args, bridge_log, in);
     switch (s) {

@@ -62,3 +62,19 @@ def build_c_fmu(name: str, source: Path, xml: Callable[[str], str],
     lib.unlink()
     stamp.write_text(digest + "\n")
     return fmu
+
+
+def build_c_program(name: str, source: Path, dest: Path = BUILD_DIR,
+                    libs: tuple[str, ...] = ("-ldl", "-lpthread")) -> Path:
+    """Compile the C host program ``source`` (FMI headers on the include path) into
+    ``dest/NAME``, rebuilding only when the source changed."""
+    digest = hashlib.sha256(source.read_bytes() + " ".join(libs).encode()).hexdigest()
+    exe = dest / name
+    stamp = dest / f".{name}.sha256"
+    if exe.exists() and stamp.exists() and stamp.read_text().strip() == digest:
+        return exe
+    dest.mkdir(parents=True, exist_ok=True)
+    subprocess.run([c_compiler(), "-O1", "-Wall", "-I", str(FMI_HEADERS), "-o", str(exe),
+                    str(source), *libs], check=True, capture_output=True)
+    stamp.write_text(digest + "\n")
+    return exe

@@ -16,7 +16,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 from fmpy import calloc, extract, free, read_model_description, simulate_fmu
-from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import (
     FMU2Slave,
     fmi2CallbackAllocateMemoryTYPE,
@@ -29,12 +28,12 @@ from fmpy.fmi2 import (
     fmi2Error,
     fmi2LastSuccessfulTime,
     fmi2ModelExchange,
-    fmi2OK,
     fmi2Terminated,
 )
 from fmpy.validation import validate_fmu
 
 from fmus import FMI_HEADERS, NoCompilerError, c_compiler
+from fmus.fmi_slave import LoggedSlave, status
 from fmus.qc_strict import (
     SOURCE,
     VARIANTS,
@@ -70,34 +69,12 @@ def trace(tmp_path, monkeypatch) -> Path:
     return path
 
 
-def status(fn, *args) -> int:
-    """The fmi2Status of an fmpy call (fmpy raises for Discard / Error)."""
-    try:
-        fn(*args)
-    except FMICallException as e:
-        return e.status
-    return fmi2OK
-
-
-class Slave:
-    """An FMU2Slave with its own logger that records (status, category, message)."""
+class Slave(LoggedSlave):
+    """A strict test FMU instance with its logger."""
 
     def __init__(self, unzipped, variant="QcStrict", name="qc", logging=True):
         md, unzipdir = unzipped[variant]
-        self.log: list[tuple[int, str, str]] = []
-
-        def logger(env, instance, status, category, message):
-            # the FMU passes its text as the printf format with '%' doubled
-            self.log.append((status, category.decode(), message.decode().replace("%%", "%")))
-
-        self.callbacks = fmi2CallbackFunctions()
-        self.callbacks.logger = fmi2CallbackLoggerTYPE(logger)
-        self.callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-        self.callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        self.name = name
-        self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzipdir, modelIdentifier=variant,
-                             instanceName=name)
-        self.fmu.instantiate(callbacks=self.callbacks, loggingOn=logging)
+        super().__init__(md, unzipdir, variant, name, logging)
 
     def to_step_mode(self, start=0.0, stop=None, **init):
         f = self.fmu
@@ -112,8 +89,6 @@ class Slave:
         return (tuple(f.getReal(REALS)), tuple(f.getInteger(INTEGERS)),
                 tuple(f.getBoolean(BOOLEANS)), tuple(f.getString(STRINGS)))
 
-    def free(self):
-        self.fmu.freeInstance()
 
 
 @pytest.fixture

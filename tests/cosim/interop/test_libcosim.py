@@ -173,49 +173,29 @@ int main(int argc, char** argv) {  /* host STEPS FMU */
 
 
 def test_a_non_python_host_runs_our_fmus(plant_fmu, tmp_path):
-    """What README "Running our FMUs elsewhere" says a non-Python host must do, verified.
-
-    1. The FMU binary leaves the Python C API symbols undefined (it links no libpython), so a
-       host must load libpython3.11 globally first (here: LD_PRELOAD);
-    2. the interpreter it starts must find numpy and exudyn (here: PYTHONPATH = the
-       site-packages that have them);
-    3. the plant imports exudyn (pybind11) on the first thread that initializes it, which in
-       libcosim is a worker thread: a ``sitecustomize`` that imports exudyn when Python starts
-       (at fmi2Instantiate, on the host's thread) avoids the deadlock (without it, the plant
-       hangs in its first fmi2DoStep: observed, not run here because it needs a timeout).
-    """
+    """A C program on libcosim's C API, started with an empty environment (``env -i``: no
+    LD_PRELOAD, PYTHONPATH, PYTHONHOME or sitecustomize), loads our FMUs and steps them on
+    libcosim's worker threads: the FMU starts the Python it was built with, and the plant's
+    Exudyn (pybind11) runs on whichever thread calls."""
     import shutil
-    import sysconfig
 
     import libcosimpy
 
     cc = shutil.which("cc") or shutil.which("gcc")
-    libpython = Path(sysconfig.get_config_var("LIBDIR")) / sysconfig.get_config_var(
-        "INSTSONAME")
-    if cc is None or not libpython.is_file():
-        pytest.skip("needs a C compiler and a shared libpython")
+    if cc is None:
+        pytest.skip("needs a C compiler")
     lib = Path(libcosimpy.__file__).parent / "libcosimc"
     (tmp_path / "host.c").write_text(HOST_C)
     subprocess.run([cc, "-o", str(tmp_path / "host"), str(tmp_path / "host.c"), f"-L{lib}",
                     "-lcosimc", f"-Wl,-rpath,{lib}"], check=True, capture_output=True)
-    (tmp_path / "pre").mkdir()
-    (tmp_path / "pre" / "sitecustomize.py").write_text("import exudyn\n")
-    clean = {k: v for k, v in os.environ.items()
-             if k not in ("PYTHONPATH", "PYTHONHOME", "LD_PRELOAD")}
-    site = sysconfig.get_paths()["purelib"]
     standpd = plant_fmu.parent / "StandPD.fmu"
 
-    def host(fmu, steps, **env):
-        return subprocess.run([str(tmp_path / "host"), str(steps), str(fmu)], cwd=tmp_path,
-                              capture_output=True, text=True, timeout=120, env=clean | env)
+    def host(fmu, steps):
+        return subprocess.run(["env", "-i", str(tmp_path / "host"), str(steps), str(fmu)],
+                              cwd=tmp_path, capture_output=True, text=True, timeout=300)
 
-    p = host(standpd, 5)
-    assert p.returncode == 2 and "undefined symbol: _Py" in p.stderr
-    p = host(standpd, 5, LD_PRELOAD=str(libpython))
-    assert p.returncode == 2 and "ModuleNotFoundError(\"No module named 'numpy'\")" in p.stdout
     # 5 steps: from t = 8 ms on, StandPD rejects libcosim's step size (see above)
-    p = host(standpd, 5, LD_PRELOAD=str(libpython), PYTHONPATH=site)
+    p = host(standpd, 5)
     assert (p.returncode, p.stdout.strip()) == (0, "stepped 5 steps"), p.stderr
-    p = host(plant_fmu, 200, LD_PRELOAD=str(libpython),
-             PYTHONPATH=os.pathsep.join([str(tmp_path / "pre"), site]))
+    p = host(plant_fmu, 200)
     assert (p.returncode, p.stdout.strip()) == (0, "stepped 200 steps"), p.stderr

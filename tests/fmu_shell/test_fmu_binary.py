@@ -1,0 +1,448 @@
+"""Our FMU binary (``fmu_shell/binary/``) from outside: hosts with and without Python.
+
+* a C host of our own (``tests/fmus/c_host.c``) started with ``env -i`` loads the plant and the
+  Raibert controller with ``dlopen(RTLD_NOW | RTLD_LOCAL)``, trots 3 s Jacobi-style at 1 ms and
+  matches our master's body height (also with every call from a fresh thread);
+* the FMU names what is missing when its Python is gone, and refuses a Python host of another
+  version;
+* the FMI 2.0 state machine: illegal calls return fmi2Error and are logged; every status from
+  the Python side; FMU state get/set/serialize; log categories; reset.
+"""
+
+from __future__ import annotations
+
+import math
+import shutil
+import subprocess
+import zipfile
+from pathlib import Path
+
+import fmpy
+import numpy as np
+import pytest
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import (
+    fmi2Discard,
+    fmi2Error,
+    fmi2Fatal,
+    fmi2LastSuccessfulTime,
+    fmi2OK,
+    fmi2Terminated,
+    fmi2Warning,
+)
+from fmus import BUILD_DIR, SOURCES, NoCompilerError, build_c_program
+from fmus.fmi_slave import LoggedSlave, status
+
+from cosim.config.load import load_system
+from cosim.export.builder import FMU_SPECS, FmuSpec, build_fmu
+from cosim.results.run_folder import read_run
+from cosim.run.runner import RunRequest, run
+from params.contract import CONTACT_NAMES, DQ_NAMES, Q_NAMES, T_NAMES
+
+TROT_TIME = 3.0
+H = 1e-3
+
+
+@pytest.fixture(scope="module")
+def c_host() -> Path:
+    try:
+        return build_c_program("c_host", SOURCES / "c_host.c")
+    except NoCompilerError as exc:
+        pytest.skip(str(exc))
+
+
+@pytest.fixture(scope="module")
+def our_fmus() -> dict[str, Path]:
+    return {name: build_fmu(spec) for name, spec in FMU_SPECS.items()}
+
+
+@pytest.fixture(scope="module")
+def status_py(tmp_path_factory) -> tuple:
+    fmu = build_fmu(FmuSpec(SOURCES / "qc_status_py_fmu.py", ()), BUILD_DIR)
+    return read_model_description(str(fmu)), extract(str(fmu),
+                                                     str(tmp_path_factory.mktemp("status")))
+
+
+def unzip(fmu: Path, where: Path) -> Path:
+    with zipfile.ZipFile(fmu) as z:
+        z.extractall(where)
+    return where
+
+
+def wiring(plant_dir: Path, ctrl_dir: Path, path: Path) -> Path:
+    """The c_host wiring of the trot: plant q, dq, contact -> controller; T back."""
+    p, c = read_model_description(str(plant_dir)), read_model_description(str(ctrl_dir))
+    pv = {v.name: v.valueReference for v in p.modelVariables}
+    cv = {v.name: v.valueReference for v in c.modelVariables}
+    lines = [f"unit plant {plant_dir} {p.coSimulation.modelIdentifier} {p.guid}",
+             f"unit controller {ctrl_dir} {c.coSimulation.modelIdentifier} {c.guid}"]
+    lines += [f"link R plant {pv[n]} controller {cv[n]}" for n in Q_NAMES + DQ_NAMES]
+    lines += [f"link B plant {pv[n]} controller {cv[n]}" for n in CONTACT_NAMES]
+    lines += [f"link R controller {cv[n]} plant {pv[n]}" for n in T_NAMES]
+    lines.append(f"watch plant {pv['q[3]']}")
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def run_c_host(c_host: Path, wires: Path, out: Path, steps: int, *extra: str):
+    return subprocess.run(["env", "-i", str(c_host), str(wires), str(out), str(steps), str(H),
+                           *extra], capture_output=True, text=True, timeout=600)
+
+
+# ----------------------------------------------------------------------------- the files
+def test_binaries_have_no_python_symbols_and_only_linux64(our_fmus, tmp_path):
+    nm = shutil.which("nm")
+    for name, fmu in our_fmus.items():
+        with zipfile.ZipFile(fmu) as z:
+            binaries = sorted(n for n in z.namelist() if n.startswith("binaries/"))
+            cfg = z.read("resources/python.cfg").decode()
+        ident = read_model_description(str(fmu)).coSimulation.modelIdentifier
+        assert binaries == [f"binaries/linux64/{ident}.so",
+                            f"binaries/linux64/{ident}_python.so"], name
+        assert "version=3.11" in cfg and "libpython=" in cfg and "home=" in cfg
+        if nm:
+            d = unzip(fmu, tmp_path / name)
+            undefined = subprocess.run([nm, "-D", "--undefined-only",
+                                        str(d / f"binaries/linux64/{ident}.so")],
+                                       capture_output=True, text=True, check=True).stdout
+            assert "Py" not in undefined, undefined
+
+
+# ----------------------------------------------------------------------------- a C host
+@pytest.fixture(scope="module")
+def trot_dirs(our_fmus, tmp_path_factory) -> tuple[Path, Path]:
+    root = tmp_path_factory.mktemp("trot")
+    return (unzip(our_fmus["plant"], root / "plant"),
+            unzip(our_fmus["raibert"], root / "controller"))
+
+
+@pytest.fixture(scope="module")
+def master_trot(our_fmus, tmp_path_factory) -> np.ndarray:
+    out = tmp_path_factory.mktemp("master") / "run"
+    result = run(RunRequest(system=load_system("trot"), stop_time=TROT_TIME, step=H,
+                            out_dir=out, plots=False))
+    assert result.summary["status"] == "completed"
+    return read_run(out).results
+
+
+def test_c_host_in_empty_environment_trots_like_the_master(c_host, trot_dirs, master_trot,
+                                                            tmp_path):
+    wires = wiring(*trot_dirs, tmp_path / "wiring.txt")
+    steps = round(TROT_TIME / H)
+    p = run_c_host(c_host, wires, tmp_path / "one.csv", steps)
+    assert p.returncode == 0, p.stderr[-3000:]
+    ours = np.genfromtxt(tmp_path / "one.csv", delimiter=",", names=True)
+    assert len(ours) == steps + 1 == len(master_trot)
+    np.testing.assert_array_equal(ours["time"], master_trot["time"])
+    # results.csv holds 12 significant digits: round-off of the file, not of the runs
+    assert np.abs(ours["value"] - master_trot["q[3]"]).max() <= 1e-12
+    assert 0.3 < ours["value"].min() and ours["value"].max() < 0.6  # it trots, no fall
+    # every FMI call from a new thread (joined before the next call): the same numbers
+    p = run_c_host(c_host, wires, tmp_path / "threads.csv", steps, "threads")
+    assert p.returncode == 0, p.stderr[-3000:]
+    assert (tmp_path / "threads.csv").read_bytes() == (tmp_path / "one.csv").read_bytes()
+
+
+def _single_unit_wiring(fmu_dir: Path, path: Path) -> Path:
+    md = read_model_description(str(fmu_dir))
+    vr = next(v.valueReference for v in md.modelVariables if v.causality == "output"
+              and v.type == "Real")
+    path.write_text(f"unit u {fmu_dir} {md.coSimulation.modelIdentifier} {md.guid}\n"
+                    f"watch u {vr}\n")
+    return path
+
+
+def test_missing_python_fails_instantiate_with_one_line(c_host, our_fmus, tmp_path):
+    d = unzip(our_fmus["standpd"], tmp_path / "standpd")
+    cfg = d / "resources" / "python.cfg"
+    gone = "/nonexistent/lib/libpython3.11.so.1.0"
+    cfg.write_text("\n".join(f"libpython={gone}" if line.startswith("libpython=") else line
+                             for line in cfg.read_text().splitlines()) + "\n")
+    p = run_c_host(c_host, _single_unit_wiring(d, tmp_path / "w.txt"), tmp_path / "o.csv", 1)
+    assert p.returncode == 2
+    lines = [ln for ln in p.stderr.splitlines() if ln.startswith("[")]
+    assert len(lines) == 1, p.stderr
+    assert f"cannot start Python 3.11: {gone} is missing" in lines[0]
+    assert "fmi2Instantiate returned NULL" in p.stderr
+
+
+def test_python_host_of_another_version_is_refused(our_fmus, tmp_path):
+    d = unzip(our_fmus["standpd"], tmp_path / "standpd")
+    cfg = d / "resources" / "python.cfg"
+    cfg.write_text(cfg.read_text().replace("version=3.11", "version=3.10"))
+    md = read_model_description(str(d))
+    with pytest.raises(Exception, match="instantiate"):
+        LoggedSlave(md, str(d), md.coSimulation.modelIdentifier)
+    # the logger is gone with the failed instance; instantiate again to read the message
+    log = []
+    from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+
+    cb = fmi2CallbackFunctions()
+    cb.logger = fmi2CallbackLoggerTYPE(lambda e, n, s, c, m: log.append(m.decode()))
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=str(d),
+                    modelIdentifier=md.coSimulation.modelIdentifier, instanceName="x")
+    with pytest.raises(Exception, match="instantiate"):
+        fmu.instantiate(callbacks=cb)
+    assert len(log) == 1
+    assert "this FMU was built for Python 3.10" in log[0]
+    assert "the process runs Python 3.11." in log[0]
+
+
+def test_fmpy_simulates_each_fmu_alone(our_fmus):
+    for name, fmu in our_fmus.items():
+        r = fmpy.simulate_fmu(str(fmu), stop_time=0.1, output_interval=H)
+        assert len(r) == 101, name
+        assert all(np.isfinite(r[f]).all() for f in r.dtype.names), name
+        if name == "plant":  # no torque: the robot sags from its initial height
+            assert r["q[3]"][-1] < r["q[3]"][0]
+
+
+# ----------------------------------------------------------------------------- FMI rules
+@pytest.fixture
+def slave(status_py):
+    made = []
+
+    def make(logging=True, name="qc"):
+        md, d = status_py
+        made.append(LoggedSlave(md, d, "QcStatusPy", name, logging))
+        return made[-1]
+
+    yield make
+    for s in made:
+        s.free()
+
+
+def vr(status_py, name: str) -> int:
+    return next(v.valueReference for v in status_py[0].modelVariables if v.name == name)
+
+
+def _setup(s):
+    s.fmu.setupExperiment(startTime=0.0, stopTime=1.0)
+
+
+def _init(s):
+    _setup(s)
+    s.fmu.enterInitializationMode()
+
+
+def _step(s):
+    _init(s)
+    s.fmu.exitInitializationMode()
+
+
+def _discarded(s, mode_vr):
+    _step(s)
+    s.fmu.setInteger([mode_vr], [2])
+    assert status(s.fmu.doStep, 0.0, 0.01) == fmi2Discard
+
+
+ILLEGAL = [
+    ("doStep-before-init", _setup, lambda f, v: f.doStep(0.0, 0.01), "fmi2DoStep",
+     "instantiated", "allowed only in state(s) stepComplete"),
+    ("enter-without-setup", lambda s: None, lambda f, v: f.enterInitializationMode(),
+     "fmi2EnterInitializationMode", "instantiated", "fmi2SetupExperiment must be called"),
+    ("set-input-instantiated", _setup, lambda f, v: f.setReal([v["u"]], [2.0]), "fmi2SetReal",
+     "instantiated", "u (vr"),
+    ("get-input-init-mode", _init, lambda f, v: f.getReal([v["u"]]), "fmi2GetReal",
+     "initializationMode", "only variables with causality = output may be read"),
+    ("set-output-step-mode", _step, lambda f, v: f.setReal([v["y"]], [1.0]), "fmi2SetReal",
+     "stepComplete", "y (vr"),
+    ("integer-get-of-real", _step, lambda f, v: f.getInteger([v["y"]]), "fmi2GetInteger",
+     "stepComplete", "is of type Real, not Integer"),
+    ("unknown-vr", _step, lambda f, v: f.getReal([999]), "fmi2GetReal", "stepComplete",
+     "value reference 999 is none of this FMU's"),
+    ("nan-input", _step, lambda f, v: f.setReal([v["u"]], [math.nan]), "fmi2SetReal",
+     "stepComplete", "not a finite number"),
+    ("doStep-wrong-time", _step, lambda f, v: f.doStep(0.5, 0.01), "fmi2DoStep",
+     "stepComplete", "differs from the FMU's time"),
+    ("doStep-beyond-stop", _step, lambda f, v: f.doStep(0.0, 2.0), "fmi2DoStep",
+     "stepComplete", "beyond the stopTime"),
+    ("doStep-zero-step", _step, lambda f, v: f.doStep(0.0, 0.0), "fmi2DoStep", "stepComplete",
+     "must be finite and > 0"),
+    ("doStep-after-discard", "discard", lambda f, v: f.doStep(0.0, 0.01), "fmi2DoStep",
+     "stepFailed", "allowed only in state(s) stepComplete"),
+    ("terminate-instantiated", _setup, lambda f, v: f.terminate(), "fmi2Terminate",
+     "instantiated", "allowed only in state(s) stepComplete, stepFailed"),
+    ("status-in-init", _init, lambda f, v: f.getBooleanStatus(fmi2Terminated),
+     "fmi2GetBooleanStatus", "initializationMode", "allowed only in state(s) stepComplete"),
+    ("cancelStep", _step, lambda f, v: f.cancelStep(), "fmi2CancelStep", "stepComplete",
+     "no step is in progress"),
+    ("unknown-log-category", _setup, lambda f, v: f.setDebugLogging(True, ["logEverything"]),
+     "fmi2SetDebugLogging", "instantiated", "unknown log category logEverything"),
+]
+
+
+@pytest.mark.parametrize(("prepare", "call", "function", "state", "rule"),
+                         [c[1:] for c in ILLEGAL], ids=[c[0] for c in ILLEGAL])
+def test_illegal_call_returns_error_and_logs(slave, status_py, prepare, call, function, state,
+                                             rule):
+    s = slave()
+    v = {n: vr(status_py, n) for n in ("u", "y", "mode")}
+    if prepare == "discard":
+        _discarded(s, v["mode"])
+    else:
+        prepare(s)
+    s.log.clear()
+    assert status(call, s.fmu, v) == fmi2Error
+    assert len(s.log) == 1, s.log
+    level, category, message = s.log[0]
+    assert (level, category) == (fmi2Error, "logStatusError")
+    assert message.startswith(f"illegal call: {function} in state {state}: "), message
+    assert rule in message
+    # in the error state reading is still allowed, stepping is not
+    s.fmu.getReal([v["y"]])
+    assert status(s.fmu.doStep, 0.0, 0.01) == fmi2Error
+    assert "in state error" in s.log[-1][2]
+    # fmi2Reset brings the instance back to instantiated: a full run works again
+    s.fmu.reset()
+    _step(s)
+    s.fmu.doStep(0.0, 0.01)
+    assert s.fmu.getReal([v["y"]]) == [pytest.approx(0.01)]
+
+
+@pytest.mark.parametrize(("mode", "expected", "message"), [
+    (1, fmi2Warning, "mode 1: a warning"),
+    (2, fmi2Discard, None),
+    (3, fmi2Error, "mode 3: an error"),
+    (4, fmi2Fatal, "mode 4: fatal"),
+    (5, fmi2Error, "do_step: ZeroDivisionError: division by zero (qc_status_py_fmu.py:"),
+])
+def test_every_status_from_python(slave, status_py, mode, expected, message):
+    s = slave()
+    _step(s)
+    s.fmu.setInteger([vr(status_py, "mode")], [mode])
+    assert status(s.fmu.fmi2DoStep, s.fmu.component, 0.0, 0.01, True) == expected
+    if message is not None:
+        assert any(message in m for _, _, m in s.log), s.log
+    if expected == fmi2Discard:  # stepFailed: status queries allowed, not terminated
+        assert s.fmu.getRealStatus(fmi2LastSuccessfulTime) == 0.0
+        assert not s.fmu.getBooleanStatus(fmi2Terminated)
+    if expected == fmi2Fatal:  # only fmi2FreeInstance is allowed now
+        assert status(s.fmu.getReal, [vr(status_py, "y")]) == fmi2Error
+
+
+def test_unit_ends_the_simulation(slave, status_py):
+    s = slave()
+    _step(s)
+    s.fmu.doStep(0.0, 0.01)
+    s.fmu.setInteger([vr(status_py, "mode")], [6])
+    assert status(s.fmu.doStep, 0.01, 0.01) == fmi2Discard
+    assert s.fmu.getBooleanStatus(fmi2Terminated)
+    assert s.fmu.getRealStatus(fmi2LastSuccessfulTime) == 0.01
+    s.fmu.terminate()
+
+
+def test_log_messages_keep_percent_signs_and_categories_filter(slave, status_py):
+    s = slave()
+    _step(s)
+    mode = vr(status_py, "mode")
+    s.fmu.setInteger([mode], [7])
+    s.fmu.doStep(0.0, 0.01)
+    assert s.log[-1] == (fmi2OK, "logAll", "100% of start at %d %s t = 0.0")
+    # only warnings: the OK message is filtered, the warning passes, errors always pass
+    s.fmu.setDebugLogging(True, ["logStatusWarning"])
+    n = len(s.log)
+    s.fmu.doStep(0.01, 0.01)
+    assert len(s.log) == n
+    s.fmu.setInteger([mode], [1])
+    s.fmu.doStep(0.02, 0.01)
+    assert s.log[-1][:2] == (fmi2Warning, "logStatusWarning")
+    s.fmu.setDebugLogging(False, [])
+    n = len(s.log)
+    s.fmu.doStep(0.03, 0.01)
+    assert len(s.log) == n
+    s.fmu.setInteger([mode], [3])
+    assert status(s.fmu.doStep, 0.04, 0.01) == fmi2Error
+    assert s.log[-1][:2] == (fmi2Error, "logStatusError")
+
+
+def test_strings_and_plain_python_variables(slave, status_py):
+    s = slave()
+    label, gain, y = (vr(status_py, n) for n in ("label", "gain", "y"))
+    s.fmu.setString([label], ["walker"])
+    s.fmu.setReal([gain], [3.0])
+    _step(s)
+    assert s.fmu.getString([label]) == [b"walker"]
+    s.fmu.doStep(0.0, 0.01)
+    assert s.fmu.getReal([y, gain]) == [pytest.approx(0.03), 3.0]
+    s.fmu.setReal([gain], [1.0])  # tunable: settable in stepComplete
+    s.fmu.doStep(0.01, 0.01)
+    assert s.fmu.getReal([y]) == [pytest.approx(0.04)]
+
+
+def test_fmu_state_save_restore_and_serialize(slave, status_py):
+    s = slave()
+    y, u = vr(status_py, "y"), vr(status_py, "u")
+    _step(s)
+    s.fmu.doStep(0.0, 0.01)
+    state = s.fmu.getFMUstate()
+    data = s.fmu.serializeFMUstate(state)
+    s.fmu.setReal([u], [5.0])
+    s.fmu.doStep(0.01, 0.01)
+    after = s.fmu.getReal([y])
+    s.fmu.setFMUstate(state)  # back to t = 0.01: the same step gives the same value
+    assert s.fmu.getReal([y]) == [pytest.approx(0.01)]
+    s.fmu.setReal([u], [5.0])
+    s.fmu.doStep(0.01, 0.01)
+    assert s.fmu.getReal([y]) == after
+    # serialized: into another instance
+    other = slave(name="other")
+    _step(other)
+    restored = other.fmu.deSerializeFMUstate(data)
+    other.fmu.setFMUstate(restored)
+    other.fmu.setReal([u], [5.0])
+    other.fmu.doStep(0.01, 0.01)
+    assert other.fmu.getReal([y]) == after
+    other.fmu.freeFMUstate(restored)
+    s.fmu.freeFMUstate(state)
+    bad = bytes(len(data))
+    assert status(other.fmu.deSerializeFMUstate, bad) == fmi2Error
+    assert "no FMU state serialized by this FMU" in other.log[-1][2]
+
+
+def real_outputs(md) -> list[int]:
+    return [v.valueReference for v in md.modelVariables
+            if v.causality == "output" and v.type == "Real"]
+
+
+def test_plant_and_controller_states_serialize_and_continue_bit_identically(trot_dirs):
+    """A serialized state of the plant and of the compiled Raibert controller, restored into
+    fresh instances, continues bit for bit."""
+    units = []
+    for d in trot_dirs:
+        md = read_model_description(str(d))
+        units.append((md, LoggedSlave(md, str(d), md.coSimulation.modelIdentifier,
+                                      md.coSimulation.modelIdentifier)))
+    dirs = list(trot_dirs)
+    mds = [md for md, _ in units]
+    try:
+        for _, s in units:
+            s.fmu.setupExperiment(startTime=0.0)
+            s.fmu.enterInitializationMode()
+            s.fmu.exitInitializationMode()
+        for k in range(50):
+            for _, s in units:
+                s.fmu.doStep(k * H, H)
+        images = [s.fmu.serializeFMUstate(s.fmu.getFMUstate()) for _, s in units]
+
+        def advance(slaves, n0):
+            for k in range(n0, n0 + 50):
+                for s in slaves:
+                    s.fmu.doStep(k * H, H)
+            return [s.fmu.getReal(real_outputs(md))
+                    for md, s in zip(mds, slaves, strict=True)]
+
+        first = advance([s for _, s in units], 50)
+        fresh = []
+        for (md, _), image, d in zip(units, images, dirs, strict=True):
+            f = LoggedSlave(md, str(d), md.coSimulation.modelIdentifier, "fresh")
+            f.fmu.setupExperiment(startTime=0.0)
+            f.fmu.enterInitializationMode()
+            f.fmu.exitInitializationMode()
+            f.fmu.setFMUstate(f.fmu.deSerializeFMUstate(image))
+            fresh.append(f)
+        units += [(None, f) for f in fresh]
+        assert advance(fresh, 50) == first
+    finally:
+        for _, s in units:
+            s.free()
