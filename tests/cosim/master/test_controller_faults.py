@@ -100,8 +100,8 @@ def check_partial(summary, r, tmp_path, msg):
 
 
 @pytest.mark.parametrize(("mode", "status", "says"), [
-    (1, "Fatal", "RuntimeError('controller exception at t = 0.050000 s')"),
-    (4, "Discard", "controller gives up at t = 0.050000 s"),
+    (1, "Error", "RuntimeError: controller exception at t = 0.050000 s"),
+    (4, "Error", "controller gives up at t = 0.050000 s"),
 ])
 def test_controller_raises_or_gives_up(plant_fmu, fault_controller, tmp_path, mode, status,
                                        says):

@@ -37,11 +37,13 @@ def failed_run(cfg, tmp_path):
     return str(info.value), summary, r
 
 
+# a Python unit that logs an error and returns False, or raises: fmi2Error from our binary
 @pytest.mark.parametrize(("mode", "status", "fmu_says"), [
-    (1, "Discard", "cannot step from t = 0.050000 s (mode 1)"),
-    (2, "Fatal", "RuntimeError('exception in do_step at t = 0.050000 s')"),
+    (1, "Error", "cannot step from t = 0.050000 s (mode 1)"),
+    (2, "Error", "do_step: RuntimeError: exception in do_step at t = 0.050000 s "
+                 "(qc_faulty_fmu.py:"),
 ])
-def test_pythonfmu_failures(test_fmus, tmp_path, mode, status, fmu_says):
+def test_python_unit_failures(test_fmus, tmp_path, mode, status, fmu_says):
     msg, summary, r = failed_run(faulty_system(test_fmus["faulty"], mode=mode), tmp_path)
     assert msg.startswith(f"unit 'faulty': fmi2DoStep at t = 0.05 s returned {status}: ")
     assert fmu_says in msg
@@ -55,17 +57,14 @@ def test_pythonfmu_failures(test_fmus, tmp_path, mode, status, fmu_says):
     np.testing.assert_allclose(r["faulty.y"][1:], r["time"][1:], rtol=1e-12)
 
 
-@pytest.mark.parametrize(("mode", "state"), [(1, "freed"), (2, "abandoned")])
-def test_instances_left_in_a_legal_state(test_fmus, mode, state, caplog):
+@pytest.mark.parametrize("mode", [1, 2])
+def test_instances_left_in_a_legal_state(test_fmus, mode):
     with Master(faulty_system(test_fmus["faulty"], mode=mode)) as m:
         m.initialize()
         out = m.run()
     assert out.status == "failed" and isinstance(out.error, FmuCallError)
-    assert (m.units["faulty"].state, m.units["healthy"].state) == (state, "freed")
-    if mode == 2:  # never called again after Fatal (calling pythonfmu then crashes the process)
-        assert "returned Fatal: it is not called again" in caplog.text
-        with pytest.raises(FmuCallError, match="not called: the instance returned Fatal"):
-            m.units["faulty"].call("fmi2Terminate")
+    # after Error: freed without fmi2Terminate (after Fatal: test_c_fmu_statuses)
+    assert (m.units["faulty"].state, m.units["healthy"].state) == ("freed", "freed")
 
 
 @pytest.mark.parametrize(("status", "name", "state"), [

@@ -66,8 +66,10 @@ class Slave:
         self.fmu.doStep(currentCommunicationPoint=self.n * h, communicationStepSize=h)
         self.n += 1
 
-    def close(self) -> None:
-        self.fmu.terminate()
+    def close(self, failed: bool = False) -> None:
+        """Terminate and free; an instance that failed (error state) is only freed."""
+        if not failed:
+            self.fmu.terminate()
         self.fmu.freeInstance()
 
 
@@ -201,10 +203,11 @@ def test_bad_step_call_after_failure_and_divergence_are_fmi_errors(plant_fmu):
     with pytest.raises(FMICallException):
         s.fmu.doStep(currentCommunicationPoint=0.0, communicationStepSize=1.5e-3)
     assert any("not an integer multiple of the plant's inner step" in m for m in _errors(s))
+    # the failed step left the instance in its error state: stepping again is illegal
     with pytest.raises(FMICallException):
         s.fmu.doStep(currentCommunicationPoint=0.0, communicationStepSize=1e-3)
-    assert any("after an earlier failure" in m for m in _errors(s))
-    s.close()
+    assert any("illegal call: fmi2DoStep in state error" in m for m in _errors(s))
+    s.close(failed=True)
 
     d = Slave(plant_fmu, "diverge")
     d.init()
@@ -212,7 +215,7 @@ def test_bad_step_call_after_failure_and_divergence_are_fmi_errors(plant_fmu):
         for _ in range(200):
             d.step(1e-3, np.full(12, 1e9))
     assert any("diverged at t = 0.0" in m for m in _errors(d))
-    d.close()
+    d.close(failed=True)
 
 
 def test_fmu_refuses_a_step_that_does_not_start_at_its_time(plant_fmu):
@@ -221,10 +224,9 @@ def test_fmu_refuses_a_step_that_does_not_start_at_its_time(plant_fmu):
     s.step(1e-3)
     with pytest.raises(FMICallException):
         s.fmu.doStep(currentCommunicationPoint=0.5, communicationStepSize=1e-3)
-    assert any("but the plant is at t = 0.001 s" in m for m in _errors(s))
-    s.close()
-
-
+    assert any("currentCommunicationPoint 0.5 differs from the FMU's time 0.001" in m
+               for m in _errors(s))
+    s.close(failed=True)
 
 
 def test_state_kick_input_changes_the_body_state_once(plant_fmu):
