@@ -193,9 +193,22 @@ class SlaveHost:
         return self.call("terminate")
 
     def do_step(self, time: float, step: float) -> int | tuple[int, list]:
-        result = self.call("do_step", time, step)
+        """The unit's step (the binary calls the unit's ``do_step`` directly and this class's
+        :meth:`finish_step` / :meth:`fail_step` only when the step was not a quiet success)."""
+        try:
+            return self.finish_step(self.slave.do_step(time, step))
+        except Exception as exc:
+            return self.fail_step(exc)
+
+    def finish_step(self, returned: Any) -> int | tuple[int, list]:
+        """The status of a step that returned ``returned``."""
         self.terminated = bool(getattr(self.slave, "terminated", False))
-        return result
+        return self._finish(returned)
+
+    def fail_step(self, exc: BaseException) -> int | tuple[int, list]:
+        """The status of a step that raised ``exc``."""
+        self.terminated = False
+        return self._failed(exc, "do_step")
 
     def reset(self) -> int | tuple[int, list]:
         """A new unit object, as fresh as after fmi2Instantiate (the binary then re-reads the

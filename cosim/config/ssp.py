@@ -35,6 +35,7 @@ from lxml import etree
 
 from cosim.config.files import integer, number
 from cosim.config.system import (
+    OUTPUT_FORMATS,
     ROLES,
     Connection,
     FallConfig,
@@ -298,6 +299,11 @@ def _apply_qc(system: SystemConfig, qc: ET.Element, where: str) -> None:
     system.output_interval = integer(
         _typed("Integer", qc.get("outputInterval", "1"), f"{where} outputInterval"),
         f"{where} outputInterval", 1)
+    fmt = qc.get("outputFormat", "csv")
+    if fmt not in OUTPUT_FORMATS:
+        raise ConfigError(f"{where} outputFormat = {fmt!r}: expected one of "
+                          f"{', '.join(map(repr, OUTPUT_FORMATS))}")
+    system.output_format = fmt
     system.order = (qc.get("order") or "").split()
     check_order(system.order, system.units, f"{where} order")
     f = qc.find(f"{{{QC_NS}}}Fall")

@@ -30,6 +30,7 @@ A system description is a TOML file (``params/systems/*.toml``)::
 
     [output]
     interval = 1                # record every N-th communication point
+    format = "csv"              # results.csv; "npy": results.npy (numpy.load reads it)
 
 Everything is checked with messages naming the file and the key; :meth:`SystemConfig.to_toml`
 writes the resolved description (explicit connections, absolute FMU paths) that a run keeps.
@@ -58,6 +59,9 @@ from cosim.config.files import (
 )
 from cosim.errors import ConfigError
 from cosim.paths import ROOT, SYSTEMS_DIR, fmu_dir
+
+#: results file formats (cosim.results.run_folder.RESULT_FORMATS writes them)
+OUTPUT_FORMATS = ("csv", "npy")
 
 #: the system ``quadcosim run`` uses without --system
 DEFAULT_SYSTEM = "trot"
@@ -137,6 +141,8 @@ class SystemConfig:
     order: list[str] = field(default_factory=list)
     fall: FallConfig = field(default_factory=FallConfig)
     output_interval: int = 1
+    #: results file format: "csv" (results.csv) or "npy" (results.npy)
+    output_format: str = "csv"
     description: str = ""
     source: Path | None = None
 
@@ -178,7 +184,7 @@ class SystemConfig:
             "start_time": self.start_time,
             "scheme": self.scheme,
             "auto_connect": self.auto_connect,
-            "output": {"interval": self.output_interval},
+            "output": {"interval": self.output_interval, "format": self.output_format},
             "fall": dataclasses.asdict(self.fall),
         }
         if self.stop_time is not None:
@@ -277,11 +283,15 @@ def system_from_dict(data: Mapping[str, Any], path: Path | None = None) -> Syste
         connections.append(Connection(su, sv, du, dv))
 
     fall = FallConfig(**fall_settings(data.get("fall", {}), src))
-    interval = 1
+    interval, fmt = 1, "csv"
     if "output" in data:
         output = table(data["output"], f"{src}: [output]")
-        check_keys(output, {"interval"}, f"{src}: [output]")
+        check_keys(output, {"interval", "format"}, f"{src}: [output]")
         interval = integer(output.get("interval", 1), f"{src}: output.interval", 1)
+        fmt = output.get("format", "csv")
+        if fmt not in OUTPUT_FORMATS:
+            raise ConfigError(f"{src}: output.format = {fmt!r}: expected one of "
+                              f"{', '.join(map(repr, OUTPUT_FORMATS))}")
     order = list(data.get("order", []))
     check_order(order, units, f"{src}: order")
     auto = boolean(data.get("auto_connect", True), f"{src}: auto_connect")
@@ -294,7 +304,8 @@ def system_from_dict(data: Mapping[str, Any], path: Path | None = None) -> Syste
         tolerance=(number(data["tolerance"], f"{src}: tolerance", positive=True)
                    if "tolerance" in data else None),
         scheme=str(data.get("scheme", "jacobi")), order=order, fall=fall,
-        output_interval=interval, description=str(data.get("description", "")), source=path,
+        output_interval=interval, output_format=fmt,
+        description=str(data.get("description", "")), source=path,
     )
 
 

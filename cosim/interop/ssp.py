@@ -180,7 +180,8 @@ def _ssv_bytes(name: str, values: list[tuple[str, str, Any]]) -> bytes:
 
 def _qc_element(system: SystemConfig, h: float) -> ET.Element:
     el = ET.Element(_q("qc", "System"), {"step": repr(h), "scheme": system.scheme,
-                                         "outputInterval": str(system.output_interval)}
+                                         "outputInterval": str(system.output_interval),
+                                         "outputFormat": system.output_format}
                     | ({"order": " ".join(system.order)} if system.order else {}))
     for u in system.units.values():
         if u.role:

@@ -1,4 +1,5 @@
-"""Run results: ``results.csv`` written as the run goes, ``summary.json``, reading runs back.
+"""Run results: ``results.csv`` (or ``results.npy``) written as the run goes, ``summary.json``,
+reading runs back.
 
 ``results.csv`` follows the FMI cross-check CSV rules that ``fmpy.util.read_csv`` reads: a
 header of quoted names, ``time`` first, then the FMI variable names of every unit's outputs and
@@ -8,6 +9,13 @@ Rows are buffered in a numpy block and appended with one write and a flush every
 interrupted keeps everything up to its last communication point once :meth:`CsvRecorder.close`
 ran (the master does that on every path) and at most the last block when the process is killed.
 Enumerations are recorded as their integer values.
+
+``[output] format = "npy"`` in a system file writes ``results.npy`` instead: the same columns as
+float64 fields of a NumPy structured array (NumPy's ``.npy`` format, version 1.0), read with one
+call, ``numpy.load("results.npy")`` (or :func:`read_run`, which reads either). Its rows are
+appended block by block like the CSV's and the header's row count is rewritten after each
+block, so a run that stops keeps every flushed row there too. Writing a block costs a copy of
+its bytes instead of formatting every value as text (the CSV's ``%.12g`` costs ~170 ns a value).
 
 String variables go to ``strings.csv`` beside it, on the same rows (``time`` first, every field
 quoted the CSV way, RFC 4180: ``"a ""b"", c"``): ``fmpy.util.read_csv`` parses every field of a
@@ -36,18 +44,19 @@ FLUSH_SECONDS = 1.0
 DIGITS = 12
 
 RESULTS_FILE = "results.csv"
+NPY_FILE = "results.npy"
 STRINGS_FILE = "strings.csv"
 SUMMARY_FILE = "summary.json"
 SYSTEM_FILE = "system.toml"
 
 
-class CsvRecorder:
-    """Append rows ``(t, values...)`` to a CSV file, in blocks.
+class BlockRecorder:
+    """Append rows ``(t, values...)`` to a results file, in blocks (a subclass writes them).
 
     Parameters
     ----------
     path : Path
-        The CSV file (created, truncated).
+        The results file (created, truncated).
     columns : list of str
         Column names after ``time``.
     sources : list of (start, stop, ndarray)
@@ -90,15 +99,15 @@ class CsvRecorder:
         self._last_flush = _time.perf_counter()
         self.rows = 0
         self.last_time: float | None = None
-        # time: shortest exact repr; Integer/Boolean sources as integers; Reals DIGITS digits
-        self._specs = ["%r"] + [f"%.{DIGITS}g"] * len(self.columns)
-        for a, b, arr in self.sources:
-            if np.issubdtype(np.asarray(arr).dtype, np.integer):
-                self._specs[a:b] = ["%d"] * (b - a)
-        self._fmt = ",".join(self._specs)
-        self._file = open(self.path, "w", encoding="utf-8", newline="\n")
-        self._file.write(",".join(f'"{c}"' for c in ["time", *self.columns]) + "\n")
-        self._file.flush()
+        self._file = self._open()
+
+    def _open(self):  # pragma: no cover - abstract
+        """Create the file and write its header; return the open file."""
+        raise NotImplementedError
+
+    def _write(self, block: np.ndarray) -> None:  # pragma: no cover - abstract
+        """Append ``block`` (rows of float64) to the file."""
+        raise NotImplementedError
 
     def record(self, t: float) -> None:
         """Append the current values of the sources at time ``t`` (s)."""
@@ -122,20 +131,7 @@ class CsvRecorder:
         """Write the buffered rows and flush the file."""
         k = self._k
         if k:
-            block = self._block[:k]
-            # columns constant over the block (free inputs, mostly) are formatted once and
-            # written into this block's row format: the same text, a fifth of the work
-            bits = block.view(np.uint64)  # bit-equal: -0.0 and 0.0 print differently
-            const = (bits == bits[0]).all(axis=0)
-            const[0] = False
-            if const.any():
-                first = block[0].tolist()
-                fmt = ",".join((spec % first[j]).replace("%", "%%") if const[j] else spec
-                               for j, spec in enumerate(self._specs))
-                rows = block[:, ~const].tolist()
-            else:
-                fmt, rows = self._fmt, block.tolist()
-            self._file.write("".join((fmt % tuple(r)) + "\n" for r in rows))
+            self._write(self._block[:k])
             self.rows += k
             self.last_time = float(self._block[k - 1, 0])
             self._k = 0
@@ -153,6 +149,86 @@ class CsvRecorder:
             self._file.close()
             if self._strings is not None:
                 self._strings.close()
+
+
+class CsvRecorder(BlockRecorder):
+    """``results.csv``: time exactly (shortest repr), Integer and Boolean sources as integers,
+    Reals with :data:`DIGITS` significant digits."""
+
+    def _open(self):
+        self._specs = ["%r"] + [f"%.{DIGITS}g"] * len(self.columns)
+        for a, b, arr in self.sources:
+            if np.issubdtype(np.asarray(arr).dtype, np.integer):
+                self._specs[a:b] = ["%d"] * (b - a)
+        self._fmt = ",".join(self._specs)
+        f = open(self.path, "w", encoding="utf-8", newline="\n")
+        f.write(",".join(f'"{c}"' for c in ["time", *self.columns]) + "\n")
+        f.flush()
+        return f
+
+    def _write(self, block: np.ndarray) -> None:
+        # columns constant over the block (free inputs, mostly) are formatted once and
+        # written into this block's row format: the same text, a fifth of the work
+        bits = block.view(np.uint64)  # bit-equal: -0.0 and 0.0 print differently
+        const = (bits == bits[0]).all(axis=0)
+        const[0] = False
+        if const.any():
+            first = block[0].tolist()
+            fmt = ",".join((spec % first[j]).replace("%", "%%") if const[j] else spec
+                           for j, spec in enumerate(self._specs))
+            rows = block[:, ~const].tolist()
+        else:
+            fmt, rows = self._fmt, block.tolist()
+        self._file.write("".join((fmt % tuple(r)) + "\n" for r in rows))
+
+
+#: room in the .npy header for the row count (digits), so it is rewritten in place
+_NPY_ROW_DIGITS = 20
+
+
+class NpyRecorder(BlockRecorder):
+    """``results.npy``: a NumPy structured array of float64 fields ``time``, columns...
+    (``numpy.load`` reads it); the header's row count is rewritten after every block."""
+
+    def _header(self, rows: int) -> bytes:
+        descr = [("time", "<f8")] + [(c, "<f8") for c in self.columns]
+        text = ("{'descr': " + repr(descr) + ", 'fortran_order': False, 'shape': ("
+                + str(rows).rjust(_NPY_ROW_DIGITS) + ",), }")
+        # magic (6) + version (2) + length (2) + text + padding + newline: a multiple of 64
+        size = 10 + len(text) + 1
+        text += " " * (-size % 64) + "\n"
+        return b"\x93NUMPY\x01\x00" + len(text).to_bytes(2, "little") + text.encode("latin1")
+
+    def _open(self):
+        if len(self._header(0)) > 10 + 0xFFFF:
+            raise ValueError(f"{self.path}: {len(self.columns)} columns do not fit a .npy "
+                             f"1.0 header; use the csv format")
+        f = open(self.path, "wb")
+        f.write(self._header(0))
+        f.flush()
+        return f
+
+    def _write(self, block: np.ndarray) -> None:
+        f = self._file
+        f.write(np.ascontiguousarray(block, dtype="<f8").tobytes())
+        end = f.tell()
+        f.seek(0)
+        f.write(self._header(self.rows + len(block)))
+        f.seek(end)
+
+
+#: results file format -> (file name, recorder class)
+RESULT_FORMATS: dict[str, tuple[str, type[BlockRecorder]]] = {
+    "csv": (RESULTS_FILE, CsvRecorder),
+    "npy": (NPY_FILE, NpyRecorder),
+}
+
+
+def make_recorder(fmt: str, folder: Path, columns: Sequence[str],
+                  sources: Sequence[tuple[int, int, np.ndarray]], **kwargs) -> BlockRecorder:
+    """The recorder of format ``fmt`` (:data:`RESULT_FORMATS`) writing into ``folder``."""
+    name, cls = RESULT_FORMATS[fmt]
+    return cls(Path(folder) / name, columns, sources, **kwargs)
 
 
 def write_json(path: Path, data: dict[str, Any]) -> None:
@@ -192,6 +268,11 @@ class RunData:
     summary: dict[str, Any]
 
     @property
+    def results_path(self) -> Path:
+        """The run's results file (``results.csv`` or ``results.npy``)."""
+        return results_file(self.path)
+
+    @property
     def label(self) -> str:
         s = self.summary
         return s.get("label") or s.get("scenario") or self.path.name
@@ -219,31 +300,50 @@ def read_strings(path: str | Path) -> dict[str, list]:
     return out
 
 
+def results_file(folder: str | Path) -> Path:
+    """The results file of a run folder: ``results.csv``, else ``results.npy`` (the csv
+    path when there is neither)."""
+    folder = Path(folder)
+    for name in (RESULTS_FILE, NPY_FILE):
+        if (folder / name).is_file():
+            return folder / name
+    return folder / RESULTS_FILE
+
+
 def read_run(path: str | Path) -> RunData:
-    """Read a run folder (or its ``results.csv``).
+    """Read a run folder (or its ``results.csv`` / ``results.npy``).
 
     Raises
     ------
     FileNotFoundError
-        No ``results.csv``.
+        No results file.
     ValueError
-        An empty or unreadable ``results.csv``.
+        An empty or unreadable results file.
     """
-    from fmpy.util import read_csv
-
     path = Path(path)
     folder = path.parent if path.is_file() else path
-    csv = folder / RESULTS_FILE
-    if not csv.is_file():
-        raise FileNotFoundError(f"{folder}: no {RESULTS_FILE} (is it a run folder?)")
-    with open(csv, encoding="utf-8") as f:
-        lines = sum(1 for _ in f)
-    if lines < 2:
-        raise ValueError(f"{csv}: no data rows")
-    try:
-        results = read_csv(str(csv))
-    except Exception as exc:
-        raise ValueError(f"{csv}: not a readable results file: {exc}") from None
+    file = path if path.is_file() else results_file(folder)
+    if not file.is_file():
+        raise FileNotFoundError(f"{folder}: no {RESULTS_FILE} or {NPY_FILE} (is it a run "
+                                f"folder?)")
+    if file.suffix == ".npy":
+        try:
+            results = np.load(file)
+        except Exception as exc:
+            raise ValueError(f"{file}: not a readable results file: {exc}") from None
+        if results.dtype.names is None or results.shape[0] < 1:
+            raise ValueError(f"{file}: no data rows")
+    else:
+        from fmpy.util import read_csv
+
+        with open(file, encoding="utf-8") as f:
+            lines = sum(1 for _ in f)
+        if lines < 2:
+            raise ValueError(f"{file}: no data rows")
+        try:
+            results = read_csv(str(file))
+        except Exception as exc:
+            raise ValueError(f"{file}: not a readable results file: {exc}") from None
     summary_path = folder / SUMMARY_FILE
     summary = json.loads(summary_path.read_text()) if summary_path.is_file() else {}
     return RunData(folder, results, summary)

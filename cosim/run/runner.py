@@ -4,7 +4,8 @@ A run folder holds
 
 * ``system.toml``: the resolved system (absolute FMU paths, every connection explicit, all
   start values), which ``quadcosim run --system`` reads back;
-* ``results.csv`` (see :mod:`cosim.results.run_folder`), written as the run goes;
+* ``results.csv`` (or ``results.npy`` with ``[output] format = "npy"``; see
+  :mod:`cosim.results.run_folder`), written as the run goes;
 * ``summary.json``: written with ``"status": "running"`` before the first step and replaced
   at the end: scenario, experiment, wall time, real-time factor, fall event, metrics, per-step
   cost and, for a failed run, the error with unit, call and time;
@@ -34,10 +35,9 @@ from cosim.master.interrupts import install_stop_handler
 from cosim.master.monitors import FallMonitor
 from cosim.paths import RESULTS_DIR
 from cosim.results.run_folder import (
-    RESULTS_FILE,
     SUMMARY_FILE,
     SYSTEM_FILE,
-    CsvRecorder,
+    make_recorder,
     read_run,
     write_json,
 )
@@ -158,8 +158,8 @@ def run(request: RunRequest, progress: Callable[[float], None] | None = None) ->
                                      f"{run_dir / SUMMARY_FILE})", result) from None
             columns, sources = master.record_layout()
             s_columns, s_sources = master.record_layout(("String",))
-            recorder = CsvRecorder(run_dir / RESULTS_FILE, columns, sources,
-                                   string_columns=s_columns, string_sources=s_sources)
+            recorder = make_recorder(system.output_format, run_dir, columns, sources,
+                                     string_columns=s_columns, string_sources=s_sources)
             monitors = [m for m in (FallMonitor.for_master(master, system.fall),) if m]
             if hasattr(progress, "set_span"):  # a progress bar learns the experiment
                 progress.set_span(master.t0, master.stop_time)
@@ -174,7 +174,7 @@ def run(request: RunRequest, progress: Callable[[float], None] | None = None) ->
         _post(result, request)
     if outcome.status == "failed":
         last = recorder.last_time
-        where = (f"results up to t = {last:.9g} s are in {run_dir / RESULTS_FILE}"
+        where = (f"results up to t = {last:.9g} s are in {recorder.path}"
                  if last is not None else f"no results; summary in {run_dir / SUMMARY_FILE}")
         raise RunFailedError(f"{outcome.error}; {where}", result)
     return result

@@ -13,11 +13,18 @@ Jobs
 Variants
 --------
 ``core``   plain cores in one Python loop: :class:`plant.quadruped.model.QuadrupedPlant` and the
-           controller core, with the co-simulation's one-step delay; no FMI.
+           controller core, with the co-simulation's one-step delay; no FMI. The controller
+           core is the one its FMU ships (compiled where the build compiled it: the FMU's
+           ``resources/`` go first on ``sys.path``), so core and FMU variants compare alike.
 ``fmu``    the plant FMU through FMPy (``getReal``/``setReal``/``doStep``), controller core
            in the loop.
 ``full``   plant and controller FMUs through the master (:mod:`cosim.master.core`), recording every
-           step to ``results.csv`` as ``quadcosim run`` does (also without recording).
+           step to ``results.csv`` as ``quadcosim run`` does (``full-npy``: to ``results.npy``;
+           ``full-norecord``: without recording).
+
+The report ends with what the FMI and the master cost: per job, FMI get/set per step (every
+``fmi2Get*``/``fmi2Set*`` call of a step, summed) and the co-simulation overhead, the full
+variant's us/step minus the core variant's, as a share of the core's.
 
 In the same run: the accuracy guard (body height of a 2 s drop-and-stand at the default inner
 step against a reference with a 20x finer inner step) and how the cost grows (RTF against the
@@ -40,6 +47,7 @@ import multiprocessing as mp
 import os
 import platform
 import statistics
+import sys
 import tempfile
 import time
 from collections.abc import Callable
@@ -52,6 +60,7 @@ import numpy as np
 import params
 from cosim.config.load import load_system
 from cosim.export.builder import FMU_SPECS, build_fmu
+from cosim.fmi.fmu_file import extract_cached
 from cosim.fmi.port import Port
 from cosim.fmi.unit import Unit
 from cosim.run.runner import RunRequest, run
@@ -133,8 +142,21 @@ def _plant(mech=None):
     return QuadrupedPlant(mech if mech is not None else _load_mech())
 
 
+def _controller_fmu(job: str) -> str:
+    return "standpd" if job == "stand" else "raibert"
+
+
+def _ship_controller(job: str) -> None:
+    """Put the job's controller FMU's ``resources/`` first on ``sys.path`` (before anything
+    imports ``controller``): the core variants then run the modules the FMU runs."""
+    res = str(extract_cached(build_fmu(FMU_SPECS[_controller_fmu(job)])) / "resources")
+    if res not in sys.path:
+        sys.path.insert(0, res)
+
+
 def _controller(job: str):
-    """The controller core of a job, reset at the nominal state."""
+    """The controller core of a job (the FMU's modules), reset at the nominal state."""
+    _ship_controller(job)
     from controller import params as cp  # lazy: see "Imports" above
 
     q0 = np.array(_load_mech().initial.q)
@@ -242,9 +264,11 @@ def bench_fmu(job: str, sim_time: float, h: float) -> tuple[float, dict[str, flo
                   "loop": 1e6 * (wall - unit.stats.do_step - t_io - t_ctrl) / n}
 
 
-def _bench_full(job: str, sim_time: float, h: float, record: bool) -> tuple[float, dict]:
+def _bench_full(job: str, sim_time: float, h: float, record: bool,
+                fmt: str = "csv") -> tuple[float, dict]:
     """Both FMUs through the master (``quadcosim run`` without figures) in a scratch folder."""
     system = load_system("stand" if job == "stand" else "trot")
+    system.output_format = fmt
     if not record:
         system.output_interval = max(1, round(sim_time / h))
     with tempfile.TemporaryDirectory(prefix="quadcosim_bench_") as tmp:
@@ -267,11 +291,17 @@ def bench_full_norecord(job: str, sim_time: float, h: float) -> tuple[float, dic
     return _bench_full(job, sim_time, h, record=False)
 
 
+def bench_full_npy(job: str, sim_time: float, h: float) -> tuple[float, dict[str, float]]:
+    """Both FMUs through the master, every step recorded to results.npy."""
+    return _bench_full(job, sim_time, h, record=True, fmt="npy")
+
+
 #: variant name -> one-run function (job, sim_time, h) -> (wall s, us/step breakdown)
 VARIANTS: dict[str, Callable[[str, float, float], tuple[float, dict[str, float]]]] = {
     "core": bench_core,
     "fmu": bench_fmu,
     "full": bench_full,
+    "full-npy": bench_full_npy,
     "full-norecord": bench_full_norecord,
 }
 JOBS = ("stand", "trot")
@@ -455,17 +485,47 @@ def scaling(h: float = 1e-3, job: str = "trot") -> dict[str, dict[str, float]]:
     return {"rtf_vs_stop_time (full)": by_time, "rtf_per_run_vs_parallel_runs (core)": by_procs}
 
 
+def fmi_costs(results: list[BenchResult]) -> dict[str, dict[str, float]]:
+    """Per job with a ``full`` result: FMI get/set us per step (all units' calls summed) and,
+    with a ``core`` result too, the co-simulation overhead (full minus core us/step, and as
+    a share of the core)."""
+    by = {(r.variant, r.job): r for r in results}
+    out: dict[str, dict[str, float]] = {}
+    for job in dict.fromkeys(r.job for r in results):
+        full = by.get(("full", job))
+        if full is None:
+            continue
+        entry = {"get/set us": sum(v for k, v in full.cost_us.items()
+                                   if k.endswith((".get", ".set")))}
+        core = by.get(("core", job))
+        if core is not None:
+            us_full = 1e6 * full.step / full.rtf_median
+            us_core = 1e6 * core.step / core.rtf_median
+            entry |= {"full us": us_full, "core us": us_core, "overhead us": us_full - us_core,
+                      "overhead share": (us_full - us_core) / us_core}
+        out[job] = entry
+    return out
+
+
 def report(results: list[BenchResult], extra: dict | None = None, as_json: bool = False) -> str:
     """Human-readable or JSON report, with the machine."""
     extra = extra or {}
     if as_json:
         return json.dumps({"machine": machine(),
                            "results": [asdict(r) | {"rtf_median": r.rtf_median}
-                                       for r in results], **extra}, indent=2)
+                                       for r in results],
+                           "fmi_costs": fmi_costs(results), **extra}, indent=2)
     m = machine()
     lines = [f"machine: {m['cpu']} ({m['cores']} cores), Python {m['python']}, "
              f"exudyn {m['exudyn']}, fmpy {m['fmpy']}"]
     lines += [r.line() for r in results]
+    for job, c in fmi_costs(results).items():
+        line = f"FMI and master, {job}: get/set {c['get/set us']:.1f} us/step"
+        if "overhead us" in c:
+            line += (f"; co-simulation overhead {c['full us']:.1f} - {c['core us']:.1f} = "
+                     f"{c['overhead us']:.1f} us/step ({100 * c['overhead share']:.0f} % of "
+                     f"the core)")
+        lines.append(line)
     for key, value in extra.items():
         if isinstance(value, dict):
             inner = ", ".join(f"{k} {v:.4g}" if isinstance(v, float) else f"{k} {v}"

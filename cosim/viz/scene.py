@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cosim.results.run_folder import RESULTS_FILE, SYSTEM_FILE, RunData
+from cosim.results.run_folder import SYSTEM_FILE, RunData
 from params.contract import (
     ATTITUDE,
     CONTACT_NAMES,
@@ -295,7 +295,7 @@ def _columns(run: RunData, vector: list[str], required: bool) -> np.ndarray | No
         return np.column_stack([np.asarray(run.column(nm), dtype=float) for nm in names])
     if required:
         raise AnimateError(
-            f"{run.path / RESULTS_FILE}: missing column(s) {', '.join(missing[:4])}"
+            f"{run.results_path}: missing column(s) {', '.join(missing[:4])}"
             + (f" and {len(missing) - 4} more" if len(missing) > 4 else "")
             + f"; an animation needs time and {vector_span(vector)}")
     if len(missing) < len(vector):
@@ -312,11 +312,11 @@ def load_track(run: RunData, geometry: Geometry | None = None) -> Track:
         No ``time`` or ``q[1..18]`` column, non-finite or decreasing times.
     """
     if not run.has("time"):
-        raise AnimateError(f"{run.path / RESULTS_FILE}: no 'time' column")
+        raise AnimateError(f"{run.results_path}: no 'time' column")
     time = np.asarray(run.column("time"), dtype=float)
     q = _columns(run, Q_NAMES, required=True)
     if np.any(np.diff(time) < 0) or not np.all(np.isfinite(time)):
-        raise AnimateError(f"{run.path / RESULTS_FILE}: time is not finite and non-decreasing")
+        raise AnimateError(f"{run.results_path}: time is not finite and non-decreasing")
     contact = _columns(run, CONTACT_NAMES, required=False)
     grf = _columns(run, GRF_NAMES, required=False)
     geometry = geometry or Geometry.for_run(run.path)

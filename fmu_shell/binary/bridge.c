@@ -118,8 +118,26 @@ static int start(const QcbPython *py, char *err, size_t errlen) {
 /* ------------------------------------------------------------------ instances */
 
 typedef struct {
-    PyObject *host; /* fmu_shell.host.SlaveHost */
+    PyObject *host;      /* fmu_shell.host.SlaveHost */
+    PyObject *do_step;   /* the unit's bound do_step: called directly on the hot path */
+    PyObject *log_queue; /* the unit's log list: empty after a quiet step */
 } Handle;
+
+/* the hot path's references into the unit (again after fmi2Reset: a new unit object) */
+static int bind_unit(Handle *h) {
+    Py_CLEAR(h->do_step);
+    Py_CLEAR(h->log_queue);
+    PyObject *slave = PyObject_GetAttrString(h->host, "slave");
+    if (!slave) return -1;
+    h->do_step = PyObject_GetAttrString(slave, "do_step");
+    h->log_queue = PyObject_GetAttrString(slave, "log_queue");
+    Py_DECREF(slave);
+    if (!h->do_step || !h->log_queue || !PyList_Check(h->log_queue)) {
+        if (!PyErr_Occurred()) PyErr_SetString(PyExc_TypeError, "the unit's log_queue is no list");
+        return -1;
+    }
+    return 0;
+}
 
 static char *split_copy(const char *blob, Py_ssize_t len, char ***items, size_t *count) {
     char *copy = malloc((size_t)len + 1);
@@ -222,6 +240,12 @@ static void *create(const char *resources, const char *module, const char *cls,
     h = calloc(1, sizeof *h);
     h->host = host;
     host = NULL;
+    if (bind_unit(h) != 0) {
+        error_text(err, errlen, "reading the FMU's unit");
+        Py_CLEAR(h->host);
+        free(h);
+        h = NULL;
+    }
 done:
     Py_XDECREF(host);
     Py_XDECREF(klass);
@@ -234,6 +258,7 @@ static int tables(void *vh, QcbTables *t, QcbLog log, void *ctx) {
     Handle *h = vh;
     PyGILState_STATE g = enter();
     int rc = read_tables(h->host, t);
+    if (rc == 0) rc = bind_unit(h);
     if (rc != 0) log_error(log, ctx, "reading the FMU's variables");
     leave(g);
     return rc;
@@ -259,6 +284,39 @@ static int call(void *vh, const char *method, int nargs, const double *args, Qcb
     }
     Py_DECREF(name);
     int status = finish(r, log, ctx, method);
+    leave(g);
+    return status;
+}
+
+/* fmi2DoStep: the unit's do_step(t, h) called directly; a step that returns True and logs
+ * nothing is OK without further Python; anything else is judged by SlaveHost.finish_step
+ * (or fail_step for an exception), as every other call is */
+static int do_step(void *vh, double t, double step, QcbLog log, void *ctx) {
+    Handle *h = vh;
+    PyGILState_STATE g = enter();
+    PyObject *a[3] = {NULL, PyFloat_FromDouble(t), PyFloat_FromDouble(step)};
+    PyObject *r = PyObject_Vectorcall(h->do_step, a + 1, 2 | PY_VECTORCALL_ARGUMENTS_OFFSET,
+                                      NULL);
+    Py_DECREF(a[1]);
+    Py_DECREF(a[2]);
+    int status;
+    if (r == Py_True && PyList_GET_SIZE(h->log_queue) == 0) {
+        Py_DECREF(r);
+        status = 0;
+    } else if (r) {
+        status = finish(PyObject_CallMethod(h->host, "finish_step", "O", r), log, ctx, "do_step");
+        Py_DECREF(r);
+    } else {
+        PyObject *type, *value, *tb;
+        PyErr_Fetch(&type, &value, &tb);
+        PyErr_NormalizeException(&type, &value, &tb);
+        if (tb) PyException_SetTraceback(value, tb);
+        status = finish(PyObject_CallMethod(h->host, "fail_step", "O", value ? value : Py_None),
+                        log, ctx, "do_step");
+        Py_XDECREF(type);
+        Py_XDECREF(value);
+        Py_XDECREF(tb);
+    }
     leave(g);
     return status;
 }
@@ -405,13 +463,16 @@ static void destroy(void *vh) {
     Handle *h = vh;
     if (!h) return;
     PyGILState_STATE g = enter();
+    Py_XDECREF(h->do_step);
+    Py_XDECREF(h->log_queue);
     Py_XDECREF(h->host);
     leave(g);
     free(h);
 }
 
 static const QcbApi API = {
-    QCB_ABI, running, start, create, tables, call, terminated, get, set, state_get, state_set,
+    QCB_ABI, running, start, create, tables, call, do_step, terminated, get, set, state_get,
+    state_set,
     state_free, state_serialize, state_deserialize, destroy,
 };
 

@@ -58,6 +58,8 @@ typedef struct {
     /* method with nargs double arguments; returns an fmi2Status */
     int (*call)(void *h, const char *method, int nargs, const double *args, QcbLog log,
                 void *ctx);
+    /* fmi2DoStep's call of the unit (its fast path): an fmi2Status */
+    int (*do_step)(void *h, double t, double step, QcbLog log, void *ctx);
     /* whether the unit ended the simulation in its last do_step */
     int (*terminated)(void *h);
     /* values through Python: doubles for Real, int32 for Integer and Boolean, char* for

@@ -733,8 +733,8 @@ EXPORT fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint
         return illegal(in, fn, "a step to %.17g goes beyond the stopTime %.17g of "
                        "fmi2SetupExperiment", currentCommunicationPoint + communicationStepSize,
                        in->stop_time);
-    double args[2] = {currentCommunicationPoint, communicationStepSize};
-    int s = api->call(in->handle, "do_step", 2, args, bridge_log, in);
+    int s = api->do_step(in->handle, currentCommunicationPoint, communicationStepSize,
+                         bridge_log, in);
     switch (s) {
     case fmi2OK:
     case fmi2Warning:
