@@ -21,7 +21,7 @@ from cosim.cli.registry import UserError, command
 from cosim.config.files import parse_set
 from cosim.config.load import load_system
 from cosim.config.scenario import load_scenario
-from cosim.config.system import DEFAULT_SYSTEM, SystemConfig
+from cosim.config.system import DEFAULT_SYSTEM, OUTPUT_FORMATS, SystemConfig
 from cosim.export.builder import build_all
 from cosim.fmi.contract_check import CONTRACTS, check_contract, compact
 from cosim.fmi.fmu_file import feedthrough_outputs, load_description
@@ -129,6 +129,9 @@ def _setup_run(p: argparse.ArgumentParser) -> None:
                    help="input signals for unconnected inputs: 'time' first, then "
                         "UNIT.VARIABLE columns (continuous Reals interpolated linearly, "
                         "others held; see cosim/master/inputs.py)")
+    p.add_argument("--format", choices=OUTPUT_FORMATS, dest="output_format",
+                   help="results file: csv (results.csv, the default) or npy (results.npy, "
+                        "numpy.load reads it; faster to write); default: the system's")
     p.add_argument("--no-plots", action="store_true", help="do not write figures")
     p.add_argument("--progress", choices=("auto", "always", "never"), default="auto",
                    help="progress bar on stderr (auto: only on a terminal)")
@@ -177,6 +180,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         system.replace_fmu("controller", args.controller)
     if args.scheme:
         system.scheme = args.scheme
+    if args.output_format:
+        system.output_format = args.output_format
     apply_sets(system, args.set)
     request = RunRequest(system=system, scenario=scenario, stop_time=args.stop_time,
                          step=args.step, out_dir=args.out, plots=not args.no_plots,

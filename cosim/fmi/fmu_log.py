@@ -43,6 +43,10 @@ class FmuLog:
         Error/Fatal messages logged so far.
     """
 
+    #: Discard/Error/Fatal messages of all instances so far: unchanged means every instance's
+    #: ``count`` and ``errors`` are too (the exchange engine takes its marks only then)
+    total = 0
+
     def __init__(self, instance: str) -> None:
         self.logger = logging.getLogger(f"cosim.fmu.{instance}")
         self.recent: deque[tuple[int, str]] = deque(maxlen=20)
@@ -59,6 +63,7 @@ class FmuLog:
                 self.recent.append((status, " ".join(text.split())))
                 self.count += 1
                 self.errors += status >= 3
+                FmuLog.total += 1
             self.logger.log(level, "[%s%s] %s", STATUS_NAMES[status] if status < 6 else status,
                             f" {cat}" if cat else "", text)
         except Exception:  # never let an exception cross the C boundary

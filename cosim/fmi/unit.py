@@ -215,13 +215,22 @@ class Unit:
         t_wall = _time.perf_counter()
         status = self._do_step(self.component, t, h, 1)
         self.stats.do_step += _time.perf_counter() - t_wall
-        if status:
-            # a Discard with fmi2Terminated ends the run cleanly, unless the FMU logged an
-            # error with it (pythonfmu reports every failed do_step as a termination)
-            if status == 2 and fmu_log.errors == errors and self._termination_requested(t, h):
-                return
-            self.check_status("fmi2DoStep", status, mark)
+        if status and self.step_status(t, h, status, mark, errors):
+            return
         self.time = t + h  # the master puts it on the exact grid after the step
+
+    def step_status(self, t: float, h: float, status: int, mark: int, errors: int) -> bool:
+        """Handle a status other than OK of ``fmi2DoStep(t, h)`` (``mark``, ``errors``: the
+        log's counts before the call): True if the unit ended the simulation, else as
+        :meth:`check_status`.
+
+        A Discard with fmi2Terminated ends the run cleanly, unless the FMU logged an error
+        with it (FMUs with pythonfmu's own binary report every failed step as a termination).
+        """
+        if status == 2 and self.fmu_log.errors == errors and self._termination_requested(t, h):
+            return True
+        self.check_status("fmi2DoStep", status, mark)
+        return False
 
     def _termination_requested(self, t: float, h: float) -> bool:
         """After a Discard from fmi2DoStep: whether the FMU asks to end the simulation

@@ -40,6 +40,7 @@ from cosim.fmi.fmu_file import CALL_KIND
 from cosim.fmi.port import Port
 from cosim.fmi.unit import Unit
 from cosim.master import checks
+from cosim.master.engine import Engine
 from cosim.master.exchange import (
     NUMERIC_KINDS,
     FreeInputs,
@@ -48,6 +49,7 @@ from cosim.master.exchange import (
     free_inputs,
     input_groups,
     make_ports,
+    non_finite_outputs,
     record_layout,
 )
 from cosim.master.graph import dependencies, settle
@@ -162,6 +164,7 @@ class Master:
         self._feedthrough: dict[str, bool] = {}
         self.algebraic_loop = False
         self.has_feedthrough = False
+        self._engine: Engine | None = None  # the exchange engine, when it can run this system
         self._input_specs: list[tuple] = []
         # set by initialize(): the exchange buffers (cosim.master.exchange)
         self.out_ports: dict[str, dict[str, Port]] = {}
@@ -266,6 +269,7 @@ class Master:
         self.propagate()  # inputs at t0 from the outputs after initialization, any scheme
         for u in units:
             u.stats.__init__()
+        self._engine = Engine.for_master(self)
         self.n = 0
         self.state = "ready"
 
@@ -294,10 +298,7 @@ class Master:
             # v.v is finite iff every v is finite (or |v| > 1e154: then check element-wise)
             if kind == "Real" and not math.isfinite(port.values.dot(port.values)) and not (
                     np.isfinite(port.values).all()):
-                bad = [f"{nm} = {x}" for nm, x in zip(port.names, port.values.tolist(), strict=True)
-                       if not math.isfinite(x)]
-                raise CosimError(f"unit '{u.name}': fmi2GetReal at t = {u.time:.9g} s returned "
-                                 f"non-finite output(s): {', '.join(bad[:6])}")
+                raise non_finite_outputs(u, port)
 
     def set_inputs(self, u: Unit) -> None:
         """Copy connected outputs into the input buffers of ``u`` and set them."""
@@ -325,6 +326,17 @@ class Master:
                     self.get_outputs(u)
             else:
                 self._settle(block, f"t = {self.time:.9g} s")
+
+    def propagate_actions(self) -> list[tuple[str, Unit]] | None:
+        """:meth:`propagate` as actions for the exchange engine; None with algebraic loops."""
+        actions: list[tuple[str, Unit]] = []
+        for block in self._blocks:
+            if len(block) != 1 or block[0].name in self._loop_units:
+                return None
+            actions.append(("set", block[0]))
+            if self._feedthrough[block[0].name]:
+                actions.append(("get", block[0]))
+        return actions
 
     def _apply_events(self, t: float) -> bool:
         """Apply the input events due at communication point ``t``; whether any was."""
@@ -375,7 +387,7 @@ class Master:
         n, n_full = self.n, self.n_full
         t = self.t0 + n * self.h if n <= n_full else self.stop_time  # grid_time(n), inlined
         try:
-            self.scheme.advance(t, self.h if n < n_full else self.last_h)
+            (self._engine or self.scheme).advance(t, self.h if n < n_full else self.last_h)
             n += 1
             self.n = n
             t_next = self.t0 + n * self.h if n <= n_full else self.stop_time
@@ -388,7 +400,7 @@ class Master:
             self._apply_events(t_next)
             if self._input_groups:
                 self._apply_inputs(t_next)
-            self.scheme.exchange()
+            (self._engine or self.scheme).exchange()
         except Exception:
             self.state = "failed"
             raise
@@ -483,6 +495,8 @@ class Master:
         finally:
             self.loop_time = _time.perf_counter() - t_start
             self.record_time = rec_time
+            if self._engine is not None:
+                self._engine.flush_stats()
             restore()
         if status != "failed" and self.state in ("ready", "terminated"):
             self.state = "finished"

@@ -9,11 +9,13 @@ the end of initialization).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING
 
 import numpy as np
 
+from cosim.errors import CosimError
 from cosim.fmi.fmu_file import CALL_KIND, start_value
 from cosim.fmi.port import Port
 from cosim.master.values import convert_start
@@ -76,6 +78,14 @@ def make_ports(units: dict[str, Unit], connections: Sequence[Connection],
                                 None if whole else np.array(dst_idx, dtype=np.intp)))
         all_gathers[u.name] = (gathers, list(in_ports[u.name].values()))
     return out_ports, in_ports, all_gathers
+
+
+def non_finite_outputs(u: Unit, port: Port) -> CosimError:
+    """The error for a Real output port of ``u`` whose values are not all finite."""
+    bad = [f"{nm} = {x}" for nm, x in zip(port.names, port.values.tolist(), strict=True)
+           if not math.isfinite(x)]
+    return CosimError(f"unit '{u.name}': fmi2GetReal at t = {u.time:.9g} s returned "
+                      f"non-finite output(s): {', '.join(bad[:6])}")
 
 
 def free_inputs(system: SystemConfig, units: dict[str, Unit],

@@ -1,9 +1,12 @@
 """Coupling schemes: how one communication step t_n -> t_{n+1} = t0 + (n+1) h is taken.
 
 The master (:class:`cosim.master.core.Master`) owns the stepping loop, the grid, the events, the
-recording and the status handling; a scheme only implements :meth:`Scheme.advance` (and,
-optionally, :meth:`Scheme.exchange`), the way ``scipy.integrate.OdeSolver`` methods implement
-``_step_impl``. Schemes are registered by name in :data:`SCHEMES` with :func:`register_scheme`.
+recording and the status handling; a scheme only says what one step does, as a list of
+actions (:meth:`Scheme.advance_actions`: ``("step" | "get" | "set", unit)``, and optionally
+:meth:`Scheme.exchange_actions`), the way ``scipy.integrate.OdeSolver`` methods implement
+``_step_impl``. The master runs the actions from C (:mod:`cosim.master.engine`) or, where that
+cannot run, through :meth:`Scheme.advance` and :meth:`Scheme.exchange` in Python; the calls are
+the same. Schemes are registered by name in :data:`SCHEMES` with :func:`register_scheme`.
 
 ``jacobi`` (default)
     All units step in parallel from the same data: at t_n every input is set from the outputs
@@ -46,6 +49,8 @@ class Master(Protocol):
 
     def propagate(self) -> None: ...
 
+    def propagate_actions(self) -> list[tuple[str, Any]] | None: ...
+
 
 class Scheme:
     """Base class: one communication step of a coupling scheme."""
@@ -62,9 +67,31 @@ class Scheme:
             raise ConfigError(f"scheme {self.name}: order {order} leaves out unit(s) "
                               f"{', '.join(missing)}")
 
+    def advance_actions(self) -> list[tuple[str, Any]]:
+        """One step from t_n as actions in order: ``("step", u)`` fmi2DoStep of ``u``,
+        ``("get", u)`` read its outputs, ``("set", u)`` set its connected inputs."""
+        raise NotImplementedError
+
+    def exchange_actions(self) -> list[tuple[str, Any]] | None:
+        """:meth:`exchange` as actions (None: only Python can do it, e.g. loop sweeps)."""
+        return self.master.propagate_actions()
+
     def advance(self, t: float, h: float) -> None:
         """Step every unit from ``t`` (= t_n) by ``h``; outputs at t_{n+1} are read after."""
-        raise NotImplementedError
+        m = self.master
+        for verb, u in self._actions():
+            if verb == "step":
+                u.do_step(t, h)
+            elif verb == "get":
+                m.get_outputs(u)
+            else:
+                m.set_inputs(u)
+
+    def _actions(self) -> list[tuple[str, Any]]:
+        actions = getattr(self, "_cached", None)
+        if actions is None:
+            actions = self._cached = self.advance_actions()
+        return actions
 
     def exchange(self) -> None:
         """Make the inputs consistent with the outputs at the current communication point."""
@@ -76,27 +103,22 @@ class Jacobi(Scheme):
     description = ("parallel: all units step from the values at t_n; a unit without "
                    "feedthrough sees its inputs one step late")
 
-    def advance(self, t: float, h: float) -> None:
-        m = self.master
-        for u in self.units:
-            u.do_step(t, h)
-        for u in self.units:
-            m.get_outputs(u)
+    def advance_actions(self) -> list[tuple[str, Any]]:
+        return [("step", u) for u in self.units] + [("get", u) for u in self.units]
 
 
 class GaussSeidel(Scheme):
     name = "gauss-seidel"
     description = "sequential in 'order': each unit steps with the newest outputs of the others"
 
-    def advance(self, t: float, h: float) -> None:
-        m = self.master
-        for u in self.units:
-            m.set_inputs(u)
-            u.do_step(t, h)
-            m.get_outputs(u)
+    def advance_actions(self) -> list[tuple[str, Any]]:
+        return [a for u in self.units for a in (("set", u), ("step", u), ("get", u))]
+
+    def exchange_actions(self) -> list[tuple[str, Any]] | None:
+        # inputs are set just before each unit's step; only feedthrough outputs need it now
+        return self.master.propagate_actions() if self.master.has_feedthrough else []
 
     def exchange(self) -> None:
-        # inputs are set just before each unit's step; only feedthrough outputs need it now
         if self.master.has_feedthrough:
             self.master.propagate()
 

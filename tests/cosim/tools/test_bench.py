@@ -55,13 +55,22 @@ def test_each_variant_reports_every_run_and_its_breakdown(report):
     assert sum(full.values()) == pytest.approx(per_step, rel=0.35)
 
 
-def test_the_full_stack_runs_the_fmus_compiled_controller(report):
+def test_core_and_full_stack_run_the_fmus_controller_modules(report):
     results = {r["variant"]: r for r in report["results"]}
     expected = "interpreted" if cannot_compile() else "compiled"
-    assert results["full"]["controller"].startswith(expected)
-    assert ".extracted" in results["full"]["controller"]  # the FMU's own module
-    assert results["core"]["controller"].startswith("interpreted")  # the repository's source
+    for variant in ("full", "core"):  # the same modules: the overhead compares like with like
+        assert results[variant]["controller"].startswith(expected)
+        assert ".extracted" in results[variant]["controller"]  # the FMU's own module
     assert "exudyn" in report["machine"] and "numpy" in report["machine"]
+
+
+def test_fmi_costs_and_overhead_are_reported(report):
+    c = report["fmi_costs"]["trot"]
+    assert 0.0 < c["get/set us"] < 50.0
+    assert c["overhead us"] == pytest.approx(c["full us"] - c["core us"])
+    assert c["overhead share"] == pytest.approx(c["overhead us"] / c["core us"])
+    assert c["full us"] == pytest.approx(1e3 / next(
+        r["rtf_median"] for r in report["results"] if r["variant"] == "full"))
 
 
 def test_trot_guard_numbers(report):

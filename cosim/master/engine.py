@@ -1,0 +1,254 @@
+"""The exchange engine: a communication step's FMI calls made from C, in one call.
+
+Per step the master makes, for the trot, two fmi2DoStep calls, about seven fmi2Get/fmi2Set
+calls, two finiteness checks and the copies of connected outputs into input buffers. Made from
+Python, each costs a ctypes crossing and a few Python calls (together ~15 us per step on a
+2-core VM, more than all our get/set work). The engine makes the same calls, in the same
+order, on the same buffers, from a small C loop (``engine.c``, compiled once per source with
+the machine's C compiler into ``build/engine/``):
+
+* the coupling scheme says what one step does (:meth:`Scheme.advance_actions`,
+  :meth:`Scheme.exchange_actions`: ``("step" | "get" | "set", unit)``); the engine turns that
+  into a program of operations once, at initialization;
+* the program stops at the first call that does not return fmi2OK (or at a non-finite Real
+  output); Python then handles that status exactly as the master's own per-call path does
+  (a Warning is logged and counted, a termination request noted, anything else raises the
+  same :class:`~cosim.errors.FmuCallError`) and resumes after it;
+* the wall time of each call is accumulated per unit and added to the units' call statistics
+  at the end of a run (:meth:`Engine.flush_stats`).
+
+Results are bit-identical with and without it (``tests/cosim/master/test_engine.py``). It is
+off for String connections, algebraic loops (their sweeps iterate in Python), FMU functions
+the binding could only reach through FMPy's wrappers, without a C compiler, and with
+``QUADCOSIM_ENGINE=0``.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import logging
+import os
+import subprocess
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from cosim.export.binary import BinaryError, c_compiler
+from cosim.fmi.fmu_log import FmuLog
+from cosim.master.exchange import non_finite_outputs
+from cosim.paths import ROOT
+
+if TYPE_CHECKING:
+    from cosim.fmi.port import Port
+    from cosim.fmi.unit import Unit
+
+log = logging.getLogger(__name__)
+
+#: environment variable: "0" runs every step through the master's Python path
+ENGINE_ENV = "QUADCOSIM_ENGINE"
+SOURCE = Path(__file__).with_name("engine.c")
+BUILD_DIR = ROOT / "build" / "engine"
+
+OP_STEP, OP_CALL, OP_FINITE, OP_GATHER = range(4)
+#: clock slots per unit: fmi2DoStep, fmi2Get*, fmi2Set*
+CLOCKS = ("do_step", "get", "set")
+
+
+class Op(ctypes.Structure):
+    """One operation (``engine.c``'s ``Op``)."""
+
+    _fields_ = [("kind", ctypes.c_long), ("clock", ctypes.c_long), ("fn", ctypes.c_void_p),
+                ("comp", ctypes.c_void_p), ("vr", ctypes.c_void_p), ("n", ctypes.c_size_t),
+                ("buf", ctypes.c_void_p), ("src", ctypes.c_void_p),
+                ("src_idx", ctypes.c_void_p), ("dst_idx", ctypes.c_void_p),
+                ("elem", ctypes.c_long)]
+
+
+_library: ctypes.CDLL | None = None
+_unavailable: str | None = None
+
+
+def library() -> ctypes.CDLL | None:
+    """The compiled engine (built on first use), or None (the reason is logged once)."""
+    global _library, _unavailable
+    if _library is not None or _unavailable is not None:
+        return _library
+    source = SOURCE.read_bytes()
+    lib = BUILD_DIR / f"libqcengine-{hashlib.sha256(source).hexdigest()[:16]}.so"
+    try:
+        if not lib.is_file():
+            BUILD_DIR.mkdir(parents=True, exist_ok=True)
+            part = lib.with_name(f"{lib.name}.{os.getpid()}.part")
+            proc = subprocess.run([c_compiler(), "-O2", "-fPIC", "-shared",
+                                   "-fvisibility=hidden", "-o", str(part), str(SOURCE)],
+                                  capture_output=True, text=True)
+            if proc.returncode != 0:
+                raise BinaryError(proc.stderr.strip()[-2000:])
+            part.replace(lib)
+        # keeps the GIL, as the master's own FMI calls do; called with ready ctypes arguments
+        # and Python ints (C int), so no argument types are set
+        dll = ctypes.PyDLL(str(lib))
+        dll.qc_run.restype = ctypes.c_int
+        _library = dll
+    except (BinaryError, OSError) as exc:
+        _unavailable = str(exc)
+        log.info("exchange engine unavailable, stepping from Python: %s", exc)
+    return _library
+
+
+def _address(fn: Any) -> int | None:
+    """The C address of a ctypes function (None for a Python wrapper)."""
+    if not isinstance(fn, ctypes._CFuncPtr):
+        return None
+    return ctypes.cast(fn, ctypes.c_void_p).value
+
+
+class Program:
+    """The operations of one list of actions, and what each means to Python.
+
+    ``meta[k]`` is ``(kind, unit, port, stepped)``: ``stepped`` tells whether the unit's
+    fmi2DoStep comes earlier in the program (its time is then t + h)."""
+
+    def __init__(self, ops: list[Op], meta: list[tuple], keep: list) -> None:
+        self.ops = (Op * max(1, len(ops)))(*ops)
+        self.n = len(ops)
+        self.meta = meta
+        self._keep = keep  # buffers and index arrays the operations point into
+
+
+class Engine:
+    """Runs a master's step and exchange through :func:`library`.
+
+    Build it with :meth:`for_master` (None when the engine cannot run that master)."""
+
+    def __init__(self, master: Any, lib: ctypes.CDLL, advance: Program, exchange: Program,
+                 units: list[Unit]) -> None:
+        self.master, self._run = master, lib.qc_run
+        self._advance, self._exchange = advance, exchange
+        self.units = units
+        self.times = (ctypes.c_double * (len(CLOCKS) * len(units)))()
+        self._status = ctypes.c_int(0)
+        self._status_ref = ctypes.byref(self._status)
+        self._th = (ctypes.c_double * 2)()
+        self._logs = [u.fmu_log for u in units]
+        self._marks: list[tuple[int, int]] = []
+        self._seen = -1
+
+    # ------------------------------------------------------------------ building
+    @classmethod
+    def for_master(cls, master: Any) -> Engine | None:
+        """The engine for ``master`` (ports made, scheme set), or None: why is logged."""
+        if os.environ.get(ENGINE_ENV, "1").strip() == "0":
+            return None
+        advance = master.scheme.advance_actions()
+        exchange = master.scheme.exchange_actions()
+        if exchange is None:
+            log.debug("exchange engine off: algebraic loops are swept in Python")
+            return None
+        lib = library()
+        if lib is None:
+            return None
+        units = list(master.units.values())
+        slot = {u.name: i for i, u in enumerate(units)}
+        try:
+            programs = [cls._compile(master, actions, slot) for actions in (advance, exchange)]
+        except ValueError as exc:
+            log.debug("exchange engine off: %s", exc)
+            return None
+        return cls(master, lib, *programs, units)
+
+    @staticmethod
+    def _compile(master: Any, actions: list[tuple[str, Unit]], slot: dict[str, int]) -> Program:
+        ops: list[Op] = []
+        meta: list[tuple] = []
+        keep: list = []
+        stepped: set[str] = set()
+
+        def call(u: Unit, port: Port, clock: int) -> None:
+            fn = _address(port._fn)
+            if fn is None or port.is_string:
+                raise ValueError(f"unit {u.name!r}: {port.fname} cannot be called from C")
+            ops.append(Op(OP_CALL, len(CLOCKS) * slot[u.name] + clock, fn, u.component,
+                          ctypes.addressof(port.vr), port.n, ctypes.addressof(port.buf)))
+            meta.append(("call", u, port, u.name in stepped))
+
+        for verb, u in actions:
+            if verb == "step":
+                fn = _address(u._do_step)
+                if fn is None:
+                    raise ValueError(f"unit {u.name!r}: fmi2DoStep cannot be called from C")
+                ops.append(Op(OP_STEP, len(CLOCKS) * slot[u.name], fn, u.component))
+                meta.append(("step", u, None, False))
+                stepped.add(u.name)
+            elif verb == "get":
+                for kind, port in master.out_ports[u.name].items():
+                    call(u, port, 1)
+                    if kind == "Real":
+                        ops.append(Op(OP_FINITE, -1, None, None, None, port.n,
+                                      ctypes.addressof(port.buf)))
+                        meta.append(("finite", u, port, u.name in stepped))
+            elif verb == "set":
+                gathers, ports = master._gathers[u.name]
+                for src, src_idx, dst, dst_idx in gathers:
+                    if src.dtype != dst.dtype or src.dtype.itemsize not in (4, 8):
+                        raise ValueError(f"unit {u.name!r}: a connection of {src.dtype}")
+                    idx = np.ascontiguousarray(src_idx, dtype=np.intp)
+                    didx = None if dst_idx is None else np.ascontiguousarray(dst_idx,
+                                                                             dtype=np.intp)
+                    keep += [idx, didx]
+                    ops.append(Op(OP_GATHER, -1, None, None, None, len(idx), dst.ctypes.data,
+                                  src.ctypes.data, idx.ctypes.data,
+                                  None if didx is None else didx.ctypes.data,
+                                  src.dtype.itemsize))
+                    meta.append(("gather", u, None, u.name in stepped))
+                for port in ports:
+                    call(u, port, 2)
+            else:
+                raise ValueError(f"unknown action {verb!r}")
+        return Program(ops, meta, keep)
+
+    # ------------------------------------------------------------------ running
+    def advance(self, t: float, h: float) -> None:
+        """The scheme's step from ``t`` by ``h`` (outputs at t + h read)."""
+        self._execute(self._advance, t, h)
+
+    def exchange(self) -> None:
+        """The scheme's exchange at the current communication point."""
+        self._execute(self._exchange, 0.0, 0.0)
+
+    def _execute(self, program: Program, t: float, h: float) -> None:
+        th = self._th
+        th[0], th[1] = t, h
+        if FmuLog.total != self._seen:  # the marks of check_status: counts before the calls
+            self._marks = [(lg.count, lg.errors) for lg in self._logs]
+            self._seen = FmuLog.total
+        run, ops, n, times, status = self._run, program.ops, program.n, self.times, \
+            self._status_ref
+        k = run(ops, 0, n, th, times, status)
+        while k >= 0:
+            self._handle(program.meta[k], self._status.value, t, h, self._marks)
+            k = run(ops, k + 1, n, th, times, status)
+
+    def _handle(self, meta: tuple, status: int, t: float, h: float,
+                marks: list[tuple[int, int]]) -> None:
+        """What the master's Python path does with ``status`` (raises or returns)."""
+        kind, u, port, stepped = meta
+        mark, errors = marks[self.units.index(u)]
+        if kind == "step":
+            u.step_status(t, h, status, mark, errors)
+            return
+        if stepped and not u.terminated:
+            u.time = t + h
+        if kind == "finite":
+            raise non_finite_outputs(u, port)
+        u.check_status(port.fname, status, mark)
+
+    def flush_stats(self) -> None:
+        """Add the accumulated call times to the units' statistics and start again."""
+        for i, u in enumerate(self.units):
+            for j, name in enumerate(CLOCKS):
+                k = len(CLOCKS) * i + j
+                setattr(u.stats, name, getattr(u.stats, name) + self.times[k])
+                self.times[k] = 0.0
