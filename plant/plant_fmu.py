@@ -13,6 +13,10 @@ publishes its outputs.
   cannot return Error).
 * ``fmi2GetFMUstate``/``fmi2SetFMUstate`` save and restore the core's whole state and every
   variable, so a rollback continues bit for bit.
+* The first instance of a plant class in a process steps a throwaway core once in
+  ``fmi2ExitInitializationMode``: numba compiles the kernels (or loads them from its cache)
+  at their first call, which would otherwise land in the first ``fmi2DoStep`` and in the
+  stepping loop's time (the first run after a build: several seconds).
 """
 
 from __future__ import annotations
@@ -21,8 +25,10 @@ from fmu_shell import BlockSlave
 
 #: no output depends directly on an input (state-space plant without feedthrough)
 OUTPUT_DEPENDENCIES: dict[str, list[str]] = {}
-#: fmi2GetFMUstate/fmi2SetFMUstate are supported (in memory, not serialized)
+#: fmi2GetFMUstate/fmi2SetFMUstate are supported (in memory, and serialized)
 CAN_GET_AND_SET_STATE = True
+#: plant classes whose kernels this process has compiled (see the module docstring)
+_COMPILED: set[type] = set()
 
 
 class PlantSlave(BlockSlave):
@@ -74,9 +80,25 @@ class PlantSlave(BlockSlave):
     def exit_initialization_mode(self) -> None:
         try:
             self._build_core()  # again: parameters may have been set in initialization mode
-        except Exception as exc:  # logged through the FMI logger, then Fatal (pythonfmu)
+        except Exception as exc:  # logged through the FMI logger: fmi2Error
             self.fail(f"initialization failed: {exc}")
             raise
+        self._compile_kernels()
+
+    def _compile_kernels(self) -> None:
+        """Step a throwaway core by one inner step (first instance of the class only)."""
+        if type(self) in _COMPILED:
+            return
+        _COMPILED.add(type(self))
+        kicks = getattr(self, "_kicks_applied", None)
+        try:
+            spare = self.make_core(self.resolve_parameters())
+            spare.step(spare.inner_step)
+        except Exception:  # the real core reports its own problems when it steps
+            pass
+        finally:
+            if kicks is not None:
+                self._kicks_applied = kicks
 
     def do_step(self, current_time: float, step_size: float) -> bool:
         core = self._core

@@ -52,7 +52,7 @@ from cosim.master.exchange import (
     non_finite_outputs,
     record_layout,
 )
-from cosim.master.graph import dependencies, settle
+from cosim.master.graph import dependencies, propagation_actions, settle
 from cosim.master.interrupts import install_stop_handler
 from cosim.master.schemes import make_scheme
 from cosim.master.snapshot import (
@@ -329,14 +329,7 @@ class Master:
 
     def propagate_actions(self) -> list[tuple[str, Unit]] | None:
         """:meth:`propagate` as actions for the exchange engine; None with algebraic loops."""
-        actions: list[tuple[str, Unit]] = []
-        for block in self._blocks:
-            if len(block) != 1 or block[0].name in self._loop_units:
-                return None
-            actions.append(("set", block[0]))
-            if self._feedthrough[block[0].name]:
-                actions.append(("get", block[0]))
-        return actions
+        return propagation_actions(self._blocks, self._loop_units, self._feedthrough)
 
     def _apply_events(self, t: float) -> bool:
         """Apply the input events due at communication point ``t``; whether any was."""

@@ -168,3 +168,18 @@ def settle(units: list[Unit], ports: list[Port], set_inputs: Callable[[Unit], No
                      f"settle after {MAX_FIXED_POINT_ITERATIONS} Gauss-Seidel sweeps (an "
                      f"algebraic loop without a fixed point this iteration reaches); still "
                      f"changing: {compact(changing[:10])}")
+
+
+def propagation_actions(blocks: list[list[Unit]], loop_units: set[str],
+                        feedthrough: dict[str, bool]) -> list[tuple[str, Unit]] | None:
+    """The propagation in dependency order as ``("set", u)`` / ``("get", u)`` actions (a
+    feedthrough unit's outputs are read again after its inputs are set); None if there is an
+    algebraic loop (its sweeps iterate, which only the Python path does)."""
+    actions: list[tuple[str, Unit]] = []
+    for block in blocks:
+        if len(block) != 1 or block[0].name in loop_units:
+            return None
+        actions.append(("set", block[0]))
+        if feedthrough[block[0].name]:
+            actions.append(("get", block[0]))
+    return actions
