@@ -446,3 +446,25 @@ def test_plant_and_controller_states_serialize_and_continue_bit_identically(trot
     finally:
         for _, s in units:
             s.free()
+
+
+def test_block_values_are_copied_without_calling_python(slave, status_py):
+    """get/set of block variables is a copy in C; only other variables reach the unit."""
+    import gc
+
+    s = slave(name="direct")
+    _step(s)
+    unit = next(o for o in gc.get_objects()
+                if type(o).__name__ == "QcStatusPy" and getattr(o, "instance_name", "") == "direct")
+    calls = []
+    for name in ("get_real", "set_real", "get_integer", "set_integer"):
+        method = getattr(unit, name)
+        setattr(unit, name, lambda *a, _m=method, _n=name: calls.append(_n) or _m(*a))
+    y, u, mode, gain = (vr(status_py, n) for n in ("y", "u", "mode", "gain"))
+    s.fmu.setReal([u], [2.0])
+    s.fmu.setInteger([mode], [0])
+    s.fmu.doStep(0.0, 0.01)
+    assert s.fmu.getReal([y]) == [pytest.approx(0.02)]
+    assert calls == []
+    assert s.fmu.getReal([gain]) == [1.0]  # a plain pythonfmu variable: its getter is called
+    assert calls == ["get_real"]
