@@ -24,7 +24,7 @@ from cosim.config.scenario import load_scenario
 from cosim.config.system import DEFAULT_SYSTEM, OUTPUT_FORMATS, SystemConfig
 from cosim.export.builder import build_all
 from cosim.fmi.contract_check import CONTRACTS, check_contract, compact
-from cosim.fmi.fmu_file import feedthrough_outputs, load_description
+from cosim.fmi.fmu_file import feedthrough_outputs, fmu_platforms, load_description
 from cosim.interop.libcosim import run_libcosim, write_results
 from cosim.interop.ssp import export_ssp
 from cosim.master.core import DEFAULT_STOP_TIME
@@ -303,7 +303,12 @@ def cmd_info(args: argparse.Namespace) -> int:
         print(f"  default experiment: start {de.startTime}, stop {de.stopTime}, "
               f"step {de.stepSize}")
     print(f"  variable step size: {bool(cs.canHandleVariableCommunicationStepSize)}, "
-          f"get/set state: {bool(cs.canGetAndSetFMUstate)}")
+          f"get/set state: {bool(cs.canGetAndSetFMUstate)}, "
+          f"serialize state: {bool(cs.canSerializeFMUstate)}")
+    platforms, python = fmu_platforms(args.fmu)
+    print(f"  binaries: {', '.join(platforms) or 'none'}")
+    if python:
+        print(f"  Python it starts in a host without one: {python}")
     by_causality: dict[str, list] = {}
     for v in md.modelVariables:
         by_causality.setdefault(v.causality, []).append(v)

@@ -193,6 +193,9 @@ def fix_model_description(xml_bytes: bytes, output_dependencies: dict[str, list[
         Whether the unit supports FMU state get/set (then serialization too).
     """
     root = ET.fromstring(xml_bytes)
+    tool = root.get("generationTool", "")
+    root.set("generationTool", f"quadcosim (FMU binary fmu_shell/binary; model description "
+                               f"by {tool or 'pythonfmu'})")
     cs = root.find("CoSimulation")
     if cs is not None:
         flag = "true" if fmu_state else "false"

@@ -11,6 +11,7 @@ from __future__ import annotations
 import logging
 import shutil
 import tempfile
+import zipfile
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -115,3 +116,18 @@ def extract_cached(path: Path, sha256: str | None = None, cache_root: Path | Non
             shutil.rmtree(tmp, ignore_errors=True)
     log.debug("extracted %s to %s", path, target)
     return target
+
+
+def fmu_platforms(path: Path) -> tuple[list[str], str]:
+    """The platform folders under ``binaries/`` of an FMU file, and the Python our binary
+    records in ``resources/python.cfg`` (``"3.11 (/path/bin/python)"``; ``""`` if none)."""
+    with zipfile.ZipFile(path) as z:
+        names = z.namelist()
+        cfg = z.read("resources/python.cfg").decode() if "resources/python.cfg" in names else ""
+    platforms = sorted({n.split("/")[1] for n in names
+                        if n.startswith("binaries/") and n.count("/") >= 2 and n.split("/")[2]})
+    entries = dict(line.split("=", 1) for line in cfg.splitlines()
+                   if "=" in line and not line.startswith("#"))
+    python = f"{entries['version']} ({entries.get('executable', '?')})" \
+        if "version" in entries else ""
+    return platforms, python
