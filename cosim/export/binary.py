@@ -2,7 +2,8 @@
 
 Every FMU we build carries, in ``binaries/linux64/``:
 
-* ``MODEL.so``: the FMI 2.0 co-simulation API (``fmi2.c``), plain C without Python symbols;
+* ``MODEL.so``: the FMI 2.0 co-simulation API (``fmi2.c``, with ``python_start.c`` that
+  finds or starts Python), plain C without Python symbols;
   it loads in any host with ``dlopen(path, RTLD_NOW | RTLD_LOCAL)``;
 * ``MODEL_python.so``: the bridge to the unit's Python side (``bridge.c``), compiled against
   this interpreter's ``Python.h`` and linked without libpython: ``MODEL.so`` loads it once a
@@ -92,12 +93,13 @@ def sources_digest_files() -> list[Path]:
     return [*sorted(SOURCES.glob("*.[ch]")), Path(__file__)]
 
 
-def _compile(out: Path, source: Path, flags: list[str], libs: tuple[str, ...] = ()) -> None:
+def _compile(out: Path, sources: list[Path], flags: list[str], libs: tuple[str, ...] = ()) -> None:
     cmd = [c_compiler(), *CFLAGS, "-I", str(FMI_HEADERS), "-I", str(SOURCES), *flags,
-           "-o", str(out), str(source), *libs]
+           "-o", str(out), *map(str, sources), *libs]
     proc = subprocess.run(cmd, capture_output=True, text=True)
     if proc.returncode != 0:
-        raise BinaryError(f"compiling {source.name} failed:\n{proc.stderr.strip()[-3000:]}")
+        names = ", ".join(p.name for p in sources)
+        raise BinaryError(f"compiling {names} failed:\n{proc.stderr.strip()[-3000:]}")
 
 
 def build_binaries(model_identifier: str, guid: str, dest: Path) -> list[Path]:
@@ -111,8 +113,8 @@ def build_binaries(model_identifier: str, guid: str, dest: Path) -> list[Path]:
     fmu_lib = dest / f"{model_identifier}.so"
     bridge = dest / f"{model_identifier}_python.so"
     quoted = guid.replace("\\", "\\\\").replace('"', '\\"')
-    _compile(fmu_lib, SOURCES / "fmi2.c",
+    _compile(fmu_lib, [SOURCES / "fmi2.c", SOURCES / "python_start.c"],
              [f'-DMODEL_IDENTIFIER="{model_identifier}"', f'-DFMU_GUID="{quoted}"'],
              ("-ldl", "-lpthread", "-lm"))
-    _compile(bridge, SOURCES / "bridge.c", ["-I", include])
+    _compile(bridge, [SOURCES / "bridge.c"], ["-I", include])
     return [fmu_lib, bridge]

@@ -468,3 +468,16 @@ def test_block_values_are_copied_without_calling_python(slave, status_py):
     assert calls == []
     assert s.fmu.getReal([gain]) == [1.0]  # a plain pythonfmu variable: its getter is called
     assert calls == ["get_real"]
+
+
+def test_binary_sources_compile_without_warnings():
+    import sysconfig
+
+    from cosim.export.binary import FMI_HEADERS, SOURCES, c_compiler
+
+    flags = ["-fsyntax-only", "-Wall", "-Wextra", "-Werror", "-Wno-unused-parameter",
+             "-I", str(FMI_HEADERS), "-I", str(SOURCES)]
+    subprocess.run([c_compiler(), *flags, '-DMODEL_IDENTIFIER="X"', '-DFMU_GUID="{g}"',
+                    str(SOURCES / "fmi2.c"), str(SOURCES / "python_start.c")], check=True)
+    subprocess.run([c_compiler(), *flags, "-I", sysconfig.get_paths()["include"],
+                    str(SOURCES / "bridge.c")], check=True)

@@ -1,0 +1,33 @@
+/* Starting or finding Python for our FMU binary, shared by the FMI 2.0 and 3.0 entry points.
+ *
+ * A process that runs a Python interpreter (FMPy, libcosimpy, our master) is used as it is, if
+ * its version is the one the FMU was built with (resources/python.cfg), else refused; a process
+ * without Python gets the interpreter the FMU was built with: its libpython is loaded globally
+ * and started with the recorded home and site directories (isolated: no PYTHON* environment
+ * variables are read, the host's signal handlers stay). Then the bridge library
+ * (MODEL_python.so, bridge.h) is loaded and `api` points at its functions.
+ */
+#ifndef QC_PYTHON_START_H
+#define QC_PYTHON_START_H
+
+#include <stddef.h>
+
+#include "bridge.h"
+
+typedef struct {
+    char version[32], libpython[1024], home[1024], executable[1024], site[4096];
+} PythonCfg;
+
+/* the bridge's functions once python_ready succeeded (NULL before) */
+extern const QcbApi *api;
+
+/* the FMU's resources folder: from a file URI (FMI 2.0), or NULL: beside binaries/linux64 */
+int resources_dir(const char *uri, char *out, size_t n);
+/* resources/python.cfg: 0, or -1 with err filled */
+int read_cfg(const char *resources, PythonCfg *cfg, char *err, size_t errlen);
+/* Python running in the process and the bridge loaded: 0, or -1 with err filled */
+int python_ready(const PythonCfg *cfg, char *err, size_t errlen);
+/* the unit's module name from resources/slavemodule.txt: 0, or -1 with err filled */
+int read_module(const char *resources, char *module, size_t n, char *err, size_t errlen);
+
+#endif
