@@ -54,6 +54,38 @@ def default_initial(causality: str, variability: str) -> str | None:
     return "exact" if variability == "constant" else "calculated"
 
 
+def array_groups(names: list[str], keys: list[tuple]) -> list[tuple[str, int, int, bool]]:
+    """FMI 3.0 variables of the FMI 2.0 scalars ``names`` (in value-reference order):
+    ``(name, first scalar, count, is array)``. The scalars ``base[1]``, ``base[2]``, ...,
+    ``base[n]`` in a row with equal ``keys`` (type, causality, variability, initial) are the
+    array ``base``; every other scalar is a variable of its own. The builder writes FMI 3.0
+    model descriptions with this rule, and the binary maps FMI 3.0 value references with it.
+    """
+    out: list[tuple[str, int, int, bool]] = []
+    i = 0
+    while i < len(names):
+        base, index = _element(names[i])
+        if base is None or index != 1:
+            out.append((names[i], i, 1, False))
+            i += 1
+            continue
+        j = i + 1
+        while j < len(names) and keys[j] == keys[i] and _element(names[j]) == (base, j - i + 1):
+            j += 1
+        out.append((base, i, j - i, True))
+        i = j
+    return out
+
+
+def _element(name: str) -> tuple[str | None, int]:
+    """``("base", k)`` for ``"base[k]"`` (k a positive integer), else ``(None, 0)``."""
+    if name.endswith("]") and "[" in name:
+        base, _, rest = name[:-1].rpartition("[")
+        if base and rest.isdigit() and not rest.startswith("0"):
+            return base, int(rest)
+    return None, 0
+
+
 def _name(enum_or_none) -> str | None:
     return None if enum_or_none is None else enum_or_none.name
 
@@ -90,9 +122,11 @@ class SlaveHost:
     # -------------------------------------------------------------------- value tables
     def tables(self) -> tuple:
         """``(types, causalities, variabilities, initials, elements, addresses, names,
-        categories)``: bytes of one code per value reference (``addresses``: 8 bytes each,
-        0 where the binary must call :meth:`get`/:meth:`set`), names and log categories
-        joined by NUL bytes. Value references must be 0..n-1 (pythonfmu numbers them so)."""
+        categories, groups)``: bytes of one code per value reference (``addresses``: 8 bytes
+        each, 0 where the binary must call :meth:`get`/:meth:`set`), names and log categories
+        joined by NUL bytes, and the FMI 3.0 variables (:func:`array_groups`) as pairs of
+        uint32 (first scalar, count). Value references must be 0..n-1 (pythonfmu numbers them
+        so)."""
         variables = self.slave.vars
         n = len(variables)
         if sorted(variables) != list(range(n)):
@@ -125,8 +159,13 @@ class SlaveHost:
                         8, sys.byteorder)
             names.append(v.name)
         categories = "\0".join(getattr(self.slave, "log_categories", {}))
+        keys = list(zip(types, caus, var, init, strict=True))
+        groups = bytearray()
+        for _, first, count, _ in array_groups(names, keys):
+            groups += first.to_bytes(4, sys.byteorder) + count.to_bytes(4, sys.byteorder)
         return (bytes(types), bytes(caus), bytes(var), bytes(init), bytes(elem),
-                bytes(addresses), "\0".join(names).encode(), categories.encode())
+                bytes(addresses), "\0".join(names).encode(), categories.encode(),
+                bytes(groups))
 
     def _direct_access(self) -> dict[str, tuple[bool, bool]]:
         """Per type: whether the binary may read (get) and write (set) the arrays of the

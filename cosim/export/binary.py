@@ -2,8 +2,9 @@
 
 Every FMU we build carries, in ``binaries/linux64/``:
 
-* ``MODEL.so``: the FMI 2.0 co-simulation API (``fmi2.c``, with ``python_start.c`` that
-  finds or starts Python), plain C without Python symbols;
+* ``MODEL.so``: the FMI 2.0 co-simulation API (``fmi2.c``, with ``instance.c``, the state
+  machine and value copies, and ``python_start.c``, which finds or starts Python), plain C
+  without Python symbols;
   it loads in any host with ``dlopen(path, RTLD_NOW | RTLD_LOCAL)``;
 * ``MODEL_python.so``: the bridge to the unit's Python side (``bridge.c``), compiled against
   this interpreter's ``Python.h`` and linked without libpython: ``MODEL.so`` loads it once a
@@ -38,6 +39,8 @@ SOURCES = ROOT / "fmu_shell" / "binary"
 FMI_HEADERS = Path(fmpy.__file__).parent / "c-code"
 #: the platform folder of the binaries we build
 PLATFORM = "linux64"
+#: compiled into every FMI entry-point library (the instance core, finding Python)
+COMMON = (SOURCES / "instance.c", SOURCES / "python_start.c")
 CFLAGS = ("-O2", "-fPIC", "-shared", "-fvisibility=hidden", "-Wall", "-Wextra",
           "-Wno-unused-parameter")
 
@@ -113,7 +116,7 @@ def build_binaries(model_identifier: str, guid: str, dest: Path) -> list[Path]:
     fmu_lib = dest / f"{model_identifier}.so"
     bridge = dest / f"{model_identifier}_python.so"
     quoted = guid.replace("\\", "\\\\").replace('"', '\\"')
-    _compile(fmu_lib, [SOURCES / "fmi2.c", SOURCES / "python_start.c"],
+    _compile(fmu_lib, [SOURCES / "fmi2.c", *COMMON],
              [f'-DMODEL_IDENTIFIER="{model_identifier}"', f'-DFMU_GUID="{quoted}"'],
              ("-ldl", "-lpthread", "-lm"))
     _compile(bridge, [SOURCES / "bridge.c"], ["-I", include])

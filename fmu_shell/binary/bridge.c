@@ -159,11 +159,11 @@ static char *split_copy(const char *blob, Py_ssize_t len, char ***items, size_t 
 static int read_tables(PyObject *host, QcbTables *t) {
     PyObject *r = PyObject_CallMethod(host, "tables", NULL);
     if (!r) return -1;
-    const char *p[8];
-    Py_ssize_t len[8];
-    if (!PyArg_ParseTuple(r, "y#y#y#y#y#y#y#y#", &p[0], &len[0], &p[1], &len[1], &p[2], &len[2],
-                          &p[3], &len[3], &p[4], &len[4], &p[5], &len[5], &p[6], &len[6], &p[7],
-                          &len[7])) {
+    const char *p[9];
+    Py_ssize_t len[9];
+    if (!PyArg_ParseTuple(r, "y#y#y#y#y#y#y#y#y#", &p[0], &len[0], &p[1], &len[1], &p[2],
+                          &len[2], &p[3], &len[3], &p[4], &len[4], &p[5], &len[5], &p[6],
+                          &len[6], &p[7], &len[7], &p[8], &len[8])) {
         Py_DECREF(r);
         return -1;
     }
@@ -178,6 +178,9 @@ static int read_tables(PyObject *host, QcbTables *t) {
     size_t nnames;
     split_copy(p[6], len[6], &t->name, &nnames);
     split_copy(p[7], len[7], &t->category, &t->ncategory);
+    t->ngroup = (size_t)len[8] / (2 * sizeof(uint32_t));
+    t->group = malloc(len[8] ? (size_t)len[8] : 1);
+    memcpy(t->group, p[8], (size_t)len[8]);
     t->n = n;
     Py_DECREF(r);
     if (nnames != n) {

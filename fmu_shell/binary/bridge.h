@@ -15,7 +15,7 @@
 #include <stddef.h>
 #include <stdint.h>
 
-#define QCB_ABI 1
+#define QCB_ABI 2
 
 /* variable types, element types of direct addresses (fmu_shell/host.py) */
 enum { QCB_REAL = 0, QCB_INTEGER = 1, QCB_BOOLEAN = 2, QCB_STRING = 3 };
@@ -34,6 +34,10 @@ typedef struct {
     char **name;            /* n NUL-terminated names in one block: free(name[0]), free(name) */
     char **category;        /* ncategory names, same layout */
     size_t ncategory;
+    /* FMI 3.0 variables: variable j is the scalars group[2j] .. group[2j] + group[2j+1] - 1
+     * (an array `name` of the scalars name[1]..name[n], or one scalar) */
+    uint32_t *group;
+    size_t ngroup;
 } QcbTables;
 
 /* where Python is and what the FMU needs of it (resources/python.cfg) */

@@ -242,11 +242,11 @@ ILLEGAL = [
     ("enter-without-setup", lambda s: None, lambda f, v: f.enterInitializationMode(),
      "fmi2EnterInitializationMode", "instantiated", "fmi2SetupExperiment must be called"),
     ("set-input-instantiated", _setup, lambda f, v: f.setReal([v["u"]], [2.0]), "fmi2SetReal",
-     "instantiated", "u (vr"),
+     "instantiated", "u (causality input)"),
     ("get-input-init-mode", _init, lambda f, v: f.getReal([v["u"]]), "fmi2GetReal",
      "initializationMode", "only variables with causality = output may be read"),
     ("set-output-step-mode", _step, lambda f, v: f.setReal([v["y"]], [1.0]), "fmi2SetReal",
-     "stepComplete", "y (vr"),
+     "stepComplete", "y (causality output)"),
     ("integer-get-of-real", _step, lambda f, v: f.getInteger([v["y"]]), "fmi2GetInteger",
      "stepComplete", "is of type Real, not Integer"),
     ("unknown-vr", _step, lambda f, v: f.getReal([999]), "fmi2GetReal", "stepComplete",
@@ -473,11 +473,11 @@ def test_block_values_are_copied_without_calling_python(slave, status_py):
 def test_binary_sources_compile_without_warnings():
     import sysconfig
 
-    from cosim.export.binary import FMI_HEADERS, SOURCES, c_compiler
+    from cosim.export.binary import COMMON, FMI_HEADERS, SOURCES, c_compiler
 
     flags = ["-fsyntax-only", "-Wall", "-Wextra", "-Werror", "-Wno-unused-parameter",
              "-I", str(FMI_HEADERS), "-I", str(SOURCES)]
     subprocess.run([c_compiler(), *flags, '-DMODEL_IDENTIFIER="X"', '-DFMU_GUID="{g}"',
-                    str(SOURCES / "fmi2.c"), str(SOURCES / "python_start.c")], check=True)
+                    str(SOURCES / "fmi2.c"), *map(str, COMMON)], check=True)
     subprocess.run([c_compiler(), *flags, "-I", sysconfig.get_paths()["include"],
                     str(SOURCES / "bridge.c")], check=True)
