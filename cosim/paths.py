@@ -10,6 +10,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 #: FMUs ``quadcosim build`` writes and systems name by file name
 DEFAULT_FMU_DIR = ROOT / "build" / "fmu"
+#: our units as FMI 3.0 FMUs (the same file names)
+DEFAULT_FMU3_DIR = ROOT / "build" / "fmu3"
 #: environment variable that moves the FMU folder
 FMU_DIR_ENV = "QUADCOSIM_FMU_DIR"
 #: default parent of run folders

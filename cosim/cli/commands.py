@@ -30,7 +30,7 @@ from cosim.interop.ssp import export_ssp
 from cosim.master.core import DEFAULT_STOP_TIME
 from cosim.master.inputs import InputTable
 from cosim.master.schemes import SCHEMES
-from cosim.paths import DEFAULT_FMU_DIR, RESULTS_DIR
+from cosim.paths import DEFAULT_FMU3_DIR, DEFAULT_FMU_DIR, RESULTS_DIR
 from cosim.results.run_folder import read_run
 from cosim.run.runner import RunFailedError, RunRequest, default_run_dir, run
 from cosim.studies import returnmap as rm
@@ -57,14 +57,21 @@ def _show_progress(choice: str) -> bool:
 # ------------------------------------------------------------------------------ build
 def _setup_build(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", type=Path, default=DEFAULT_FMU_DIR,
-                   help="folder for the FMUs (default: build/fmu)")
+                   help="folder for the FMI 2.0 FMUs (default: build/fmu)")
+    p.add_argument("--out3", type=Path, default=DEFAULT_FMU3_DIR,
+                   help="folder for the same units as FMI 3.0 FMUs (default: build/fmu3)")
+    p.add_argument("--fmi", choices=("2.0", "3.0", "both"), default="both",
+                   help="which FMI versions to build (default: both)")
     p.add_argument("--force", action="store_true", help="rebuild even if up to date")
 
 
-@command("build", "build all FMUs (plant, controllers) into build/fmu/", _setup_build)
+@command("build", "build all FMUs (plant, controllers) into build/fmu/ (FMI 2.0) and "
+         "build/fmu3/ (FMI 3.0)", _setup_build)
 def cmd_build(args: argparse.Namespace) -> int:
-    for name, path in build_all(args.out, force=args.force).items():
-        print(f"{name:10s} {path}")
+    for version, out in (("2.0", args.out), ("3.0", args.out3)):
+        if args.fmi in (version, "both"):
+            for name, path in build_all(out, force=args.force, fmi_version=version).items():
+                print(f"{name:10s} FMI {version}  {path}")
     return 0
 
 

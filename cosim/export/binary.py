@@ -2,7 +2,8 @@
 
 Every FMU we build carries, in ``binaries/linux64/``:
 
-* ``MODEL.so``: the FMI 2.0 co-simulation API (``fmi2.c``, with ``instance.c``, the state
+* ``MODEL.so``: the FMI 2.0 co-simulation API (``fmi2.c``; ``fmi3.c`` for FMI 3.0 FMUs, see
+  :mod:`cosim.export.fmi3_description`; with ``instance.c``, the state
   machine and value copies, and ``python_start.c``, which finds or starts Python), plain C
   without Python symbols;
   it loads in any host with ``dlopen(path, RTLD_NOW | RTLD_LOCAL)``;
@@ -37,8 +38,9 @@ from cosim.paths import ROOT
 SOURCES = ROOT / "fmu_shell" / "binary"
 #: FMI 2.0 headers (shipped with FMPy)
 FMI_HEADERS = Path(fmpy.__file__).parent / "c-code"
-#: the platform folder of the binaries we build
-PLATFORM = "linux64"
+#: the platform folder of the binaries we build, per FMI version (FMI 3.0 names platform tuples)
+PLATFORMS = {"2.0": "linux64", "3.0": "x86_64-linux"}
+PLATFORM = PLATFORMS["2.0"]
 #: compiled into every FMI entry-point library (the instance core, finding Python)
 COMMON = (SOURCES / "instance.c", SOURCES / "python_start.c")
 CFLAGS = ("-O2", "-fPIC", "-shared", "-fvisibility=hidden", "-Wall", "-Wextra",
@@ -105,8 +107,14 @@ def _compile(out: Path, sources: list[Path], flags: list[str], libs: tuple[str, 
         raise BinaryError(f"compiling {names} failed:\n{proc.stderr.strip()[-3000:]}")
 
 
-def build_binaries(model_identifier: str, guid: str, dest: Path) -> list[Path]:
-    """Compile ``MODEL.so`` and ``MODEL_python.so`` into ``dest``; returns both paths."""
+#: FMI version -> the entry points of that standard
+ENTRY_POINTS = {"2.0": SOURCES / "fmi2.c", "3.0": SOURCES / "fmi3.c"}
+
+
+def build_binaries(model_identifier: str, guid: str, dest: Path,
+                   fmi_version: str = "2.0") -> list[Path]:
+    """Compile ``MODEL.so`` (FMI ``fmi_version``'s API) and ``MODEL_python.so`` into
+    ``dest``; returns both paths."""
     check_platform()
     include = sysconfig.get_paths()["include"]
     if not (Path(include) / "Python.h").is_file():
@@ -116,7 +124,7 @@ def build_binaries(model_identifier: str, guid: str, dest: Path) -> list[Path]:
     fmu_lib = dest / f"{model_identifier}.so"
     bridge = dest / f"{model_identifier}_python.so"
     quoted = guid.replace("\\", "\\\\").replace('"', '\\"')
-    _compile(fmu_lib, [SOURCES / "fmi2.c", *COMMON],
+    _compile(fmu_lib, [ENTRY_POINTS[fmi_version], *COMMON],
              [f'-DMODEL_IDENTIFIER="{model_identifier}"', f'-DFMU_GUID="{quoted}"'],
              ("-ldl", "-lpthread", "-lm"))
     _compile(bridge, [SOURCES / "bridge.c"], ["-I", include])

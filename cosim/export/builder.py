@@ -42,7 +42,8 @@ from xml.etree import ElementTree as ET
 from pythonfmu.builder import FmuBuilder
 
 from cosim.export import binary
-from cosim.paths import DEFAULT_FMU_DIR, ROOT
+from cosim.export.fmi3_description import fmi3_description
+from cosim.paths import DEFAULT_FMU3_DIR, DEFAULT_FMU_DIR, ROOT
 
 log = logging.getLogger(__name__)
 
@@ -76,7 +77,8 @@ class FmuSpec:
 
     @property
     def inputs(self) -> list[Path]:
-        files = [self.script, Path(__file__), *binary.sources_digest_files()]
+        files = [self.script, Path(__file__), *binary.sources_digest_files(),
+                 Path(fmi3_description.__code__.co_filename)]
         for pkg in (SHELL_PACKAGE, *self.packages):
             files += sorted(p for p in pkg.rglob("*") if p.is_file() and _shipped(p))
         return files
@@ -231,21 +233,60 @@ def fix_model_description(xml_bytes: bytes, output_dependencies: dict[str, list[
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
 
 
-def build_fmu(spec: FmuSpec, dest_dir: Path = DEFAULT_FMU_DIR, force: bool = False) -> Path:
-    """Build one FMU into ``dest_dir``; skipped if up to date. Returns the FMU path.
+#: FMI versions we build: version -> folder of the default build
+FMI_VERSIONS = {"2.0": DEFAULT_FMU_DIR, "3.0": DEFAULT_FMU3_DIR}
+#: digest -> a staged FMU (see :func:`_stage`), so the second FMI version reuses the first's
+_STAGED: dict[str, tuple[str, dict[str, bytes], str, str]] = {}
+
+
+def build_fmu(spec: FmuSpec, dest_dir: Path = DEFAULT_FMU_DIR, force: bool = False,
+              fmi_version: str = "2.0") -> Path:
+    """Build one FMU (FMI ``fmi_version``: "2.0" or "3.0") into ``dest_dir``; skipped if up
+    to date. Returns the FMU path.
 
     The stamp ``dest_dir/.SCRIPT.sha256`` holds the digest of all inputs and the FMU file name.
     """
+    if fmi_version not in FMI_VERSIONS:
+        raise BuildError(f"FMI version {fmi_version!r}: expected one of {', '.join(FMI_VERSIONS)}")
     dest_dir = Path(dest_dir)
     dest_dir.mkdir(parents=True, exist_ok=True)
     digest = _digest(spec)
     stamp = dest_dir / f".{spec.script.stem}.sha256"
+    recorded_as = f"{digest}-{fmi_version}"
     if not force and stamp.exists():
         recorded, _, fmu_name = stamp.read_text().strip().partition(" ")
-        if recorded == digest and (dest_dir / fmu_name).exists():
+        if recorded == recorded_as and (dest_dir / fmu_name).exists():
             log.info("%s is up to date", dest_dir / fmu_name)
             return dest_dir / fmu_name
+    if force or digest not in _STAGED:
+        _STAGED[digest] = _stage(spec)
+    fmu_name, staged, identifier, guid = _STAGED[digest]
+    items = dict(staged)
+    if fmi_version == "3.0":
+        items["modelDescription.xml"] = fmi3_description(items["modelDescription.xml"])
+    target = dest_dir / fmu_name
+    with tempfile.TemporaryDirectory(prefix="quadcosim_bin_") as tmp:
+        try:
+            libs = binary.build_binaries(identifier, guid, Path(tmp), fmi_version)
+        except binary.BinaryError as exc:
+            raise BuildError(f"{spec.script.name}: {exc}") from exc
+        for lib in libs:
+            items[f"binaries/{binary.PLATFORMS[fmi_version]}/{lib.name}"] = lib.read_bytes()
+    part = target.with_suffix(".fmu.part")
+    with zipfile.ZipFile(part, "w", compression=zipfile.ZIP_DEFLATED) as zout:
+        for name in sorted(items):
+            zout.writestr(name, items[name])
+    part.replace(target)
+    stamp.write_text(f"{recorded_as} {target.name}\n")
+    log.info("built %s", target)
+    return target
+
+
+def _stage(spec: FmuSpec) -> tuple[str, dict[str, bytes], str, str]:
+    """pythonfmu's FMU of ``spec`` (with compiled modules) without binaries, its FMI 2.0 model
+    description completed: ``(file name, {zip member: bytes}, model identifier, GUID)``."""
     deps = _module_attr(spec.script, "OUTPUT_DEPENDENCIES", {})
+    fmu_state = bool(_module_attr(spec.script, "CAN_GET_AND_SET_STATE", False))
     with tempfile.TemporaryDirectory(prefix="quadcosim_build_") as tmp:
         tmp = Path(tmp)
         project = []
@@ -266,44 +307,27 @@ def build_fmu(spec: FmuSpec, dest_dir: Path = DEFAULT_FMU_DIR, force: bool = Fal
             script.parent.mkdir(parents=True, exist_ok=True)  # a spec without packages
             shutil.copy2(spec.script, script)
         try:
-            raw = FmuBuilder.build_FMU(
+            raw = Path(FmuBuilder.build_FMU(
                 script, dest=tmp, project_files=project,
-                canHandleVariableCommunicationStepSize=True,
-                canGetAndSetFMUstate=_module_attr(spec.script, "CAN_GET_AND_SET_STATE",
-                                                  False),
-            )
+                canHandleVariableCommunicationStepSize=True, canGetAndSetFMUstate=fmu_state))
         except Exception as exc:
             raise BuildError(f"pythonfmu failed to build {spec.script}: {exc}") from exc
-        raw = Path(raw)
-        target = dest_dir / raw.name
-        fmu_state = bool(_module_attr(spec.script, "CAN_GET_AND_SET_STATE", False))
         with zipfile.ZipFile(raw) as zin:
             items = {i.filename: zin.read(i.filename) for i in zin.infolist()
                      if not i.filename.startswith("binaries/") and not i.is_dir()}
-        description = ET.fromstring(items["modelDescription.xml"])
-        identifier = description.find("CoSimulation").get("modelIdentifier")
-        items["modelDescription.xml"] = fix_model_description(
-            items["modelDescription.xml"], deps, fmu_state)
-        items["resources/python.cfg"] = binary.python_record().encode()
-        try:
-            libs = binary.build_binaries(identifier, description.get("guid"), tmp / "bin")
-        except binary.BinaryError as exc:
-            raise BuildError(f"{spec.script.name}: {exc}") from exc
-        for lib in libs:
-            items[f"binaries/{binary.PLATFORM}/{lib.name}"] = lib.read_bytes()
-        part = target.with_suffix(".fmu.part")
-        with zipfile.ZipFile(part, "w", compression=zipfile.ZIP_DEFLATED) as zout:
-            for name in sorted(items):
-                zout.writestr(name, items[name])
-        part.replace(target)
-    stamp.write_text(f"{digest} {target.name}\n")
-    log.info("built %s", target)
-    return target
+    description = ET.fromstring(items["modelDescription.xml"])
+    identifier = description.find("CoSimulation").get("modelIdentifier")
+    items["modelDescription.xml"] = fix_model_description(items["modelDescription.xml"], deps,
+                                                          fmu_state)
+    items["resources/python.cfg"] = binary.python_record().encode()
+    return raw.name, items, identifier, description.get("guid")
 
 
-def build_all(dest_dir: Path = DEFAULT_FMU_DIR, force: bool = False) -> dict[str, Path]:
+def build_all(dest_dir: Path = DEFAULT_FMU_DIR, force: bool = False,
+              fmi_version: str = "2.0") -> dict[str, Path]:
     """Build every FMU of :data:`FMU_SPECS`; returns ``{short name: path}``."""
-    return {name: build_fmu(spec, dest_dir, force) for name, spec in FMU_SPECS.items()}
+    return {name: build_fmu(spec, dest_dir, force, fmi_version)
+            for name, spec in FMU_SPECS.items()}
 
 
 def _register_units() -> None:
