@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING
 from fmpy import extract, read_model_description
 
 from cosim.errors import ConfigError
+from cosim.fmi.fmi3_view import element_view
 from cosim.paths import cache_root_for, file_sha256
 
 if TYPE_CHECKING:
@@ -47,12 +48,14 @@ def start_value(v: ScalarVariable):
 
 
 def load_description(path: Path, unit: str = "?") -> ModelDescription:
-    """Read and check the model description of an FMI 2.0 co-simulation FMU.
+    """Read and check the model description of an FMI 2.0 or 3.0 co-simulation FMU (an FMI
+    3.0 one seen element by element: :func:`cosim.fmi.fmi3_view.element_view`).
 
     Raises
     ------
     ConfigError
-        Missing file, not an FMU, not FMI 2.0, or no co-simulation interface.
+        Missing file, not an FMU, not FMI 2.0 or 3.0, no co-simulation interface, or FMI 3.0
+        features the master does not run.
     """
     path = Path(path)
     if not path.is_file():
@@ -63,12 +66,16 @@ def load_description(path: Path, unit: str = "?") -> ModelDescription:
         md = read_model_description(str(path), validate=False)
     except Exception as exc:
         raise ConfigError(f"unit '{unit}': {path} is not a readable FMU: {exc}") from None
-    if md.fmiVersion != "2.0":
+    if md.fmiVersion != "2.0" and not md.fmiVersion.startswith("3."):
         raise ConfigError(f"unit '{unit}': {path} is an FMI {md.fmiVersion} FMU; the master "
-                          "runs FMI 2.0 co-simulation FMUs")
+                          "runs FMI 2.0 and 3.0 co-simulation FMUs")
     if md.coSimulation is None:
+        what = "scheduled execution" if getattr(md, "scheduledExecution", None) else \
+            "model exchange"
         raise ConfigError(f"unit '{unit}': {path} has no co-simulation interface "
-                          "(model exchange only)")
+                          f"({what} only)")
+    if md.fmiVersion.startswith("3."):
+        return element_view(md, unit)
     return md
 
 

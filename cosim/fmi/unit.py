@@ -33,6 +33,7 @@ from cosim.errors import ConfigError, FmuCallError
 from cosim.fmi.binding import C_TYPES, Binding
 from cosim.fmi.fmu_file import CALL_KIND, extract_cached, feedthrough_outputs, load_description
 from cosim.fmi.fmu_log import FmuLog, make_callbacks
+from cosim.fmi.port import Port
 from cosim.paths import file_sha256
 
 if TYPE_CHECKING:
@@ -57,7 +58,7 @@ class CallStats:
 
 
 class Unit:
-    """An FMU instance in the co-simulation.
+    """An FMI 2.0 FMU instance in the co-simulation (FMI 3.0: :class:`cosim.fmi.unit3.Unit3`).
 
     Parameters
     ----------
@@ -68,6 +69,8 @@ class Unit:
     role : str, optional
         ``"plant"``, ``"controller"`` or ``""`` (no contract check).
     """
+
+    fmi_version = "2.0"
 
     def __init__(self, name: str, path: Path, role: str = "") -> None:
         self.name = name
@@ -249,6 +252,10 @@ class Unit:
         log.info("unit '%s' requested the end of the simulation at t = %.9g s", self.name,
                  self.time)
         return True
+
+    def port(self, kind: str, names: list[str], direction: str) -> Port:
+        """The exchange buffer of ``names`` (one call type; ``direction`` "in" or "out")."""
+        return Port(self, kind, names, direction)
 
     def set_values(self, kind: str, vrs: list[int], values: list) -> None:
         """Set values of one FMI type (``"Real"``, ``"Integer"`` (also Enumeration),

@@ -39,6 +39,7 @@ from cosim.errors import ConfigError, CosimError
 from cosim.fmi.fmu_file import CALL_KIND
 from cosim.fmi.port import Port
 from cosim.fmi.unit import Unit
+from cosim.fmi.unit3 import open_unit
 from cosim.master import checks
 from cosim.master.engine import Engine
 from cosim.master.exchange import (
@@ -129,7 +130,7 @@ class Master:
         self.system = system
         self.units: dict[str, Unit] = {}
         for cfg in system.units.values():
-            self.units[cfg.name] = Unit(cfg.name, cfg.fmu, cfg.role)
+            self.units[cfg.name] = open_unit(cfg.name, cfg.fmu, cfg.role)
         self.notes: list[str] = []
         self.t0 = float(system.start_time)
         self.h = checks.experiment_value(self.units, step, system.step, "stepSize",

@@ -147,10 +147,13 @@ class Engine:
         if exchange is None:
             log.debug("exchange engine off: algebraic loops are swept in Python")
             return None
+        units = list(master.units.values())
+        if any(u.fmi_version != "2.0" for u in units):
+            log.debug("exchange engine off: FMI 3.0 units are stepped from Python")
+            return None
         lib = library()
         if lib is None:
             return None
-        units = list(master.units.values())
         slot = {u.name: i for i, u in enumerate(units)}
         try:
             programs = [cls._compile(master, actions, slot) for actions in (advance, exchange)]

@@ -56,7 +56,7 @@ def make_ports(units: dict[str, Unit], connections: Sequence[Connection],
         for kind in KINDS:
             names = [v.name for v in u.outputs() if CALL_KIND.get(v.type) == kind]
             if names:
-                out_ports[u.name][kind] = Port(u, kind, names, "out")
+                out_ports[u.name][kind] = u.port(kind, names, "out")
     for u in units.values():
         in_ports[u.name] = {}
         gathers: list[Gather] = []
@@ -64,7 +64,7 @@ def make_ports(units: dict[str, Unit], connections: Sequence[Connection],
             conns = by_dst.get((u.name, kind), [])
             if not conns:
                 continue
-            port = Port(u, kind, [c.dst_var for c in conns], "in")
+            port = u.port(kind, [c.dst_var for c in conns], "in")
             in_ports[u.name][kind] = port
             by_src: dict[str, list[int]] = {}
             for i, c in enumerate(conns):

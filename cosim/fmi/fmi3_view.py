@@ -1,0 +1,144 @@
+"""An FMI 3.0 model description as the master sees every FMU: one scalar per element.
+
+The master, its checks, connections, start values, events and results work on scalars named
+as FMI 2.0 names them. An FMI 3.0 array ``q`` of 18 Float64 is seen as the 18 elements
+``q[1]`` .. ``q[18]`` (FMI 3.0 structured names, 1-based; ``a[i,j]`` for more dimensions, row
+major), so ``plant.q[3]`` of an FMI 3.0 plant connects to ``controller.q[3]`` of an FMI 2.0
+controller, automatic connections match by name across versions, and ``results.csv`` names an
+array's elements ``name[i]`` as for FMI 2.0 FMUs. :class:`Element` carries, besides the FMI 2.0
+attributes the master reads (``name``, ``type``, ``causality``, ``variability``, ``initial``,
+``start``, ``valueReference``: a number unique per element), where the element lives: the
+FMI 3.0 value reference of its variable, its position and the variable's FMI 3.0 type.
+
+Supported: co-simulation FMUs with Float64, Int32 or Int64 (not both in one FMU), Boolean and
+String variables, arrays of fixed size. Refused in one line each, naming the variable: other
+types (Float32, Int8, Int16, UInt*, Binary, Clock), dimensions set by a structural parameter,
+clocked variables, and FMUs without a co-simulation interface.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+from cosim.errors import ConfigError
+
+#: FMI 3.0 type -> the master's type of its elements (the FMI 2.0 type it is exchanged as)
+LOGICAL = {"Float64": "Real", "Int32": "Integer", "Int64": "Integer", "Boolean": "Boolean",
+           "String": "String"}
+
+
+@dataclass
+class Element:
+    """One scalar of an FMI 3.0 variable, with the attributes the master reads."""
+
+    name: str
+    type: str
+    causality: str
+    variability: str
+    initial: str | None
+    start: Any
+    valueReference: int  # noqa: N815 - FMPy's spelling, read by the master
+    description: str | None
+    fmi3_vr: int
+    element: int
+    size: int
+    fmi3_type: str
+    declaredType: Any = None  # noqa: N815 - FMPy's spelling
+    unit: str | None = None
+
+
+@dataclass
+class Dependency:
+    """``ModelStructure/Output`` of one element: the elements it depends on (None: all)."""
+
+    variable: Element
+    dependencies: list[Element] | None
+
+
+@dataclass
+class ElementDescription:
+    """An FMI 3.0 description seen element by element (FMPy's ``ModelDescription`` fields the
+    master reads); ``original`` is FMPy's own."""
+
+    original: Any
+    modelVariables: list[Element]  # noqa: N815
+    outputs: list[Dependency]
+    arrays: dict[int, list[Element]] = field(default_factory=dict)
+
+    def __getattr__(self, name: str) -> Any:  # fmiVersion, guid, coSimulation, ...
+        return getattr(self.original, name)
+
+
+def _starts(v: Any, n: int) -> list[Any]:
+    raw = v.start
+    if raw is None:
+        return [None] * n
+    values = raw if isinstance(raw, list | tuple) else (str(raw).split() if n > 1 else [raw])
+    if len(values) != n:
+        return [values[0] if values else None] * n
+    return list(values)
+
+
+def _shape(v: Any, unit: str) -> list[int]:
+    dims = []
+    for d in v.dimensions or ():
+        if d.start is None:
+            raise ConfigError(f"unit '{unit}': FMI 3.0 variable {v.name!r} takes its size from "
+                              "a structural parameter; arrays of fixed size only")
+        dims.append(int(d.start))
+    return dims
+
+
+def _element_names(name: str, shape: list[int]) -> list[str]:
+    if not shape:
+        return [name]
+    return [f"{name}[{','.join(str(i + 1) for i in idx)}]"
+            for idx in itertools.product(*(range(n) for n in shape))]
+
+
+def element_view(md: Any, unit: str = "?") -> ElementDescription:
+    """The elements of FMI 3.0 description ``md``.
+
+    Raises
+    ------
+    ConfigError
+        For what the master does not run (see the module docstring).
+    """
+    elements: list[Element] = []
+    arrays: dict[int, list[Element]] = {}
+    ints = set()
+    for v in md.modelVariables:
+        if v.type not in LOGICAL:
+            raise ConfigError(f"unit '{unit}': FMI 3.0 variable {v.name!r} is a {v.type}; the "
+                              f"master exchanges {', '.join(LOGICAL)} variables")
+        if getattr(v, "clocks", None):
+            raise ConfigError(f"unit '{unit}': FMI 3.0 variable {v.name!r} is clocked; clocks "
+                              "are not supported")
+        if v.type in ("Int32", "Int64"):
+            ints.add(v.type)
+        shape = _shape(v, unit)
+        n = math.prod(shape) if shape else 1
+        names = _element_names(v.name, shape)
+        own = []
+        for k, (nm, start) in enumerate(zip(names, _starts(v, n), strict=True)):
+            e = Element(name=nm, type=LOGICAL[v.type], causality=v.causality,
+                        variability=v.variability, initial=v.initial, start=start,
+                        valueReference=len(elements), description=v.description,
+                        fmi3_vr=v.valueReference, element=k, size=n, fmi3_type=v.type,
+                        declaredType=v.declaredType, unit=getattr(v, "unit", None))
+            elements.append(e)
+            own.append(e)
+        arrays[v.valueReference] = own
+    if len(ints) > 1:
+        raise ConfigError(f"unit '{unit}': has both Int32 and Int64 variables; the master "
+                          "exchanges one integer type per FMI 3.0 FMU")
+    by_vr = {id(v): arrays[v.valueReference] for v in md.modelVariables}
+    outputs = []
+    for u in md.outputs:
+        deps = None if u.dependencies is None else [
+            e for d in u.dependencies for e in by_vr[id(d)]]
+        outputs += [Dependency(e, deps) for e in by_vr[id(u.variable)]]
+    return ElementDescription(md, elements, outputs, arrays)
