@@ -218,6 +218,10 @@ def run_libcosim(system: SystemConfig, stop_time: float | None = None,
 
     master = Master(system, stop_time=stop_time, step=step)
     master.check()
+    fmi3 = [u.name for u in master.units.values() if u.fmi_version != "2.0"]
+    if fmi3:
+        raise ConfigError(f"unit(s) {', '.join(fmi3)}: FMI 3.0 FMUs; libcosim runs FMI 2.0 "
+                          "FMUs only (quadcosim run runs both)")
     if master.t0 != 0.0:
         raise ConfigError(f"start time {master.t0} s: the libcosim runner starts at t = 0")
     if master.scheme.name not in LIBCOSIM_SCHEMES:

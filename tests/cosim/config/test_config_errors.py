@@ -55,7 +55,7 @@ def bad(tmp_path):
     ("corrupt.fmu", "quadcosim run: error: unit 'controller': {d}/corrupt.fmu is not a "
                     "readable FMU: File is not a zip file"),
     ("fmi1.fmu", "quadcosim run: error: unit 'controller': {d}/fmi1.fmu is an FMI 1.0 FMU; "
-                 "the master runs FMI 2.0 co-simulation FMUs"),
+                 "the master runs FMI 2.0 and 3.0 co-simulation FMUs"),
     ("me.fmu", "quadcosim run: error: unit 'controller': {d}/me.fmu has no co-simulation "
                "interface (model exchange only)"),
 ])
@@ -70,8 +70,8 @@ def test_bad_fmu_in_info_and_validate(bad):
     for cmd in ("info", "validate"):
         p = quadcosim(cmd, bad / "fmi1.fmu")
         assert one_line_error(p) == (f"quadcosim {cmd}: error: unit 'fmi1': {bad}/fmi1.fmu is "
-                                     "an FMI 1.0 FMU; the master runs FMI 2.0 co-simulation "
-                                     "FMUs")
+                                     "an FMI 1.0 FMU; the master runs FMI 2.0 and 3.0 "
+                                     "co-simulation FMUs")
 
 
 def test_wrong_type_in_a_parameter_file(plant_fmu, tmp_path):
