@@ -73,6 +73,7 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
     in->name = strdup(instanceName ? instanceName : "");
     in->standard = "FMI 3.0 section 4.2";
     in->state_names = STATE_NAME;
+    in->inputs_when_instantiated = 1; /* FMI 3.0 (and FMPy) set inputs' start values there */
     in->sink = sink;
     self->log = logMessage;
     in->logger = (void *)logMessage;

@@ -223,12 +223,16 @@ int inst_do_step(Inst *in, const char *fn, double t, double h) {
 /* ---------------------------------------------------------------- values */
 
 /* NULL if variable k may be set in state st, else the rule */
-static const char *set_violation(State st, const QcbTables *t, size_t k) {
+static const char *set_violation(const Inst *in, State st, const QcbTables *t, size_t k) {
     int causality = t->causality[k], variability = t->variability[k], initial = t->initial[k];
     switch (st) {
     case ST_INSTANTIATED:
         if (variability != VA_CONSTANT && (initial == IN_EXACT || initial == IN_APPROX))
             return NULL;
+        if (causality == CA_INPUT && in->inputs_when_instantiated) return NULL;
+        if (in->inputs_when_instantiated)
+            return "in Instantiated only inputs and variables with variability != constant "
+                   "and initial = exact or approx may be set";
         return "in instantiated only variables with variability != constant and initial = "
                "exact or approx may be set (inputs from initializationMode on)";
     case ST_INIT:
@@ -270,7 +274,7 @@ static int check_refs(Inst *in, const char *fn, int type, const uint32_t idx[], 
             return 0;
         }
         if (setting) {
-            const char *why = set_violation(in->state, t, k);
+            const char *why = set_violation(in, in->state, t, k);
             if (why) {
                 *bad = inst_illegal(in, fn, "%s (causality %s): %s", t->name[k],
                                     CAUSALITY_NAME[t->causality[k]], why);

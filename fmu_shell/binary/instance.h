@@ -51,6 +51,7 @@ struct Inst {
     char *name;
     const char *standard;           /* "FMI 2.0 section 4.2.4" / "FMI 3.0 section 4.2" */
     const char *const *state_names; /* per State, in the standard's words */
+    int inputs_when_instantiated;   /* FMI 3.0: inputs may be set in Instantiated */
     Sink sink;
     void *env;    /* the host's environment pointer */
     void *logger; /* the host's logger function */

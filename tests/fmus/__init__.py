@@ -38,8 +38,10 @@ def c_compiler() -> str:
 
 
 def build_c_fmu(name: str, source: Path, xml: Callable[[str], str],
-                dest: Path = BUILD_DIR, flags: tuple[str, ...] = ()) -> Path:
-    """Build ``dest/NAME.fmu`` from one C file; ``xml(guid)`` gives its model description.
+                dest: Path = BUILD_DIR, flags: tuple[str, ...] = (),
+                platform: str = fmpy.platform) -> Path:
+    """Build ``dest/NAME.fmu`` from one C file; ``xml(guid)`` gives its model description
+    (``platform``: the binaries folder, ``x86_64-linux`` for an FMI 3.0 FMU).
 
     The GUID is derived from the digest of the source, the description and the flags, so a
     changed FMU never passes for the old one.
@@ -57,7 +59,7 @@ def build_c_fmu(name: str, source: Path, xml: Callable[[str], str],
     tmp = fmu.with_suffix(".fmu.tmp")
     with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
         z.writestr("modelDescription.xml", xml("{" + digest[:8] + "-qc}"))
-        z.write(lib, f"binaries/{fmpy.platform}/{lib.name}")
+        z.write(lib, f"binaries/{platform}/{lib.name}")
     tmp.replace(fmu)
     lib.unlink()
     stamp.write_text(digest + "\n")
