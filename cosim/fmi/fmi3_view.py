@@ -10,10 +10,11 @@ attributes the master reads (``name``, ``type``, ``causality``, ``variability``,
 ``start``, ``valueReference``: a number unique per element), where the element lives: the
 FMI 3.0 value reference of its variable, its position and the variable's FMI 3.0 type.
 
-Supported: co-simulation FMUs with Float64, Int32 or Int64 (not both in one FMU), Boolean and
-String variables, arrays of fixed size. Refused in one line each, naming the variable: other
-types (Float32, Int8, Int16, UInt*, Binary, Clock), dimensions set by a structural parameter,
-clocked variables, and FMUs without a co-simulation interface.
+Supported: co-simulation FMUs with Float64 and Float32 (exchanged as Reals), Int8 .. UInt64
+(as Integers, held as int64 by the master), Boolean and String variables, arrays of fixed size;
+Binary variables are seen (their start values stay) but not exchanged. Refused in one line each,
+naming the variable: Clock variables and clocked ones, dimensions set by a structural
+parameter, and FMUs without a co-simulation interface.
 """
 
 from __future__ import annotations
@@ -25,9 +26,12 @@ from typing import Any
 
 from cosim.errors import ConfigError
 
-#: FMI 3.0 type -> the master's type of its elements (the FMI 2.0 type it is exchanged as)
-LOGICAL = {"Float64": "Real", "Int32": "Integer", "Int64": "Integer", "Boolean": "Boolean",
-           "String": "String"}
+#: FMI 3.0 type -> the master's type of its elements (the FMI 2.0 type it is exchanged as;
+#: Binary variables are seen but neither exchanged nor recorded)
+LOGICAL = {"Float64": "Real", "Float32": "Real", "Int8": "Integer", "UInt8": "Integer",
+           "Int16": "Integer", "UInt16": "Integer", "Int32": "Integer", "UInt32": "Integer",
+           "Int64": "Integer", "UInt64": "Integer", "Boolean": "Boolean", "String": "String",
+           "Binary": "Binary"}
 
 
 @dataclass
@@ -109,7 +113,6 @@ def element_view(md: Any, unit: str = "?") -> ElementDescription:
     """
     elements: list[Element] = []
     arrays: dict[int, list[Element]] = {}
-    ints = set()
     for v in md.modelVariables:
         if v.type not in LOGICAL:
             raise ConfigError(f"unit '{unit}': FMI 3.0 variable {v.name!r} is a {v.type}; the "
@@ -117,8 +120,6 @@ def element_view(md: Any, unit: str = "?") -> ElementDescription:
         if getattr(v, "clocks", None):
             raise ConfigError(f"unit '{unit}': FMI 3.0 variable {v.name!r} is clocked; clocks "
                               "are not supported")
-        if v.type in ("Int32", "Int64"):
-            ints.add(v.type)
         shape = _shape(v, unit)
         n = math.prod(shape) if shape else 1
         names = _element_names(v.name, shape)
@@ -132,9 +133,6 @@ def element_view(md: Any, unit: str = "?") -> ElementDescription:
             elements.append(e)
             own.append(e)
         arrays[v.valueReference] = own
-    if len(ints) > 1:
-        raise ConfigError(f"unit '{unit}': has both Int32 and Int64 variables; the master "
-                          "exchanges one integer type per FMI 3.0 FMU")
     by_vr = {id(v): arrays[v.valueReference] for v in md.modelVariables}
     outputs = []
     for u in md.outputs:

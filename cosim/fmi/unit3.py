@@ -27,15 +27,20 @@ from typing import Any
 import numpy as np
 from fmpy.fmi3 import FMU3Slave, fmi3Boolean, fmi3Float64
 
-from cosim.errors import ConfigError, FmuCallError
+from cosim.errors import FmuCallError
 from cosim.fmi.binding import Binding
 from cosim.fmi.fmi3_view import Element
 from cosim.fmi.fmu_file import extract_cached, start_value
 from cosim.fmi.unit import Unit
 
 #: FMI 3.0 type -> ctypes type of its values
-C_TYPES3 = {"Float64": ctypes.c_double, "Int32": ctypes.c_int32, "Int64": ctypes.c_int64,
-            "Boolean": ctypes.c_bool, "String": ctypes.c_char_p}
+C_TYPES3 = {"Float64": ctypes.c_double, "Float32": ctypes.c_float, "Int8": ctypes.c_int8,
+            "UInt8": ctypes.c_uint8, "Int16": ctypes.c_int16, "UInt16": ctypes.c_uint16,
+            "Int32": ctypes.c_int32, "UInt32": ctypes.c_uint32, "Int64": ctypes.c_int64,
+            "UInt64": ctypes.c_uint64, "Boolean": ctypes.c_bool, "String": ctypes.c_char_p}
+#: the master's type -> numpy type of a port's values
+VALUE_DTYPES = {"Real": np.float64, "Integer": np.int64, "Boolean": np.bool_,
+                "String": object}
 #: the FMI 2.0 names the master's generic code calls -> FMI 3.0's
 _NAMES = {"fmi2Terminate": "fmi3Terminate", "fmi2GetFMUstate": "fmi3GetFMUState",
           "fmi2SetFMUstate": "fmi3SetFMUState", "fmi2FreeFMUstate": "fmi3FreeFMUState",
@@ -186,94 +191,115 @@ class Unit3(Unit):
         return out
 
 
-class Port3:
-    """Elements of one call type of an FMI 3.0 unit with a preallocated buffer.
+class _Group:
+    """The arrays of one FMI 3.0 type in a port: one fmi3Get/fmi3Set call."""
 
-    The call reads or writes whole arrays (the arrays the elements belong to, in the order
-    they first appear); ``values`` holds the port's elements in the order of ``names``, a
-    view of the call buffer when the names are exactly those arrays' elements in order.
+    def __init__(self, unit: Unit3, fmi3_type: str, arrays: list[int], direction: str) -> None:
+        self.fmi3_type, self.arrays = fmi3_type, arrays
+        self.offsets: dict[int, int] = {}
+        k = 0
+        for vr in arrays:
+            self.offsets[vr] = k
+            k += len(unit.arrays[vr])
+        self.n_values = k
+        self.buf = (C_TYPES3[fmi3_type] * max(k, 1))()
+        self.full = None if fmi3_type == "String" else np.ctypeslib.as_array(self.buf)[:k]
+        self.fname = f"fmi3{'Get' if direction == 'out' else 'Set'}{fmi3_type}"
+        self.vr = (ctypes.c_uint32 * max(len(arrays), 1))(*arrays)
+        self.fn = unit.binding.function(self.fname)
+        self.args = (ctypes.c_void_p(unit.component), self.vr, ctypes.c_size_t(len(arrays)),
+                     self.buf, ctypes.c_size_t(k))
+        self.take = np.zeros(0, dtype=np.intp)  # positions in the group's values
+        self.put = np.zeros(0, dtype=np.intp)  # positions in the port's values
+
+
+class Port3:
+    """Elements of one call type of an FMI 3.0 unit with preallocated buffers.
+
+    The calls read or write whole arrays, one call per FMI 3.0 type (Float64 and Float32 are
+    both Reals, Int8 .. UInt64 Integers); ``values`` holds the port's elements in the order of
+    ``names`` (a view of the call buffer when one call covers exactly those elements in order).
+    Setting writes every element of the arrays: the port's, and the others as last set.
     """
 
     def __init__(self, unit: Unit3, kind: str, names: Sequence[str], direction: str) -> None:
         self.unit, self.kind, self.names, self.direction = unit, kind, list(names), direction
         elems: list[Any] = [unit.variables[nm] for nm in names]
-        types = {e.fmi3_type for e in elems}
-        if len(types) > 1:
-            raise ConfigError(f"unit '{unit.name}': one exchange of {kind} variables mixes the "
-                              f"FMI 3.0 types {', '.join(sorted(types))}")
-        self.fmi3_type = types.pop() if types else {"Real": "Float64", "Integer": "Int64",
-                                                    "Boolean": "Boolean",
-                                                    "String": "String"}[kind]
-        self.is_string = self.fmi3_type == "String"
-        self.arrays = list(dict.fromkeys(e.fmi3_vr for e in elems))
-        offsets, k = {}, 0
-        for vr in self.arrays:
-            offsets[vr] = k
-            k += len(unit.arrays[vr])
         self.n = len(names)
-        self.n_values = k
-        ctype = C_TYPES3[self.fmi3_type]
-        self.buf = (ctype * max(k, 1))()
-        self.vr = (ctypes.c_uint32 * max(len(self.arrays), 1))(*self.arrays)
-        self._pos = np.array([offsets[e.fmi3_vr] + e.element for e in elems], dtype=np.intp)
-        self._offsets = offsets
-        self.identity = self.n == k and bool((self._pos == np.arange(k)).all())
-        if self.is_string:
+        self.is_string = kind == "String"
+        by_type: dict[str, list[int]] = {}
+        for e in elems:
+            arrays = by_type.setdefault(e.fmi3_type, [])
+            if e.fmi3_vr not in arrays:
+                arrays.append(e.fmi3_vr)
+        self.groups = [_Group(unit, t, arrays, direction) for t, arrays in by_type.items()]
+        group_of = {t: g for g, t in zip(self.groups, by_type, strict=True)}
+        take: dict[str, list[int]] = {t: [] for t in by_type}
+        put: dict[str, list[int]] = {t: [] for t in by_type}
+        for i, e in enumerate(elems):
+            g = group_of[e.fmi3_type]
+            take[e.fmi3_type].append(g.offsets[e.fmi3_vr] + e.element)
+            put[e.fmi3_type].append(i)
+        for t, g in group_of.items():
+            g.take, g.put = np.array(take[t], dtype=np.intp), np.array(put[t], dtype=np.intp)
+        single = self.groups[0] if len(self.groups) == 1 else None
+        self.identity = (single is not None and not self.is_string
+                         and single.n_values == self.n
+                         and bool((single.take == np.arange(self.n)).all())
+                         and single.full.dtype == np.dtype(VALUE_DTYPES[kind]))
+        if self.identity:
+            self.values = single.full
+        elif self.is_string:
             self.values = np.array([start_value(e) or "" for e in elems], dtype=object)
         else:
-            full = np.ctypeslib.as_array(self.buf)[:k] if k else np.zeros(0)
-            self.values = full if self.identity else full[self._pos].copy()
-            self._full = full
-        self.fname = f"fmi3{'Get' if direction == 'out' else 'Set'}{self.fmi3_type}"
+            self.values = np.zeros(self.n, dtype=VALUE_DTYPES[kind])
+        self.fname = self.groups[0].fname if self.groups else f"fmi3Get{kind}"
         self._log = unit.fmu_log
-        self._fn = unit.binding.function(self.fname)
-        self._args = (ctypes.c_void_p(unit.component), self.vr, ctypes.c_size_t(len(self.arrays)),
-                      self.buf, ctypes.c_size_t(k))
 
-    def get(self) -> None:
-        """Read the arrays and take the port's elements into :attr:`values`."""
+    def _call(self, g: _Group, clock: str) -> None:
         unit = self.unit
         mark = self._log.count
         t = _time.perf_counter()
-        status = self._fn(*self._args)
-        unit.stats.get += _time.perf_counter() - t
+        status = g.fn(*g.args)
+        setattr(unit.stats, clock, getattr(unit.stats, clock) + _time.perf_counter() - t)
         if status:
-            unit.check_status(self.fname, status, mark)
-        if self.is_string:
-            raw = [b.decode("utf-8", "replace") if b else "" for b in self.buf[:self.n_values]]
-            self.values[:] = [raw[p] for p in self._pos]
-        elif not self.identity:
-            self.values[:] = self._full[self._pos]
+            unit.check_status(g.fname, status, mark)
+
+    def get(self) -> None:
+        """Read the arrays and take the port's elements into :attr:`values`."""
+        for g in self.groups:
+            self._call(g, "get")
+            if self.is_string:
+                raw = [b.decode("utf-8", "replace") if b else "" for b in g.buf[:g.n_values]]
+                for i, p in zip(g.put, g.take, strict=True):
+                    self.values[i] = raw[p]
+            elif not self.identity:
+                self.values[g.put] = g.full[g.take]
 
     def set(self) -> None:
         """Write the port's elements; the other elements of their arrays as last set."""
         unit = self.unit
-        if self.is_string:
-            text = [list(unit.held(vr)) for vr in self.arrays]
-            flat = [x for part in text for x in part]
-            for p, x in zip(self._pos, self.values, strict=True):
-                flat[p] = x
-            for j, x in enumerate(flat):
-                self.buf[j] = str(x).encode("utf-8")
-            parts = iter(flat)
-            for vr in self.arrays:
-                held = unit.held(vr)
-                held[:] = [next(parts) for _ in range(len(held))]
-        else:
-            if not self.identity:  # the other elements as last set, then the port's
-                for vr in self.arrays:
+        for g in self.groups:
+            if self.is_string:
+                flat = [x for vr in g.arrays for x in unit.held(vr)]
+                for i, p in zip(g.put, g.take, strict=True):
+                    flat[p] = self.values[i]
+                for j, x in enumerate(flat):
+                    g.buf[j] = str(x).encode("utf-8")
+                parts = iter(flat)
+                for vr in g.arrays:
                     held = unit.held(vr)
-                    self._full[self._offsets[vr]:self._offsets[vr] + len(held)] = held
-                self._full[self._pos] = self.values
-            for vr in self.arrays:
-                held = unit.held(vr)
-                held[:] = self._full[self._offsets[vr]:self._offsets[vr] + len(held)]
-        mark = self._log.count
-        t = _time.perf_counter()
-        status = self._fn(*self._args)
-        unit.stats.set += _time.perf_counter() - t
-        if status:
-            unit.check_status(self.fname, status, mark)
+                    held[:] = [next(parts) for _ in range(len(held))]
+            else:
+                if not self.identity:  # the other elements as last set, then the port's
+                    for vr in g.arrays:
+                        held = unit.held(vr)
+                        g.full[g.offsets[vr]:g.offsets[vr] + len(held)] = held
+                    g.full[g.take] = self.values[g.put]
+                for vr in g.arrays:
+                    held = unit.held(vr)
+                    held[:] = g.full[g.offsets[vr]:g.offsets[vr] + len(held)]
+            self._call(g, "set")
 
 
 def open_unit(name: str, path, role: str = "") -> Unit:

@@ -134,11 +134,11 @@ def _with_description(src: Path, dest: Path, edit) -> Path:
 
 def test_what_the_master_does_not_run_is_refused_in_one_line(fmu3, tmp_path):
     src = fmu3["standpd"]
-    f32 = _with_description(src, tmp_path / "f32.fmu", lambda x: x.replace(
-        '<Float64 name="T"', '<Float32 name="T"').replace(
-        '</Float64>\n    <Float64 name="vx_des"', '</Float32>\n    <Float64 name="vx_des"', 1))
-    with pytest.raises(ConfigError, match=r"unit 'c': FMI 3.0 variable 'T' is a Float32"):
-        load_description(f32, "c")
+    clocked = _with_description(src, tmp_path / "clock.fmu", lambda x: x.replace(
+        "<ModelVariables>", '<ModelVariables>\n    <Clock name="tick" valueReference="999" '
+        'causality="input" intervalVariability="constant" intervalDecimal="0.1"/>', 1))
+    with pytest.raises(ConfigError, match=r"unit 'c': FMI 3.0 variable 'tick' is a Clock"):
+        load_description(clocked, "c")
     me = _with_description(src, tmp_path / "me.fmu", lambda x: x.replace(
         "<CoSimulation", "<ModelExchange").replace("hasEventMode=\"false\" ", ""))
     with pytest.raises(ConfigError, match="no co-simulation interface"):
