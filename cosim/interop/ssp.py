@@ -76,10 +76,6 @@ def export_ssp(system: SystemConfig, out: Path, stop_time: float | None = None,
         raise ConfigError(f"--out {out}: an SSP archive must end in .ssp")
     master = Master(system, stop_time=stop_time, step=step)
     master.check()
-    fmi3 = [u.name for u in master.units.values() if u.fmi_version != "2.0"]
-    if fmi3:  # SSP 1.0 connectors name FMI 2.0 scalars; FMI 3.0 arrays need SSP 2.0
-        raise ConfigError(f"unit(s) {', '.join(fmi3)}: FMI 3.0 FMUs; the SSP 1.0 export "
-                          "carries FMI 2.0 FMUs only (use the units' build/fmu/ FMUs)")
     fmu_names = _fmu_names(system)
 
     root = ET.Element(_q("ssd", "SystemStructureDescription"), {

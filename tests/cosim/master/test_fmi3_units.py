@@ -19,6 +19,7 @@ from cosim.config.system import system_from_dict
 from cosim.errors import ConfigError
 from cosim.export.builder import FMU_SPECS, FmuSpec, build_fmu
 from cosim.fmi.fmu_file import load_description
+from cosim.interop.libcosim import run_libcosim
 from cosim.interop.ssp import export_ssp
 from cosim.master.core import Master
 from cosim.paths import DEFAULT_FMU3_DIR
@@ -145,8 +146,23 @@ def test_what_the_master_does_not_run_is_refused_in_one_line(fmu3, tmp_path):
         load_description(me, "c")
     system = load_system("stand")
     system.replace_fmu("controller", src)
-    with pytest.raises(ConfigError, match=r"FMI 3\.0 FMUs; the SSP 1\.0 export carries FMI 2"):
-        export_ssp(system, tmp_path / "x.ssp")
+    with pytest.raises(ConfigError, match=r"FMI 3\.0 FMUs; libcosim runs FMI 2\.0 FMUs only"):
+        run_libcosim(system, stop_time=0.01)
+
+
+def test_ssp_export_carries_fmi3_units(plant_fmu, fmu3, tmp_path):
+    system = load_system("trot")
+    system.replace_fmu("plant", fmu3["plant"])
+    ssp = export_ssp(system, tmp_path / "trot3.ssp")
+    with zipfile.ZipFile(ssp) as z:
+        assert "resources/QuadrupedPlant.fmu" in z.namelist()
+        ssd = z.read("SystemStructure.ssd").decode()
+    assert 'name="q[3]"' in ssd  # an FMI 3.0 array's elements are SSP 1.0 connectors
+    again = run(RunRequest(system=load_system(ssp), stop_time=STOP, out_dir=tmp_path / "ssp",
+                           plots=False))
+    assert again.summary["status"] == "completed"
+    assert (tmp_path / "ssp" / "results.csv").read_bytes() == _trot(tmp_path / "fmi2", None,
+                                                                     None)
 
 
 def test_info_and_validate_show_fmi3(fmu3):
