@@ -12,9 +12,11 @@ FMI 3.0 value reference of its variable, its position and the variable's FMI 3.0
 
 Supported: co-simulation FMUs with Float64 and Float32 (exchanged as Reals), Int8 .. UInt64
 (as Integers, held as int64 by the master), Boolean and String variables, arrays of fixed size;
-Binary variables are seen (their start values stay) but not exchanged. Refused in one line each,
-naming the variable: Clock variables and clocked ones, dimensions set by a structural
-parameter, and FMUs without a co-simulation interface.
+Binary variables are seen (their start values stay) but not exchanged; arrays sized by
+structural parameters have the size of the parameters' start values (the master never enters
+Configuration Mode, and refuses to set a structural parameter). Refused in one line each,
+naming the variable: Clock variables and clocked ones, and FMUs without a co-simulation
+interface.
 """
 
 from __future__ import annotations
@@ -86,13 +88,20 @@ def _starts(v: Any, n: int) -> list[Any]:
     return list(values)
 
 
-def _shape(v: Any, unit: str) -> list[int]:
+def _shape(v: Any, by_vr: dict[int, Any], unit: str) -> list[int]:
+    """The array's dimensions: fixed ones, and those of structural parameters at their start
+    values (the master never enters Configuration Mode to change them)."""
     dims = []
     for d in v.dimensions or ():
-        if d.start is None:
-            raise ConfigError(f"unit '{unit}': FMI 3.0 variable {v.name!r} takes its size from "
-                              "a structural parameter; arrays of fixed size only")
-        dims.append(int(d.start))
+        size = d.start
+        if size is None and d.valueReference is not None:
+            param = by_vr.get(d.valueReference)
+            size = None if param is None else param.start
+        if size is None:
+            raise ConfigError(f"unit '{unit}': FMI 3.0 variable {v.name!r}: a dimension "
+                              f"without a size (structural parameter vr {d.valueReference} "
+                              "unknown or without a start value)")
+        dims.append(int(str(size).split()[0]))
     return dims
 
 
@@ -113,6 +122,7 @@ def element_view(md: Any, unit: str = "?") -> ElementDescription:
     """
     elements: list[Element] = []
     arrays: dict[int, list[Element]] = {}
+    by_vr = {v.valueReference: v for v in md.modelVariables}
     for v in md.modelVariables:
         if v.type not in LOGICAL:
             raise ConfigError(f"unit '{unit}': FMI 3.0 variable {v.name!r} is a {v.type}; the "
@@ -120,7 +130,7 @@ def element_view(md: Any, unit: str = "?") -> ElementDescription:
         if getattr(v, "clocks", None):
             raise ConfigError(f"unit '{unit}': FMI 3.0 variable {v.name!r} is clocked; clocks "
                               "are not supported")
-        shape = _shape(v, unit)
+        shape = _shape(v, by_vr, unit)
         n = math.prod(shape) if shape else 1
         names = _element_names(v.name, shape)
         own = []

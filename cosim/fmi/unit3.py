@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 from fmpy.fmi3 import FMU3Slave, fmi3Boolean, fmi3Float64
 
-from cosim.errors import FmuCallError
+from cosim.errors import ConfigError, FmuCallError
 from cosim.fmi.binding import Binding
 from cosim.fmi.fmi3_view import Element
 from cosim.fmi.fmu_file import extract_cached, start_value
@@ -161,6 +161,11 @@ class Unit3(Unit):
         if not vrs:
             return
         elems = [self.md.modelVariables[vr] for vr in vrs]
+        fixed = [e.name for e in elems if e.causality == "structuralParameter"]
+        if fixed:
+            raise ConfigError(f"unit '{self.name}': {', '.join(fixed)}: a structural parameter "
+                              "stays at its start value (the master never enters Configuration "
+                              "Mode; array sizes follow it)")
         touched: dict[int, None] = {}
         for e, x in zip(elems, values, strict=True):
             self.held(e.fmi3_vr)[e.element] = x

@@ -150,6 +150,32 @@ def test_what_the_master_does_not_run_is_refused_in_one_line(fmu3, tmp_path):
         run_libcosim(system, stop_time=0.01)
 
 
+def test_arrays_sized_by_a_structural_parameter(plant_fmu, fmu3, tmp_path):
+    def structural(xml: str) -> str:
+        xml = xml.replace('<Dimension start="12" />', '<Dimension valueReference="998" />', 1)
+        return xml.replace("<ModelVariables>", '<ModelVariables>\n    <UInt64 name="nT" '
+                           'valueReference="998" causality="structuralParameter" '
+                           'variability="fixed" start="12"/>', 1)
+
+    fmu = _with_description(fmu3["standpd"], tmp_path / "StandPD.fmu", structural)
+    md = load_description(fmu, "c")
+    assert [v.name for v in md.modelVariables if v.name.startswith("T[")] == \
+        [f"T[{i}]" for i in range(1, 13)]
+    system = load_system("stand")
+    system.replace_fmu("controller", fmu)
+    result = run(RunRequest(system=system, stop_time=0.2, out_dir=tmp_path / "a", plots=False))
+    assert result.summary["status"] == "completed"
+    reference = run(RunRequest(system=load_system("stand"), stop_time=0.2,
+                               out_dir=tmp_path / "b", plots=False))
+    assert reference.summary["status"] == "completed"
+    assert (tmp_path / "a" / "results.csv").read_bytes() == \
+        (tmp_path / "b" / "results.csv").read_bytes()
+    system.units["controller"].set_start("nT", 6, "test")
+    with pytest.raises(ConfigError, match="nT: a structural parameter stays at its start"):
+        with Master(system) as m:
+            m.initialize()
+
+
 def test_ssp_export_carries_fmi3_units(plant_fmu, fmu3, tmp_path):
     system = load_system("trot")
     system.replace_fmu("plant", fmu3["plant"])
