@@ -73,6 +73,8 @@ class ElementDescription:
     modelVariables: list[Element]  # noqa: N815
     outputs: list[Dependency]
     arrays: dict[int, list[Element]] = field(default_factory=dict)
+    #: FMI 3.0 variable name -> its elements
+    named: dict[str, list[Element]] = field(default_factory=dict)
 
     def __getattr__(self, name: str) -> Any:  # fmiVersion, guid, coSimulation, ...
         return getattr(self.original, name)
@@ -149,4 +151,5 @@ def element_view(md: Any, unit: str = "?") -> ElementDescription:
         deps = None if u.dependencies is None else [
             e for d in u.dependencies for e in by_vr[id(d)]]
         outputs += [Dependency(e, deps) for e in by_vr[id(u.variable)]]
-    return ElementDescription(md, elements, outputs, arrays)
+    named = {v.name: arrays[v.valueReference] for v in md.modelVariables}
+    return ElementDescription(md, elements, outputs, arrays, named)

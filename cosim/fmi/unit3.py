@@ -133,6 +133,11 @@ class Unit3(Unit):
         return False
 
     # ---------------------------------------------------------------- values
+    def array_elements(self, name: str) -> list[str] | None:
+        """The element names of the FMI 3.0 variable ``name`` (None if there is none)."""
+        elems = self.md.named.get(name)
+        return None if elems is None else [e.name for e in elems]
+
     def port(self, kind: str, names: list[str], direction: str) -> Port3:
         return Port3(self, kind, names, direction)
 

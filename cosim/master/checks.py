@@ -76,12 +76,44 @@ def experiment_value(units: dict[str, Unit], given: float | None, configured: fl
 
 
 # ---------------------------------------------------------------------------- connections
+def scalars_of(u: Unit, name: str) -> list[str]:
+    """The scalar names a connection end ``name`` of ``u`` stands for: itself; or, for a whole
+    vector, its elements: an FMI 3.0 array ``q`` (``q[1]``..), an FMI 2.0 vector spelled
+    ``q[1]``..``q[n]``. An unknown name comes back as is (the checks then say so)."""
+    if name in u.variables:
+        return [name]
+    elements = getattr(u, "array_elements", lambda _n: None)(name)
+    if elements:
+        return elements
+    out, k = [], 1
+    while f"{name}[{k}]" in u.variables:
+        out.append(f"{name}[{k}]")
+        k += 1
+    return out or [name]
+
+
+def expand_connections(connections: Iterable[Connection],
+                       units: dict[str, Unit]) -> list[Connection]:
+    """Connections of whole vectors or arrays (``plant.q -> controller.q``) as one connection
+    per element, in order; scalar connections unchanged."""
+    out = []
+    for c in connections:
+        src = scalars_of(units[c.src_unit], c.src_var)
+        dst = scalars_of(units[c.dst_unit], c.dst_var)
+        if len(src) != len(dst):
+            raise ConfigError(f"connection {c}: {c.src_unit}.{c.src_var} has {len(src)} "
+                              f"element(s), {c.dst_unit}.{c.dst_var} has {len(dst)}")
+        out += [Connection(c.src_unit, s, c.dst_unit, d) for s, d in zip(src, dst, strict=True)]
+    return out
+
+
 def resolve_connections(system: SystemConfig, units: dict[str, Unit],
                         notes: list[str]) -> list[Connection]:
-    """The system's connections, checked, plus the automatic ones (``auto_connect``: an
-    input is connected to the same-named output of the one other unit that has it)."""
+    """The system's connections (whole vectors and arrays element by element), checked, plus
+    the automatic ones (``auto_connect``: an input is connected to the same-named output of
+    the one other unit that has it)."""
     driven: dict[tuple[str, str], Connection] = {}
-    for c in system.connections:
+    for c in expand_connections(system.connections, units):
         src, dst = units[c.src_unit], units[c.dst_unit]
         sv, dv = src.variable(c.src_var), dst.variable(c.dst_var)
         if sv.causality != "output":

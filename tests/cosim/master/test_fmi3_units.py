@@ -15,7 +15,7 @@ from fmus import BUILD_DIR, SOURCES
 
 from cosim.config.load import load_system
 from cosim.config.scenario import load_scenario
-from cosim.config.system import system_from_dict
+from cosim.config.system import Connection, system_from_dict
 from cosim.errors import ConfigError
 from cosim.export.builder import FMU_SPECS, FmuSpec, build_fmu
 from cosim.fmi.fmu_file import load_description
@@ -85,6 +85,27 @@ def test_arrays_are_elements_and_keep_their_other_values(fmu3):
         held = plant.held(plant.variables["F_ext[1]"].fmi3_vr)
         assert held.tolist() == [0.0, 5.0, 0.0]
         m.run()
+
+
+def test_whole_arrays_connect_to_arrays_and_to_fmi2_vectors(plant_fmu, fmu3, tmp_path):
+    reference = _trot(tmp_path / "fmi2", None, None)
+    names = ("q", "dq", "contact")
+    for plant, controller in ((fmu3["plant"], None), (fmu3["plant"], fmu3["raibert"]),
+                              (None, None)):
+        system = load_system("trot")
+        system.auto_connect = False
+        system.connections = [Connection("plant", n, "controller", n) for n in names] + [
+            Connection("controller", "T", "plant", "T")]
+        if plant:
+            system.replace_fmu("plant", plant)
+        if controller:
+            system.replace_fmu("controller", controller)
+        out = tmp_path / f"run-{bool(plant)}-{bool(controller)}"
+        run(RunRequest(system=system, stop_time=STOP, out_dir=out, plots=False))
+        assert (out / "results.csv").read_bytes() == reference
+    system.connections = [Connection("plant", "q", "controller", "T")]
+    with pytest.raises(ConfigError, match=r"plant.q has 18 element\(s\), controller.T has 12"):
+        Master(system).check()
 
 
 def test_snapshot_restore_continues_bit_identically_with_fmi3(fmu3):
