@@ -33,7 +33,6 @@ from cosim.errors import ConfigError, FmuCallError
 from cosim.fmi.binding import C_TYPES, Binding
 from cosim.fmi.fmu_file import CALL_KIND, extract_cached, feedthrough_outputs, load_description
 from cosim.fmi.fmu_log import FmuLog, make_callbacks
-from cosim.fmi.port import Port
 from cosim.paths import file_sha256
 
 if TYPE_CHECKING:
@@ -252,10 +251,6 @@ class Unit:
         log.info("unit '%s' requested the end of the simulation at t = %.9g s", self.name,
                  self.time)
         return True
-
-    def port(self, kind: str, names: list[str], direction: str) -> Port:
-        """The exchange buffer of ``names`` (one call type; ``direction`` "in" or "out")."""
-        return Port(self, kind, names, direction)
 
     def set_values(self, kind: str, vrs: list[int], values: list) -> None:
         """Set values of one FMI type (``"Real"``, ``"Integer"`` (also Enumeration),

@@ -138,9 +138,6 @@ class Unit3(Unit):
         elems = self.md.named.get(name)
         return None if elems is None else [e.name for e in elems]
 
-    def port(self, kind: str, names: list[str], direction: str) -> Port3:
-        return Port3(self, kind, names, direction)
-
     def held(self, vr: int) -> np.ndarray:
         """The values last set of array ``vr`` (its start values before any)."""
         arr = self._held.get(vr)

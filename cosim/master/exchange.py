@@ -18,6 +18,7 @@ import numpy as np
 from cosim.errors import CosimError
 from cosim.fmi.fmu_file import CALL_KIND, start_value
 from cosim.fmi.port import Port
+from cosim.fmi.unit3 import Port3, Unit3
 from cosim.master.values import convert_start
 
 if TYPE_CHECKING:
@@ -39,6 +40,12 @@ FreeInputs = dict[str, dict[str, tuple[list[str], np.ndarray]]]
 InputGroup = tuple["Unit", str, list[str], list[int], Callable]
 
 
+def make_port(u: Unit, kind: str, names: list[str], direction: str) -> Port | Port3:
+    """The exchange buffer of ``names`` of ``u`` (one call type; ``direction`` "in"/"out"):
+    a :class:`~cosim.fmi.unit3.Port3` for an FMI 3.0 unit."""
+    return (Port3 if isinstance(u, Unit3) else Port)(u, kind, names, direction)
+
+
 def make_ports(units: dict[str, Unit], connections: Sequence[Connection],
                ) -> tuple[dict[str, Ports], dict[str, Ports],
                           dict[str, tuple[list[Gather], list[Port]]]]:
@@ -56,7 +63,7 @@ def make_ports(units: dict[str, Unit], connections: Sequence[Connection],
         for kind in KINDS:
             names = [v.name for v in u.outputs() if CALL_KIND.get(v.type) == kind]
             if names:
-                out_ports[u.name][kind] = u.port(kind, names, "out")
+                out_ports[u.name][kind] = make_port(u, kind, names, "out")
     for u in units.values():
         in_ports[u.name] = {}
         gathers: list[Gather] = []
@@ -64,7 +71,7 @@ def make_ports(units: dict[str, Unit], connections: Sequence[Connection],
             conns = by_dst.get((u.name, kind), [])
             if not conns:
                 continue
-            port = u.port(kind, [c.dst_var for c in conns], "in")
+            port = make_port(u, kind, [c.dst_var for c in conns], "in")
             in_ports[u.name][kind] = port
             by_src: dict[str, list[int]] = {}
             for i, c in enumerate(conns):
