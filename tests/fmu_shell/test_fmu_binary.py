@@ -35,6 +35,7 @@ from fmus.fmi_slave import LoggedSlave, status
 
 from cosim.config.load import load_system
 from cosim.export.builder import FMU_SPECS, FmuSpec, build_fmu
+from cosim.paths import DEFAULT_FMU3_DIR
 from cosim.results.run_folder import read_run
 from cosim.run.runner import RunRequest, run
 from params.contract import CONTACT_NAMES, DQ_NAMES, Q_NAMES, T_NAMES
@@ -481,3 +482,29 @@ def test_binary_sources_compile_without_warnings():
                     str(SOURCES / "fmi2.c"), *map(str, COMMON)], check=True)
     subprocess.run([c_compiler(), *flags, "-I", sysconfig.get_paths()["include"],
                     str(SOURCES / "bridge.c")], check=True)
+
+
+def test_fmi3_c_host_in_empty_environment_trots_like_fmi2(c_host, trot_dirs, tmp_path):
+    """Our FMI 3.0 FMUs from a plain C FMI 3.0 host started with ``env -i``: the same body
+    height, bit for bit, as the FMI 2.0 FMUs from the FMI 2.0 host."""
+    try:
+        host3 = build_c_program("c_host3", SOURCES / "c_host3.c")
+    except NoCompilerError as exc:
+        pytest.skip(str(exc))
+    dirs = [unzip(build_fmu(FMU_SPECS[n], DEFAULT_FMU3_DIR, fmi_version="3.0"), tmp_path / n)
+            for n in ("plant", "raibert")]
+    mds = [read_model_description(str(d)) for d in dirs]
+    vrs = [{v.name: v.valueReference for v in md.modelVariables} for md in mds]
+    lines = [f"unit {role} {d} {md.coSimulation.modelIdentifier} {md.guid}"
+             for role, d, md in zip(("plant", "controller"), dirs, mds, strict=True)]
+    lines += [f"link F plant {vrs[0][n]} controller {vrs[1][n]} 18" for n in ("q", "dq")]
+    lines += [f"link B plant {vrs[0]['contact']} controller {vrs[1]['contact']} 4",
+              f"link F controller {vrs[1]['T']} plant {vrs[0]['T']} 12",
+              f"watch plant {vrs[0]['q']} 18 2"]
+    (tmp_path / "w3.txt").write_text("\n".join(lines) + "\n")
+    steps = 1000
+    p = run_c_host(host3, tmp_path / "w3.txt", tmp_path / "three.csv", steps)
+    assert p.returncode == 0, p.stderr[-3000:]
+    p = run_c_host(c_host, wiring(*trot_dirs, tmp_path / "w2.txt"), tmp_path / "two.csv", steps)
+    assert p.returncode == 0, p.stderr[-3000:]
+    assert (tmp_path / "three.csv").read_bytes() == (tmp_path / "two.csv").read_bytes()
