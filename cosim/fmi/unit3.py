@@ -47,6 +47,24 @@ _NAMES = {"fmi2Terminate": "fmi3Terminate", "fmi2GetFMUstate": "fmi3GetFMUState"
           "fmi2Reset": "fmi3Reset"}
 
 
+class _StepFlags(ctypes.Structure):
+    """fmi3DoStep's output arguments, side by side (the exchange engine writes them too)."""
+
+    _fields_ = [("event", fmi3Boolean), ("terminate", fmi3Boolean), ("early", fmi3Boolean),
+                ("last", fmi3Float64)]
+
+
+class _Field:
+    """One field of :class:`_StepFlags` read as ``.value``."""
+
+    def __init__(self, flags: _StepFlags, name: str) -> None:
+        self._flags, self._name = flags, name
+
+    @property
+    def value(self) -> Any:
+        return getattr(self._flags, self._name)
+
+
 class Unit3(Unit):
     """An FMI 3.0 co-simulation FMU in the co-simulation (see the module docstring)."""
 
@@ -59,8 +77,15 @@ class Unit3(Unit):
         self._held: dict[int, np.ndarray] = {}
         self._experiment = (0.0, None, None)
         self._log_message = None
-        self._step_out = (fmi3Boolean(), fmi3Boolean(), fmi3Boolean(), fmi3Float64())
-        self._step_refs = tuple(ctypes.byref(x) for x in self._step_out)
+        self._step_flags = _StepFlags()
+        f = self._step_flags
+        self._step_out = (_Field(f, "event"), _Field(f, "terminate"), _Field(f, "early"),
+                          _Field(f, "last"))
+        base = ctypes.addressof(f)
+        self._step_refs = tuple(
+            ctypes.cast(base + getattr(_StepFlags, n).offset, ctypes.POINTER(t))
+            for n, t in (("event", fmi3Boolean), ("terminate", fmi3Boolean),
+                         ("early", fmi3Boolean), ("last", fmi3Float64)))
 
     # ---------------------------------------------------------------- life cycle
     def call(self, fname: str, *args) -> int:
@@ -115,22 +140,32 @@ class Unit3(Unit):
         t_wall = _time.perf_counter()
         status = self._do_step(self.component, t, h, True, *self._step_refs)
         self.stats.do_step += _time.perf_counter() - t_wall
+        if (status or any(x.value for x in self._step_out[:3])) and \
+                self.step_status(t, h, status, mark, errors):
+            return
+        self.time = t + h
+
+    def step_status(self, t: float, h: float, status: int, mark: int, errors: int) -> bool:
+        """After ``fmi3DoStep(t, h)`` returned ``status`` or raised a flag (``mark``,
+        ``errors``: the log's counts before the call): True if the unit ended the simulation
+        (``terminateSimulation``, at ``lastSuccessfulTime``); raises for a failure, an event
+        or an early return (never asked for)."""
         event, terminate, early, last = self._step_out
-        if terminate.value and status <= 2 and fmu_log.errors == errors:
+        if terminate.value and status <= 2 and self.fmu_log.errors == errors:
             self.terminated = True
             self.last_successful_time = self.time = float(last.value)
-            return
+            return True
         if status:
             self.check_status("fmi3DoStep", status, mark)
         if event.value or early.value:
             raise FmuCallError(self.name, "fmi3DoStep", t, 3,
                                "the FMU asked for event handling or returned early, which "
                                "the master neither supports nor allowed")
-        self.time = t + h
-
-    def step_status(self, t: float, h: float, status: int, mark: int, errors: int) -> bool:
-        self.check_status("fmi3DoStep", status, mark)
         return False
+
+    def step_flags(self) -> int:
+        """The address of fmi3DoStep's four output arguments (for the exchange engine)."""
+        return ctypes.addressof(self._step_flags)
 
     # ---------------------------------------------------------------- values
     def array_elements(self, name: str) -> list[str] | None:
@@ -256,6 +291,12 @@ class Port3:
                          and single.full.dtype == np.dtype(VALUE_DTYPES[kind]))
         if self.identity:
             self.values = single.full
+            if direction == "in":  # the unit's held values of these arrays are this buffer
+                for vr in single.arrays:  # (so a set made from C keeps them up to date)
+                    view = single.full[single.offsets[vr]:single.offsets[vr]
+                                       + len(unit.arrays[vr])]
+                    view[:] = unit.held(vr)
+                    unit._held[vr] = view
         elif self.is_string:
             self.values = np.array([start_value(e) or "" for e in elems], dtype=object)
         else:

@@ -17,10 +17,12 @@ the machine's C compiler into ``build/engine/``):
 * the wall time of each call is accumulated per unit and added to the units' call statistics
   at the end of a run (:meth:`Engine.flush_stats`).
 
-Results are bit-identical with and without it (``tests/cosim/master/test_engine.py``). It is
-off for String connections, algebraic loops (their sweeps iterate in Python), FMU functions
-the binding could only reach through FMPy's wrappers, without a C compiler, and with
-``QUADCOSIM_ENGINE=0``.
+Results are bit-identical with and without it (``tests/cosim/master/test_engine.py``). FMI
+3.0 units are stepped by it too (``fmi3DoStep`` with its output flags, one ``fmi3Get*``/
+``fmi3Set*`` of whole arrays per port). It is off for String connections, algebraic loops
+(their sweeps iterate in Python), FMI 3.0 ports that need Python (several FMI 3.0 types, or
+elements in another order), FMU functions the binding could only reach through FMPy's
+wrappers, without a C compiler, and with ``QUADCOSIM_ENGINE=0``.
 """
 
 from __future__ import annotations
@@ -41,7 +43,6 @@ from cosim.master.exchange import non_finite_outputs
 from cosim.paths import ROOT
 
 if TYPE_CHECKING:
-    from cosim.fmi.port import Port
     from cosim.fmi.unit import Unit
 
 log = logging.getLogger(__name__)
@@ -51,7 +52,9 @@ ENGINE_ENV = "QUADCOSIM_ENGINE"
 SOURCE = Path(__file__).with_name("engine.c")
 BUILD_DIR = ROOT / "build" / "engine"
 
-OP_STEP, OP_CALL, OP_FINITE, OP_GATHER = range(4)
+OP_STEP, OP_CALL, OP_FINITE, OP_GATHER, OP_STEP3, OP_CALL3 = range(6)
+#: engine.c's status of an fmi3DoStep that returned OK with a flag raised
+FLAGS_RAISED = -2
 #: clock slots per unit: fmi2DoStep, fmi2Get*, fmi2Set*
 CLOCKS = ("do_step", "get", "set")
 
@@ -63,7 +66,8 @@ class Op(ctypes.Structure):
                 ("comp", ctypes.c_void_p), ("vr", ctypes.c_void_p), ("n", ctypes.c_size_t),
                 ("buf", ctypes.c_void_p), ("src", ctypes.c_void_p),
                 ("src_idx", ctypes.c_void_p), ("dst_idx", ctypes.c_void_p),
-                ("elem", ctypes.c_long)]
+                ("elem", ctypes.c_long), ("src_elem", ctypes.c_long),
+                ("integer", ctypes.c_long), ("n_values", ctypes.c_size_t)]
 
 
 _library: ctypes.CDLL | None = None
@@ -148,9 +152,6 @@ class Engine:
             log.debug("exchange engine off: algebraic loops are swept in Python")
             return None
         units = list(master.units.values())
-        if any(u.fmi_version != "2.0" for u in units):
-            log.debug("exchange engine off: FMI 3.0 units are stepped from Python")
-            return None
         lib = library()
         if lib is None:
             return None
@@ -169,11 +170,24 @@ class Engine:
         keep: list = []
         stepped: set[str] = set()
 
-        def call(u: Unit, port: Port, clock: int) -> None:
+        def call(u: Unit, port: Any, clock: int) -> None:
+            slot_clock = len(CLOCKS) * slot[u.name] + clock
+            if u.fmi_version != "2.0":  # one fmi3Get*/fmi3Set* of whole arrays
+                if not port.identity or len(port.groups) != 1:
+                    raise ValueError(f"unit {u.name!r}: {port.fname} needs Python (several "
+                                     "FMI 3.0 types, or elements in another order)")
+                g = port.groups[0]
+                fn = _address(g.fn)
+                if fn is None:
+                    raise ValueError(f"unit {u.name!r}: {g.fname} cannot be called from C")
+                ops.append(Op(OP_CALL3, slot_clock, fn, u.component, ctypes.addressof(g.vr),
+                              len(g.arrays), ctypes.addressof(g.buf), n_values=g.n_values))
+                meta.append(("call", u, port, u.name in stepped))
+                return
             fn = _address(port._fn)
             if fn is None or port.is_string:
                 raise ValueError(f"unit {u.name!r}: {port.fname} cannot be called from C")
-            ops.append(Op(OP_CALL, len(CLOCKS) * slot[u.name] + clock, fn, u.component,
+            ops.append(Op(OP_CALL, slot_clock, fn, u.component,
                           ctypes.addressof(port.vr), port.n, ctypes.addressof(port.buf)))
             meta.append(("call", u, port, u.name in stepped))
 
@@ -181,8 +195,12 @@ class Engine:
             if verb == "step":
                 fn = _address(u._do_step)
                 if fn is None:
-                    raise ValueError(f"unit {u.name!r}: fmi2DoStep cannot be called from C")
-                ops.append(Op(OP_STEP, len(CLOCKS) * slot[u.name], fn, u.component))
+                    raise ValueError(f"unit {u.name!r}: its doStep cannot be called from C")
+                if u.fmi_version == "2.0":
+                    ops.append(Op(OP_STEP, len(CLOCKS) * slot[u.name], fn, u.component))
+                else:
+                    ops.append(Op(OP_STEP3, len(CLOCKS) * slot[u.name], fn, u.component,
+                                  buf=u.step_flags()))
                 meta.append(("step", u, None, False))
                 stepped.add(u.name)
             elif verb == "get":
@@ -190,13 +208,17 @@ class Engine:
                     call(u, port, 1)
                     if kind == "Real":
                         ops.append(Op(OP_FINITE, -1, None, None, None, port.n,
-                                      ctypes.addressof(port.buf)))
+                                      port.values.ctypes.data))
                         meta.append(("finite", u, port, u.name in stepped))
             elif verb == "set":
                 gathers, ports = master._gathers[u.name]
                 for src, src_idx, dst, dst_idx in gathers:
-                    if src.dtype != dst.dtype or src.dtype.itemsize not in (4, 8):
-                        raise ValueError(f"unit {u.name!r}: a connection of {src.dtype}")
+                    integer = src.dtype.kind in "biu" and dst.dtype.kind in "biu" and \
+                        src.dtype.itemsize in (1, 4, 8) and dst.dtype.itemsize in (1, 4, 8)
+                    floats = src.dtype == dst.dtype == np.float64
+                    if not (integer or floats):  # (Boolean and Integer: checked types)
+                        raise ValueError(f"unit {u.name!r}: a connection of {src.dtype} into "
+                                         f"{dst.dtype}")
                     idx = np.ascontiguousarray(src_idx, dtype=np.intp)
                     didx = None if dst_idx is None else np.ascontiguousarray(dst_idx,
                                                                              dtype=np.intp)
@@ -204,7 +226,7 @@ class Engine:
                     ops.append(Op(OP_GATHER, -1, None, None, None, len(idx), dst.ctypes.data,
                                   src.ctypes.data, idx.ctypes.data,
                                   None if didx is None else didx.ctypes.data,
-                                  src.dtype.itemsize))
+                                  dst.dtype.itemsize, src.dtype.itemsize, int(integer)))
                     meta.append(("gather", u, None, u.name in stepped))
                 for port in ports:
                     call(u, port, 2)
@@ -240,7 +262,7 @@ class Engine:
         kind, u, port, stepped = meta
         mark, errors = marks[self.units.index(u)]
         if kind == "step":
-            u.step_status(t, h, status, mark, errors)
+            u.step_status(t, h, 0 if status == FLAGS_RAISED else status, mark, errors)
             return
         if stepped and not u.terminated:
             u.time = t + h

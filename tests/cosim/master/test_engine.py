@@ -12,9 +12,10 @@ from fmus import BUILD_DIR, SOURCES
 
 from cosim.config.load import load_system
 from cosim.config.system import system_from_dict
-from cosim.export.builder import FmuSpec, build_fmu
+from cosim.export.builder import FMU_SPECS, FmuSpec, build_fmu
 from cosim.master.core import Master
 from cosim.master.engine import ENGINE_ENV, library
+from cosim.paths import DEFAULT_FMU3_DIR
 from cosim.run.runner import RunFailedError, RunRequest, run
 
 H = 1e-3
@@ -44,10 +45,21 @@ def test_engine_is_built_and_used_for_the_trot(plant_fmu):
     assert m.units["plant"].stats.do_step > 0 and m.units["plant"].stats.get > 0
 
 
-@pytest.mark.parametrize("scheme", ["jacobi", "gauss-seidel"])
-def test_trot_is_bit_identical_with_and_without_engine(plant_fmu, tmp_path, monkeypatch, scheme):
+@pytest.mark.parametrize(("scheme", "fmi3"), [("jacobi", ""), ("gauss-seidel", ""),
+                                             ("jacobi", "plant"), ("jacobi", "both")])
+def test_trot_is_bit_identical_with_and_without_engine(plant_fmu, tmp_path, monkeypatch, scheme,
+                                                       fmi3):
     system = load_system("trot")
     system.scheme = scheme
+    if fmi3:  # FMI 3.0 units (fmi3DoStep, whole-array calls; bool <-> int connections)
+        system.replace_fmu("plant", build_fmu(FMU_SPECS["plant"], DEFAULT_FMU3_DIR,
+                                              fmi_version="3.0"))
+    if fmi3 == "both":
+        system.replace_fmu("controller", build_fmu(FMU_SPECS["raibert"], DEFAULT_FMU3_DIR,
+                                                   fmi_version="3.0"))
+    with Master(system) as m:
+        m.initialize()
+        assert m._engine is not None
     _, fast = _run(system, tmp_path / "engine", stop=0.5)
     monkeypatch.setenv(ENGINE_ENV, "0")
     summary, slow = _run(system, tmp_path / "python", stop=0.5)

@@ -77,7 +77,7 @@ def test_arrays_are_elements_and_keep_their_other_values(fmu3):
     with Master(system) as m:
         m.initialize()
         plant = m.units["plant"]
-        assert plant.fmi_version == "3.0" and m._engine is None
+        assert plant.fmi_version == "3.0" and m._engine is not None  # from C, FMI 3.0 too
         vr = plant.variables["F_ext[2]"].valueReference
         plant.set_values("Real", [vr], [5.0])  # one element: F_ext[1], F_ext[3] unchanged
         assert plant.get_values("Real", [plant.variables["q[3]"].valueReference]) == \
