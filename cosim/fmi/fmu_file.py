@@ -1,7 +1,8 @@
 """An FMU file: its model description, read and checked, and an extraction cache.
 
-:func:`load_description` accepts FMI 2.0 co-simulation FMUs only, with a message naming the
-unit otherwise. :func:`extract_cached` unpacks an FMU once into a folder keyed by its SHA-256
+:func:`load_description` accepts FMI 2.0 and 3.0 co-simulation FMUs (an FMI 3.0 one seen
+element by element, :mod:`cosim.fmi.fmi3_view`), with a message naming the unit otherwise.
+:func:`extract_cached` unpacks an FMU once into a folder keyed by its SHA-256
 (``<fmu dir>/.extracted/NAME-SHA``), so that what an FMU caches beside its sources (numba
 kernels of the plant) survives between runs. Nothing here loads a binary.
 """

@@ -8,7 +8,8 @@
 2. :meth:`Master.initialize`: fmi2Instantiate, fmi2SetupExperiment(t0, stop), start values,
    fmi2EnterInitializationMode, outputs propagated to the connected inputs until nothing
    changes, fmi2ExitInitializationMode, one more exchange at t0 (a unit may compute its
-   outputs only on exit); the t0 values are the first recorded row.
+   outputs only on exit); the t0 values are the first recorded row (FMI 3.0 units: their
+   standard's calls, :mod:`cosim.fmi.unit3`).
 3. :meth:`Master.step`: one communication step on the grid t_n = t0 + n h (computed from n,
    never accumulated) by the coupling scheme (:mod:`cosim.master.schemes`), then scheduled input
    events at t_{n+1} and the exchange (:mod:`cosim.master.exchange`).
@@ -102,7 +103,7 @@ class RunOutcome:
 
 
 class Master:
-    """Fixed-step FMI 2.0 co-simulation of the units of a system.
+    """Fixed-step co-simulation of the FMI 2.0 and 3.0 units of a system.
 
     Parameters
     ----------
