@@ -231,16 +231,9 @@ class SlaveHost:
     def terminate(self) -> int | tuple[int, list]:
         return self.call("terminate")
 
-    def do_step(self, time: float, step: float) -> int | tuple[int, list]:
-        """The unit's step (the binary calls the unit's ``do_step`` directly and this class's
-        :meth:`finish_step` / :meth:`fail_step` only when the step was not a quiet success)."""
-        try:
-            return self.finish_step(self.slave.do_step(time, step))
-        except Exception as exc:
-            return self.fail_step(exc)
-
     def finish_step(self, returned: Any) -> int | tuple[int, list]:
-        """The status of a step that returned ``returned``."""
+        """The status of a step that returned ``returned`` (the binary calls the unit's
+        ``do_step`` itself, and this only when the step was not a quiet success)."""
         self.terminated = bool(getattr(self.slave, "terminated", False))
         return self._finish(returned)
 

@@ -40,7 +40,6 @@ SOURCES = ROOT / "fmu_shell" / "binary"
 FMI_HEADERS = Path(fmpy.__file__).parent / "c-code"
 #: the platform folder of the binaries we build, per FMI version (FMI 3.0 names platform tuples)
 PLATFORMS = {"2.0": "linux64", "3.0": "x86_64-linux"}
-PLATFORM = PLATFORMS["2.0"]
 #: compiled into every FMI entry-point library (the instance core, finding Python)
 COMMON = (SOURCES / "instance.c", SOURCES / "python_start.c")
 CFLAGS = ("-O2", "-fPIC", "-shared", "-fvisibility=hidden", "-Wall", "-Wextra",

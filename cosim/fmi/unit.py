@@ -71,11 +71,11 @@ class Unit:
 
     fmi_version = "2.0"
 
-    def __init__(self, name: str, path: Path, role: str = "") -> None:
+    def __init__(self, name: str, path: Path, role: str = "", md=None) -> None:
         self.name = name
         self.path = Path(path).resolve()
         self.role = role
-        self.md = load_description(self.path, name)
+        self.md = md if md is not None else load_description(self.path, name)
         self.sha256 = file_sha256(self.path)
         self.variables = {v.name: v for v in self.md.modelVariables}
         self.model_identifier = self.md.coSimulation.modelIdentifier
@@ -174,22 +174,31 @@ class Unit:
             self.failed_status = max(self.failed_status, status)
             raise FmuCallError(self.name, fname, self.time, status, self.last_error(mark))
 
+    #: the standard's instantiate and do-step functions (FMI 3.0: cosim.fmi.unit3.Unit3)
+    INSTANTIATE, DO_STEP = "fmi2Instantiate", "fmi2DoStep"
+    EXIT_INIT = "fmi2ExitInitializationMode"
+
     def instantiate(self) -> None:
-        """Load the binary and create the instance (``fmi2Instantiate``, logging on)."""
+        """Load the binary and create the instance (:meth:`_create`, logging on)."""
         unzip = extract_cached(self.path, self.sha256)
-        self._callbacks = make_callbacks(self.fmu_log)
         try:
-            self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=str(unzip),
-                                 modelIdentifier=self.model_identifier, instanceName=self.name)
-            self.fmu.instantiate(callbacks=self._callbacks, loggingOn=True)
+            self.fmu = self._create(str(unzip))
         except Exception as exc:
             self.fmu = None
-            raise FmuCallError(self.name, "fmi2Instantiate", None, -1,
+            raise FmuCallError(self.name, self.INSTANTIATE, None, -1,
                                f"{exc} {self.last_error()}".strip()) from None
         self.component = self.fmu.component
         self.binding = Binding(self.fmu)
-        self._do_step = self.binding.function("fmi2DoStep", convert=True)
+        self._do_step = self.binding.function(self.DO_STEP, convert=True)
         self.state = "instantiated"
+
+    def _create(self, unzip: str) -> FMU2Slave:
+        """FMPy's instance of the unzipped FMU (``fmi2Instantiate``)."""
+        self._callbacks = make_callbacks(self.fmu_log)
+        fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=unzip,
+                        modelIdentifier=self.model_identifier, instanceName=self.name)
+        fmu.instantiate(callbacks=self._callbacks, loggingOn=True)
+        return fmu
 
     def setup_experiment(self, start_time: float, stop_time: float | None,
                          tolerance: float | None = None) -> None:
@@ -205,21 +214,27 @@ class Unit:
         self.state = "initializing"
 
     def exit_initialization_mode(self) -> None:
-        """``fmi2ExitInitializationMode``."""
-        self.call("fmi2ExitInitializationMode")
+        """``fmi?ExitInitializationMode``."""
+        self.call(self.EXIT_INIT)
         self.state = "stepping"
 
     def do_step(self, t: float, h: float) -> None:
-        """``fmi2DoStep(t, h)``; the time spent is added to :attr:`stats`."""
+        """``fmi?DoStep(t, h)``; the time spent is added to :attr:`stats`."""
         self.time = t
         fmu_log = self.fmu_log
         mark, errors = fmu_log.count, fmu_log.errors
         t_wall = _time.perf_counter()
-        status = self._do_step(self.component, t, h, 1)
+        status = self._step_call(t, h)
         self.stats.do_step += _time.perf_counter() - t_wall
-        if status and self.step_status(t, h, status, mark, errors):
+        if self._step_needs_handling(status) and self.step_status(t, h, status, mark, errors):
             return
         self.time = t + h  # the master puts it on the exact grid after the step
+
+    def _step_call(self, t: float, h: float) -> int:
+        return self._do_step(self.component, t, h, 1)
+
+    def _step_needs_handling(self, status: int) -> bool:
+        return status != 0
 
     def step_status(self, t: float, h: float, status: int, mark: int, errors: int) -> bool:
         """Handle a status other than OK of ``fmi2DoStep(t, h)`` (``mark``, ``errors``: the

@@ -22,15 +22,15 @@ from __future__ import annotations
 import ctypes
 import time as _time
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 from fmpy.fmi3 import FMU3Slave, fmi3Boolean, fmi3Float64
 
 from cosim.errors import ConfigError, FmuCallError
-from cosim.fmi.binding import Binding
 from cosim.fmi.fmi3_view import Element
-from cosim.fmi.fmu_file import extract_cached, start_value
+from cosim.fmi.fmu_file import load_description, start_value
 from cosim.fmi.unit import Unit
 
 #: FMI 3.0 type -> ctypes type of its values
@@ -54,34 +54,20 @@ class _StepFlags(ctypes.Structure):
                 ("last", fmi3Float64)]
 
 
-class _Field:
-    """One field of :class:`_StepFlags` read as ``.value``."""
-
-    def __init__(self, flags: _StepFlags, name: str) -> None:
-        self._flags, self._name = flags, name
-
-    @property
-    def value(self) -> Any:
-        return getattr(self._flags, self._name)
-
-
 class Unit3(Unit):
     """An FMI 3.0 co-simulation FMU in the co-simulation (see the module docstring)."""
 
     fmi_version = "3.0"
 
-    def __init__(self, name: str, path, role: str = "") -> None:
-        super().__init__(name, path, role)
+    def __init__(self, name: str, path, role: str = "", md=None) -> None:
+        super().__init__(name, path, role, md)
         self.arrays: dict[int, list[Element]] = self.md.arrays
         #: array value reference -> the values last set (start values until then)
         self._held: dict[int, np.ndarray] = {}
         self._experiment = (0.0, None, None)
         self._log_message = None
         self._step_flags = _StepFlags()
-        f = self._step_flags
-        self._step_out = (_Field(f, "event"), _Field(f, "terminate"), _Field(f, "early"),
-                          _Field(f, "last"))
-        base = ctypes.addressof(f)
+        base = ctypes.addressof(self._step_flags)
         self._step_refs = tuple(
             ctypes.cast(base + getattr(_StepFlags, n).offset, ctypes.POINTER(t))
             for n, t in (("event", fmi3Boolean), ("terminate", fmi3Boolean),
@@ -91,27 +77,21 @@ class Unit3(Unit):
     def call(self, fname: str, *args) -> int:
         return super().call(_NAMES.get(fname, fname), *args)
 
-    def instantiate(self) -> None:
-        """Load the binary and create the instance (``fmi3InstantiateCoSimulation``)."""
-        unzip = extract_cached(self.path, self.sha256)
+    INSTANTIATE, DO_STEP = "fmi3InstantiateCoSimulation", "fmi3DoStep"
+    EXIT_INIT = "fmi3ExitInitializationMode"
+
+    def _create(self, unzip: str) -> FMU3Slave:
+        """FMPy's instance of the unzipped FMU (``fmi3InstantiateCoSimulation``)."""
         fmu_log = self.fmu_log
 
         def on_message(env, status, category, message) -> None:
             fmu_log.on_log(int(status), category, message)
 
         self._log_message = on_message
-        try:
-            self.fmu = FMU3Slave(guid=self.md.guid, unzipDirectory=str(unzip),
-                                 modelIdentifier=self.model_identifier, instanceName=self.name)
-            self.fmu.instantiate(loggingOn=True, logMessage=on_message)
-        except Exception as exc:
-            self.fmu = None
-            raise FmuCallError(self.name, "fmi3InstantiateCoSimulation", None, -1,
-                               f"{exc} {self.last_error()}".strip()) from None
-        self.component = self.fmu.component
-        self.binding = Binding(self.fmu)
-        self._do_step = self.binding.function("fmi3DoStep", convert=True)
-        self.state = "instantiated"
+        fmu = FMU3Slave(guid=self.md.guid, unzipDirectory=unzip,
+                        modelIdentifier=self.model_identifier, instanceName=self.name)
+        fmu.instantiate(loggingOn=True, logMessage=on_message)
+        return fmu
 
     def setup_experiment(self, start_time: float, stop_time: float | None,
                          tolerance: float | None = None) -> None:
@@ -127,37 +107,26 @@ class Unit3(Unit):
                   fmi3Boolean(stop is not None), fmi3Float64(0.0 if stop is None else stop))
         self.state = "initializing"
 
-    def exit_initialization_mode(self) -> None:
-        """``fmi3ExitInitializationMode``."""
-        self.call("fmi3ExitInitializationMode")
-        self.state = "stepping"
+    def _step_call(self, t: float, h: float) -> int:
+        return self._do_step(self.component, t, h, True, *self._step_refs)
 
-    def do_step(self, t: float, h: float) -> None:
-        """``fmi3DoStep(t, h)``; the time spent is added to :attr:`stats`."""
-        self.time = t
-        fmu_log = self.fmu_log
-        mark, errors = fmu_log.count, fmu_log.errors
-        t_wall = _time.perf_counter()
-        status = self._do_step(self.component, t, h, True, *self._step_refs)
-        self.stats.do_step += _time.perf_counter() - t_wall
-        if (status or any(x.value for x in self._step_out[:3])) and \
-                self.step_status(t, h, status, mark, errors):
-            return
-        self.time = t + h
+    def _step_needs_handling(self, status: int) -> bool:
+        f = self._step_flags
+        return bool(status or f.event or f.terminate or f.early)
 
     def step_status(self, t: float, h: float, status: int, mark: int, errors: int) -> bool:
         """After ``fmi3DoStep(t, h)`` returned ``status`` or raised a flag (``mark``,
         ``errors``: the log's counts before the call): True if the unit ended the simulation
         (``terminateSimulation``, at ``lastSuccessfulTime``); raises for a failure, an event
         or an early return (never asked for)."""
-        event, terminate, early, last = self._step_out
-        if terminate.value and status <= 2 and self.fmu_log.errors == errors:
+        f = self._step_flags
+        if f.terminate and status <= 2 and self.fmu_log.errors == errors:
             self.terminated = True
-            self.last_successful_time = self.time = float(last.value)
+            self.last_successful_time = self.time = float(f.last)
             return True
         if status:
             self.check_status("fmi3DoStep", status, mark)
-        if event.value or early.value:
+        if f.event or f.early:
             raise FmuCallError(self.name, "fmi3DoStep", t, 3,
                                "the FMU asked for event handling or returned early, which "
                                "the master neither supports nor allowed")
@@ -344,15 +313,14 @@ class Port3:
                         held = unit.held(vr)
                         g.full[g.offsets[vr]:g.offsets[vr] + len(held)] = held
                     g.full[g.take] = self.values[g.put]
-                for vr in g.arrays:
-                    held = unit.held(vr)
-                    held[:] = g.full[g.offsets[vr]:g.offsets[vr] + len(held)]
+                    for vr in g.arrays:  # (an identity port's buffer is the held values)
+                        held = unit.held(vr)
+                        held[:] = g.full[g.offsets[vr]:g.offsets[vr] + len(held)]
             self._call(g, "set")
 
 
 def open_unit(name: str, path, role: str = "") -> Unit:
     """The unit of FMU ``path``: a :class:`Unit3` for an FMI 3.0 FMU, else a :class:`Unit`."""
-    unit = Unit(name, path, role)
-    if unit.md.fmiVersion.startswith("3."):
-        unit = Unit3(name, path, role)
-    return unit
+    md = load_description(Path(path), name)
+    cls = Unit3 if md.fmiVersion.startswith("3.") else Unit
+    return cls(name, path, role, md)

@@ -84,7 +84,6 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType,
     in->state = ST_INSTANTIATED;
     in->stop_time = INFINITY;
     char err[2048], resources[4096];
-    PythonCfg cfg;
     if (!functions || !functions->logger) goto fail; /* nobody to tell: FMI 2.0 requires one */
     if (!instanceName || !*instanceName) {
         inst_logf(in, fmi2Error, "fmi2Instantiate: instanceName is empty");
@@ -106,9 +105,7 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType,
                   fmuResourceLocation ? fmuResourceLocation : "NULL");
         goto fail;
     }
-    if (read_cfg(resources, &cfg, err, sizeof err) != 0 || python_ready(&cfg, err, sizeof err) != 0
-        || inst_create(in, resources, MODEL_IDENTIFIER, visible != fmi2False, cfg.site, err,
-                       sizeof err) != 0) {
+    if (inst_create(in, resources, MODEL_IDENTIFIER, visible != fmi2False, err, sizeof err) != 0) {
         inst_logf(in, fmi2Error, "fmi2Instantiate: %s", err);
         goto fail;
     }
@@ -314,29 +311,14 @@ EXPORT fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
 EXPORT fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate,
                                              size_t *size) {
     INSTANCE("fmi2SerializedFMUstateSize");
-    if (!size) return inst_illegal(in, fn_, "size is NULL");
-    unsigned char *bytes = NULL;
-    int r = inst_serialize(in, fn_, FMUstate, &bytes, size);
-    free(bytes);
-    return (fmi2Status)r;
+    return (fmi2Status)inst_serialized_size(in, fn_, FMUstate, size);
 }
 
 EXPORT fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate,
                                         fmi2Byte serializedState[], size_t size) {
     INSTANCE("fmi2SerializeFMUstate");
-    if (!serializedState) return inst_illegal(in, fn_, "serializedState is NULL");
-    unsigned char *bytes = NULL;
-    size_t n = 0;
-    int r = inst_serialize(in, fn_, FMUstate, &bytes, &n);
-    if (r != fmi2OK) return (fmi2Status)r;
-    if (size < n) {
-        free(bytes);
-        return inst_illegal(in, fn_, "size %zu is less than fmi2SerializedFMUstateSize's %zu",
-                            size, n);
-    }
-    memcpy(serializedState, bytes, n);
-    free(bytes);
-    return fmi2OK;
+    return (fmi2Status)inst_serialize_into(in, fn_, "fmi2SerializedFMUstateSize", FMUstate,
+                                           (unsigned char *)serializedState, size);
 }
 
 EXPORT fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedState[],

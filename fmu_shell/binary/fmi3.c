@@ -82,7 +82,6 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
     in->state = ST_INSTANTIATED;
     in->stop_time = INFINITY;
     char err[2048], resources[4096];
-    PythonCfg cfg;
     if (!instanceName || !*instanceName) {
         inst_logf(in, fmi3Error, "fmi3InstantiateCoSimulation: instanceName is empty");
         goto fail;
@@ -104,8 +103,7 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
                   resourcePath);
         goto fail;
     }
-    if (read_cfg(resources, &cfg, err, sizeof err) != 0 || python_ready(&cfg, err, sizeof err) != 0
-        || inst_create(in, resources, MODEL_IDENTIFIER, visible, cfg.site, err, sizeof err) != 0) {
+    if (inst_create(in, resources, MODEL_IDENTIFIER, visible, err, sizeof err) != 0) {
         inst_logf(in, fmi3Error, "fmi3InstantiateCoSimulation: %s", err);
         goto fail;
     }
@@ -362,29 +360,14 @@ fmi3Status fmi3FreeFMUState(fmi3Instance instance, fmi3FMUState *FMUState) {
 fmi3Status fmi3SerializedFMUStateSize(fmi3Instance instance, fmi3FMUState FMUState,
                                       size_t *size) {
     INSTANCE("fmi3SerializedFMUStateSize");
-    if (!size) return inst_illegal(in, fn_, "size is NULL");
-    unsigned char *bytes = NULL;
-    int r = inst_serialize(in, fn_, FMUState, &bytes, size);
-    free(bytes);
-    return (fmi3Status)r;
+    return (fmi3Status)inst_serialized_size(in, fn_, FMUState, size);
 }
 
 fmi3Status fmi3SerializeFMUState(fmi3Instance instance, fmi3FMUState FMUState,
                                  fmi3Byte serializedState[], size_t size) {
     INSTANCE("fmi3SerializeFMUState");
-    if (!serializedState) return inst_illegal(in, fn_, "serializedState is NULL");
-    unsigned char *bytes = NULL;
-    size_t n = 0;
-    int r = inst_serialize(in, fn_, FMUState, &bytes, &n);
-    if (r != fmi3OK) return (fmi3Status)r;
-    if (size < n) {
-        free(bytes);
-        return inst_illegal(in, fn_, "size %zu is less than fmi3SerializedFMUStateSize's %zu",
-                            size, n);
-    }
-    memcpy(serializedState, bytes, n);
-    free(bytes);
-    return fmi3OK;
+    return (fmi3Status)inst_serialize_into(in, fn_, "fmi3SerializedFMUStateSize", FMUState,
+                                           serializedState, size);
 }
 
 fmi3Status fmi3DeserializeFMUState(fmi3Instance instance, const fmi3Byte serializedState[],

@@ -135,10 +135,13 @@ static void free_strings(Inst *in) {
 }
 
 int inst_create(Inst *in, const char *resources, const char *model_identifier, int visible,
-                const char *site, char *err, size_t errlen) {
+                char *err, size_t errlen) {
+    PythonCfg cfg;
     char module[256];
-    if (read_module(resources, module, sizeof module, err, errlen) != 0) return -1;
-    in->handle = api->create(resources, module, model_identifier, in->name, visible, site,
+    if (read_cfg(resources, &cfg, err, errlen) != 0 || python_ready(&cfg, err, errlen) != 0
+        || read_module(resources, module, sizeof module, err, errlen) != 0)
+        return -1;
+    in->handle = api->create(resources, module, model_identifier, in->name, visible, cfg.site,
                              &in->t, bridge_log, in, err, errlen);
     if (!in->handle) return -1;
     in->category_on = calloc(in->t.ncategory ? in->t.ncategory : 1, 1);
@@ -474,7 +477,7 @@ typedef struct {
     double last_time;
 } Header;
 
-int inst_serialize(Inst *in, const char *fn, void *state, unsigned char **out, size_t *size) {
+static int serialize(Inst *in, const char *fn, void *state, unsigned char **out, size_t *size) {
     if (!inst_state_ok(in, fn, MASK_ALL_BUT_FATAL)) return ST_ERROR_STATUS;
     Snapshot *s = checked(in, fn, state);
     if (!s) return ST_ERROR_STATUS;
@@ -493,6 +496,30 @@ int inst_serialize(Inst *in, const char *fn, void *state, unsigned char **out, s
     memcpy(*out, &h, sizeof h);
     memcpy(*out + sizeof h, payload, n);
     free(payload);
+    return ST_OK;
+}
+
+int inst_serialized_size(Inst *in, const char *fn, void *state, size_t *size) {
+    if (!size) return inst_illegal(in, fn, "size is NULL");
+    unsigned char *bytes = NULL;
+    int r = serialize(in, fn, state, &bytes, size);
+    free(bytes);
+    return r;
+}
+
+int inst_serialize_into(Inst *in, const char *fn, const char *size_fn, void *state,
+                        unsigned char *data, size_t size) {
+    if (!data) return inst_illegal(in, fn, "serializedState is NULL");
+    unsigned char *bytes = NULL;
+    size_t n = 0;
+    int r = serialize(in, fn, state, &bytes, &n);
+    if (r != ST_OK) return r;
+    if (size < n) {
+        free(bytes);
+        return inst_illegal(in, fn, "size %zu is less than %s's %zu", size, size_fn, n);
+    }
+    memcpy(data, bytes, n);
+    free(bytes);
     return ST_OK;
 }
 

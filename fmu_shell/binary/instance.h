@@ -90,9 +90,9 @@ void bridge_log(void *ctx, int status, const char *category, const char *message
 int inst_set_logging(Inst *in, const char *fn, int on, size_t n, const char *const names[]);
 
 /* ---- life cycle */
-/* the Python side made (resources dir known, Python ready): 0, or -1 with err filled */
+/* Python found or started (resources/python.cfg) and the unit made: 0, or -1 with err */
 int inst_create(Inst *in, const char *resources, const char *model_identifier, int visible,
-                const char *site, char *err, size_t errlen);
+                char *err, size_t errlen);
 void inst_free(Inst *in);
 /* a status from the unit: Error and Fatal move the instance to its error or fatal state */
 int inst_status(Inst *in, int status);
@@ -112,8 +112,11 @@ int inst_set(Inst *in, const char *fn, int type, CType ct, const uint32_t idx[],
 int inst_state_get(Inst *in, const char *fn, void **state);
 int inst_state_set(Inst *in, const char *fn, void *state);
 int inst_state_free(Inst *in, const char *fn, void **state);
-/* serialized image (malloc'd) of a state: 0 or an error status */
-int inst_serialize(Inst *in, const char *fn, void *state, unsigned char **out, size_t *size);
+/* the size of a state's serialized image, and the image written into data (size bytes;
+ * size_fn names the standard's size function for the message when size is too small) */
+int inst_serialized_size(Inst *in, const char *fn, void *state, size_t *size);
+int inst_serialize_into(Inst *in, const char *fn, const char *size_fn, void *state,
+                        unsigned char *data, size_t size);
 int inst_deserialize(Inst *in, const char *fn, const unsigned char *data, size_t size,
                      void **state);
 
