@@ -40,6 +40,7 @@ _CHECKS: dict[str, tuple[Callable[[float], bool], str, str]] = {
                     "an integer >= 0"),
     "unit_interval": (lambda v: 0.0 <= v <= 1.0, "a number in [0, 1]",
                       "an integer in [0, 1]"),
+    "nonnegative_or_inf": (lambda v: v >= 0.0, "a number >= 0 or inf", "an integer >= 0"),
 }
 
 
@@ -61,8 +62,8 @@ def param(
     unit : str
         SI unit the file must state (``"-"`` for dimensionless).
     check : str
-        One of ``any``, ``positive``, ``nonnegative``, ``unit_interval``; applied to every
-        element of a vector.
+        One of ``any``, ``positive``, ``nonnegative``, ``unit_interval``,
+        ``nonnegative_or_inf`` (TOML ``inf`` allowed); applied to every element of a vector.
     length : int, optional
         Vector length; ``None`` for a scalar.
     kind : type

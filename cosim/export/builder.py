@@ -180,6 +180,10 @@ def _module_attr(script: Path, name: str, default):
     return getattr(mod, name, default)
 
 
+#: Python's spelling of the special floats -> the XML Schema's (xs:double)
+XS_DOUBLE_SPECIALS = {"inf": "INF", "-inf": "-INF", "nan": "NaN"}
+
+
 def fix_model_description(xml_bytes: bytes, output_dependencies: dict[str, list[str]],
                           fmu_state: bool = False) -> bytes:
     """Return the model description with complete ``Outputs`` and ``InitialUnknowns``.
@@ -209,6 +213,11 @@ def fix_model_description(xml_bytes: bytes, output_dependencies: dict[str, list[
         cs.set("maxOutputDerivativeOrder", "0")
         cs.set("providesDirectionalDerivative", "false")
     variables = root.find("ModelVariables").findall("ScalarVariable")
+    for v in variables:  # pythonfmu writes Python's spelling; xs:double wants INF, -INF, NaN
+        real = v.find("Real")
+        start = None if real is None else real.get("start")
+        if start in XS_DOUBLE_SPECIALS:
+            real.set("start", XS_DOUBLE_SPECIALS[start])
     index = {v.get("name"): i + 1 for i, v in enumerate(variables)}
     outputs = [v for v in variables if v.get("causality") == "output"]
     for name, deps in output_dependencies.items():

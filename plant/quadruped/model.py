@@ -33,6 +33,7 @@ import numpy as np
 
 from params.contract import N_JOINTS, N_LEGS, N_Q
 from plant.quadruped import contact as kc
+from plant.quadruped import ground as gr
 from plant.quadruped.params import MechParams
 from plant.tree_plant import (  # noqa: F401 - the errors are part of this module's API
     MAX_ABS_POSITION,
@@ -86,19 +87,24 @@ class QuadrupedPlant(TreePlant):
         self._par = np.concatenate([
             kc.geometry_vector(mech.hip_offsets, mech.hip.length, mech.thigh.length,
                                mech.shank.length),
-            [c.k_z, c.d_z, c.k_xy, c.d_xy, mech.joint.damping]])
+            [c.k_z, c.d_z, c.k_xy, c.d_xy, mech.joint.damping],
+            gr.ground_vector(mech.ground)])
+        self._ground = self._par[kc.PAR_SIZE:]
         self._split_touchdown = bool(mech.integrator.split_touchdown)
         self._inp = np.zeros(kc.INP_SIZE)
         self._torques, self._wrench = self._inp[:N_JOINTS], self._inp[N_JOINTS:]
         self._out = np.zeros(kc.OUT_SIZE)
-        self._anchors = np.zeros((N_LEGS, 2))
+        self._anchors = np.zeros((N_LEGS, 3))
         self._anchored = np.zeros(N_LEGS, dtype=np.bool_)
         self._prev_foot = np.zeros((N_LEGS, 3))
         # outputs of the kernel (views into self._out)
         self._gen = self._out[:N_Q]
-        self._pos = self._out[18:30].reshape(N_LEGS, 3)
-        self._vel = self._out[30:42].reshape(N_LEGS, 3)
-        self._grf = self._out[42:54].reshape(N_LEGS, 3)
+        self._pos = self._out[kc.O_POS:kc.O_VEL].reshape(N_LEGS, 3)
+        self._vel = self._out[kc.O_VEL:kc.O_GRF].reshape(N_LEGS, 3)
+        self._grf = self._out[kc.O_GRF:kc.O_GAP].reshape(N_LEGS, 3)
+        self._gap = self._out[kc.O_GAP:kc.O_SLIP]
+        self._slip = self._out[kc.O_SLIP:kc.O_SLIPPING].reshape(N_LEGS, 3)
+        self._slipping = self._out[kc.O_SLIPPING:kc.OUT_SIZE]
         self._failed: str | None = None
         self.reset()
 
@@ -127,7 +133,7 @@ class QuadrupedPlant(TreePlant):
                     self.mech.environment.gravity, t0, self._add_sensors)
         self._evaluate(q0[kc.Q_TO_TREE], dq0[kc.Q_TO_TREE])
         self._prev_foot[:] = self._pos
-        self._latch_anchors(self._pos)
+        self._latch_anchors()
         self._evaluate(q0[kc.Q_TO_TREE], dq0[kc.Q_TO_TREE])
 
     def _add_sensors(self, mbs, tree) -> None:
@@ -202,9 +208,10 @@ class QuadrupedPlant(TreePlant):
                          self._anchored, self._out)
         return self._gen
 
-    def _latch_anchors(self, pos: np.ndarray) -> bool:
-        """Store touchdown points of feet that reached z <= 0; True if any anchor changed."""
-        return kc.latch_anchors(pos, self._prev_foot, self._anchors, self._anchored)
+    def _latch_anchors(self) -> bool:
+        """Store touchdown points of feet that reached the ground; True if any changed."""
+        return kc.latch_anchors(self._ground, self._pos, self._gap, self._prev_foot,
+                                self._anchors, self._anchored)
 
     def _evaluate(self, qt: np.ndarray, qt_t: np.ndarray) -> None:
         """Recompute the kernel outputs (foot kinematics, contact forces) at a given state."""
@@ -259,7 +266,7 @@ class QuadrupedPlant(TreePlant):
         self._write_state(qt, qt_t)
         self._evaluate(qt, qt_t)
         self._prev_foot[:] = self._pos  # no path to interpolate across a jump
-        self._latch_anchors(self._pos)
+        self._latch_anchors()
         self._evaluate(qt, qt_t)
 
     #: inner steps are stepped here (:meth:`_advance`), not in Exudyn's loop
@@ -323,15 +330,36 @@ class QuadrupedPlant(TreePlant):
         """Generalized velocities, thesis layout, shape (18,) (m/s, rad/s)."""
         return self._qt_t[kc.Q_TO_TREE]
 
-    def write_outputs(self, q, dq, contact, grf, p_foot) -> None:
+    def write_outputs(self, q, dq, contact, grf, p_foot, v_slip, slipping) -> None:
         """Fill output arrays in place (the FMU shell's fast path): q, dq shape (18,); contact
-        (4,); grf and p_foot (12,) as (x, y, z) per leg, world frame."""
-        kc.write_outputs(self._qt, self._qt_t, self._pos, self._grf, q, dq, contact, grf, p_foot)
+        and slipping (4,); grf, p_foot and v_slip (12,) as (x, y, z) per leg, world frame."""
+        kc.write_outputs(self._qt, self._qt_t, self._out, q, dq, contact, grf, p_foot, v_slip,
+                         slipping)
 
     @property
     def contact(self) -> np.ndarray:
-        """Contact flags (eq. 2.6: foot height z <= 0), legs FL, FR, RL, RR, shape (4,)."""
-        return self._pos[:, 2] <= 0.0
+        """Contact flags (eq. 2.6: foot at or below the terrain), legs FL, FR, RL, RR, (4,)."""
+        return self._gap <= 0.0
+
+    @property
+    def foot_gap(self) -> np.ndarray:
+        """Foot heights above the terrain, world z, shape (4,) (m)."""
+        return self._gap.copy()
+
+    @property
+    def v_slip(self) -> np.ndarray:
+        """Tangential foot velocities in contact (zero in the air), world frame, (4, 3) (m/s)."""
+        return self._slip.copy()
+
+    @property
+    def slipping(self) -> np.ndarray:
+        """Whether each foot's tangential force is at the Coulomb limit, shape (4,)."""
+        return self._slipping != 0.0
+
+    def terrain(self, x: float, y: float) -> tuple[float, np.ndarray]:
+        """Terrain height (m) and unit normal (world frame) at world (x, y)."""
+        h, nx, ny, nz = kc.terrain(self._ground, float(x), float(y))
+        return h, np.array([nx, ny, nz])
 
     @property
     def grf(self) -> np.ndarray:
@@ -350,7 +378,7 @@ class QuadrupedPlant(TreePlant):
 
     @property
     def anchors(self) -> np.ndarray:
-        """Stored touchdown points (x0, y0), world frame, shape (4, 2); NaN where none."""
+        """Stored touchdown points (x0, y0, z0), world frame, shape (4, 3); NaN where none."""
         a = self._anchors.copy()
         a[~self._anchored] = np.nan
         return a
@@ -378,8 +406,10 @@ class QuadrupedPlant(TreePlant):
     def energy(self) -> dict[str, float]:
         """Kinetic, gravitational, contact-spring and total energy (J).
 
-        The contact spring energy is the elastic energy of eqs. 2.3-2.5 springs of the feet in
-        contact: 0.5 k_z z^2 + 0.5 k_xy |p_xy - p0|^2.
+        The contact spring energy is the elastic energy of the springs of the feet in contact:
+        0.5 k_z delta^2 (eq. 2.5) or k_n delta^(n+1) / (n + 1) (eq. 2.1) for the penetration
+        delta along the terrain normal, plus 0.5 k_xy |d_t|^2 for the tangential anchor
+        displacement d_t (eqs. 2.3-2.4).
         """
         self._solver.ComputeMassMatrix(self._mbs)
         M = np.asarray(self._solver.GetSystemMassMatrix())
@@ -387,14 +417,19 @@ class QuadrupedPlant(TreePlant):
         kinetic = 0.5 * float(qt_t @ M @ qt_t)
         pos, masses = self.link_com_positions()
         potential = float(np.sum(masses * pos[:, 2])) * self.mech.environment.gravity
-        c = self.mech.contact
+        c, g = self.mech.contact, self.mech.ground
         spring = 0.0
         for i in range(N_LEGS):
-            z = self._pos[i, 2]
-            if z <= 0.0:
-                spring += 0.5 * c.k_z * z * z
+            if self._gap[i] <= 0.0:
+                _, n = self.terrain(self._pos[i, 0], self._pos[i, 1])
+                delta = -self._gap[i] * n[2]
+                if g.law == "linear":
+                    spring += 0.5 * c.k_z * delta * delta
+                else:
+                    spring += g.k_n * delta ** (g.n + 1.0) / (g.n + 1.0)
                 if self._anchored[i]:
-                    d = self._pos[i, :2] - self._anchors[i]
+                    d = self._pos[i] - self._anchors[i]
+                    d = d - float(d @ n) * n
                     spring += 0.5 * c.k_xy * float(d @ d)
         return {"kinetic": kinetic, "potential": potential, "contact_spring": spring,
                 "total": kinetic + potential + spring}

@@ -57,6 +57,52 @@ class Contact:
     d_xy: float = param("N s/m", check="nonnegative")
 
 
+#: terrain kinds of ``[ground] terrain`` (see :mod:`plant.quadruped.ground`)
+TERRAINS = ("flat", "slope", "steps", "heightmap")
+#: vertical contact laws of ``[ground] law``: thesis eq. 2.5 and eq. 2.1
+CONTACT_LAWS = ("linear", "nonlinear")
+#: number of step edges the ``steps`` terrain holds (FMU parameters have a fixed size)
+MAX_STEP_EDGES = 8
+
+
+@dataclass(frozen=True)
+class Ground:
+    terrain: str = param("-", kind=str, choices=TERRAINS)
+    heading: float = param("rad", check="any")
+    slope: float = param("rad", check="any")
+    slope_start: float = param("m", check="any")
+    step_count: int = param("-", check="nonnegative", kind=int)
+    step_edges: tuple[float, ...] = param("m", check="any", length=MAX_STEP_EDGES)
+    step_heights: tuple[float, ...] = param("m", check="any", length=MAX_STEP_EDGES)
+    step_ramp: float = param("m")
+    heightmap_file: str = param("-", kind=str)
+    heightmap_origin: tuple[float, float] = param("m", check="any", length=2)
+    heightmap_spacing: float = param("m")
+    mu: float = param("-", check="nonnegative_or_inf")
+    law: str = param("-", kind=str, choices=CONTACT_LAWS)
+    k_n: float = param("N/m^n")
+    lambda_n: float = param("N s/m^(n+1)", check="nonnegative")
+    n: float = param("-")
+
+    def __post_init__(self) -> None:
+        if not abs(self.slope) < 1.2:
+            raise ParameterError(f"ground.slope = {self.slope}: expected |slope| < 1.2 rad "
+                                 "(69 deg); the contact acts along the surface normal")
+        if self.step_count > MAX_STEP_EDGES:
+            raise ParameterError(f"ground.step_count = {self.step_count}: expected at most "
+                                 f"{MAX_STEP_EDGES} (the length of ground.step_edges)")
+        edges = self.step_edges[:self.step_count]
+        for i in range(1, len(edges)):
+            if not edges[i] - edges[i - 1] > self.step_ramp:
+                raise ParameterError(
+                    f"ground.step_edges = {list(self.step_edges)}: the first step_count = "
+                    f"{self.step_count} edges must increase by more than ground.step_ramp = "
+                    f"{self.step_ramp} m (edge {i + 1}: {edges[i]} after {edges[i - 1]})")
+        if self.terrain == "heightmap" and not self.heightmap_file:
+            raise ParameterError("ground.terrain = 'heightmap' needs ground.heightmap_file "
+                                 "(a CSV file of heights, see params/mech.toml)")
+
+
 @dataclass(frozen=True)
 class Environment:
     gravity: float = param("m/s^2", check="nonnegative")
@@ -85,6 +131,7 @@ class MechParams:
     shank: Link
     joint: Joint
     contact: Contact
+    ground: Ground
     environment: Environment
     integrator: Integrator
     initial: Initial

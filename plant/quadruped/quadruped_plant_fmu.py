@@ -8,10 +8,12 @@ Variables (SPEC §4; vectors are 1-based scalars ``name[i]``):
   ``kick_dq[1..6]`` and the Integer ``kick_count``: when the counter changes, the base state
   jumps by those increments at the start of the next step (disturbances).
 * outputs ``q[1..18]``, ``dq[1..18]`` (thesis layout), ``contact[1..4]`` (Boolean, FL FR RL RR),
-  ``grf[1..12]`` ground reaction forces on the feet and ``p_foot[1..12]`` foot positions, world
-  frame, (x, y, z) per leg.
+  ``grf[1..12]`` ground reaction forces on the feet, ``p_foot[1..12]`` foot positions and
+  ``v_slip[1..12]`` the feet's velocities along the terrain in contact, world frame, (x, y, z)
+  per leg; ``slipping[1..4]`` (Boolean): the foot's friction force is at its limit.
 * parameters: every entry of ``params/mech.toml`` as ``section.key`` (vectors ``section.key[i]``),
-  including the initial state ``initial.q[1..18]``, ``initial.dq[1..18]``.
+  including the initial state ``initial.q[1..18]``, ``initial.dq[1..18]`` and the ground
+  ``ground.*`` (terrain, friction, contact law).
 
 No output depends directly on an input (the plant is a state-space system without feedthrough);
 :mod:`cosim.export.builder` writes that into ``ModelStructure``.
@@ -50,6 +52,12 @@ IO_BLOCKS = (
           "frame, (fx, fy, fz) per leg FL, FR, RL, RR", unit="N"),
     Block("p_foot", 3 * N_LEGS, "output", description="foot position, world frame, (x, y, z) "
           "per leg FL, FR, RL, RR", unit="m"),
+    Block("v_slip", 3 * N_LEGS, "output", description="foot velocity tangential to the terrain "
+          "while in contact (0 in the air), world frame, (x, y, z) per leg FL, FR, RL, RR",
+          unit="m/s"),
+    Block("slipping", N_LEGS, "output", kind="Boolean",
+          description="foot slipping: its tangential force at the Coulomb limit mu f_n "
+          "(ground.mu), legs FL, FR, RL, RR"),
 )
 
 
@@ -89,7 +97,8 @@ class QuadrupedPlant(PlantSlave):
 
     def publish(self, core) -> None:
         v = self.values
-        core.write_outputs(v["q"], v["dq"], v["contact"], v["grf"], v["p_foot"])
+        core.write_outputs(v["q"], v["dq"], v["contact"], v["grf"], v["p_foot"], v["v_slip"],
+                           v["slipping"])
 
     def extra_state(self) -> dict:
         return {"kicks": self._kicks_applied}

@@ -81,7 +81,7 @@ def test_anchored_horizontal_spring_displacement_is_F_over_k():
     force = 40.0  # N, pushes the body along world +x
     plant.set_wrench([force, 0, 0, 0, 0, 0])
     hold_stand(plant, 4.0)  # the body sways slowly on its PD-held legs; let it settle
-    disp = plant.p_foot[:, :2] - plant.anchors
+    disp = plant.p_foot[:, :2] - plant.anchors[:, :2]
     np.testing.assert_array_equal(plant.anchors, anchors0)  # the anchors did not move
     assert plant.grf[:, 0].sum() == pytest.approx(-force, rel=0.005)
     # every foot obeys eq. 2.3 statically: displacement = f_x / k_xy; the four share F
