@@ -227,15 +227,20 @@ def replace(obj: T, overrides: Mapping[str, Any], source: str = "override") -> T
     """Return a copy of ``obj`` with ``{"section.key": value}`` overrides applied and checked.
 
     A vector entry can be set alone by its FMI variable name, 1-based as in ``--set``:
-    ``"initial.q[3]"`` sets ``obj.initial.q[2]``.
+    ``"initial.q[3]"`` sets ``obj.initial.q[2]``. Each value is checked on its own as it is
+    applied; the cross-checks of the schemas (``__post_init__``) run once on the result, so
+    entries that must agree (a count and its list) can be set in any order.
     """
-    result = obj
+    values = flatten(obj)
     for key, value in overrides.items():
-        result = _replace_one(result, key, value, source, key)
-    return result
+        name, new = _override(obj, key, value, source, key, values, "")
+        values[name] = new
+    return _rebuild(type(obj), values, "", source)
 
 
-def _replace_one(obj: Any, key: str, value: Any, source: str, full: str) -> Any:
+def _override(obj: Any, key: str, value: Any, source: str, full: str,
+              values: Mapping[str, Any], prefix: str) -> tuple[str, Any]:
+    """The flat name and checked value of one override of schema instance ``obj``."""
     head, _, rest = key.partition(".")
     index = None  # 1-based, as in the FMI variable name
     if not rest and head.endswith("]") and "[" in head:
@@ -252,22 +257,33 @@ def _replace_one(obj: Any, key: str, value: Any, source: str, full: str) -> Any:
     if _is_section(f):
         if not rest:
             raise ParameterError(f"{source}: {full!r} is a section, not a parameter")
-        return dataclasses.replace(
-            obj, **{head: _replace_one(getattr(obj, head), rest, value, source, full)}
-        )
+        return _override(getattr(obj, head), rest, value, source, full, values,
+                         f"{prefix}{head}.")
     if rest:
         raise ParameterError(f"{source}: {full!r}: {head!r} has no sub-parameter {rest!r}")
+    name = prefix + head
     if index is not None:
         n = f.metadata["length"]
         if n is None:
             raise ParameterError(f"{source}: {full!r}: {head!r} is not a vector")
         if not 1 <= index <= n:
             raise ParameterError(f"{source}: {full!r}: index out of range 1..{n}")
-        current = list(getattr(obj, head))
+        current = list(values[name])
         current[index - 1] = value
         value = current
-    new = _convert_leaf(f"{source}: {full.partition('[')[0]}", f, value)
+    return name, _convert_leaf(f"{source}: {full.partition('[')[0]}", f, value)
+
+
+def _rebuild(cls: type[T], values: Mapping[str, Any], prefix: str, source: str) -> T:
+    """An instance of schema ``cls`` from flat ``values`` (cross-checks run here, once)."""
+    kwargs = {}
+    for f in dataclasses.fields(cls):  # type: ignore[arg-type]
+        if _is_section(f):
+            sub = f.type if isinstance(f.type, type) else _resolve(cls, f)
+            kwargs[f.name] = _rebuild(sub, values, f"{prefix}{f.name}.", source)
+        else:
+            kwargs[f.name] = values[prefix + f.name]
     try:
-        return dataclasses.replace(obj, **{head: new})
+        return cls(**kwargs)
     except ParameterError as exc:
         raise ParameterError(f"{source}: {exc}") from None

@@ -86,7 +86,7 @@ def test_fmu_is_valid_and_declares_no_feedthrough(plant_fmu):
     initial = root.find("ModelStructure/InitialUnknowns").findall("Unknown")
     md = read_model_description(plant_fmu)
     n_out = sum(v.causality == "output" for v in md.modelVariables)
-    assert len(outputs) == len(initial) == n_out == 18 + 18 + 4 + 12 + 12
+    assert len(outputs) == len(initial) == n_out == 18 + 18 + 4 + 12 + 12 + 12 + 4
     assert all(u.get("dependencies") == "" for u in outputs)
     names = {v.name: v for v in md.modelVariables}
     for n in Q_NAMES + DQ_NAMES:
