@@ -12,7 +12,8 @@ FMU_SCRIPTS: dict[str, str] = {
 #: modules compiled with mypyc into an FMU (paths relative to the repository root), shipped
 #: beside their sources; ``QUADCOSIM_COMPILE=0`` builds without (see cosim.export.builder)
 FMU_COMPILED: dict[str, tuple[str, ...]] = {
-    "raibert": ("controller/kinematics.py", "controller/laws.py", "controller/raibert/phases.py",
+    "raibert": ("controller/kinematics.py", "controller/laws.py", "controller/terrain.py",
+                "controller/raibert/phases.py",
                 "controller/raibert/core.py"),
     "standpd": ("controller/laws.py", "controller/standpd/core.py"),
 }

@@ -229,6 +229,21 @@ class Extensions:
 
 
 @dataclass(frozen=True)
+class Terrain:
+    """Coping with terrain and friction (controller.terrain; evidence in params/raibert.toml)."""
+
+    contact_heights: bool = param("-", kind=bool)
+    attitude: bool = param("-", kind=bool)
+    friction_cone: bool = param("-", kind=bool)
+    mu: float = param("-", check="nonnegative")
+
+    @property
+    def any(self) -> bool:
+        """Whether the controller estimates the terrain at all."""
+        return self.contact_heights or self.attitude or self.friction_cone
+
+
+@dataclass(frozen=True)
 class Placement:
     touchdown_height: float = param("m")
     max_offset: float = param("m")
@@ -279,6 +294,7 @@ class RaibertParams:
     guards: Guards
     virtual_leg: VirtualLeg
     extensions: Extensions
+    terrain: Terrain
     placement: Placement
     swing: Swing
     energy: Energy

@@ -56,6 +56,7 @@ from math import cos, sin
 import numpy as np
 
 from controller import laws
+from controller import terrain as ter
 from controller.base import as_contact, as_floats, as_state
 from controller.kinematics import (
     Mat3,
@@ -81,6 +82,10 @@ from params import ParameterError
 from params.contract import JOINTS, LEG_SIGNS, N_LEGS, joint_index
 
 _log = logging.getLogger(__name__)
+
+#: guess of the time from one touchdown to the next (s) until one is measured (the trot's is
+#: ~0.31 s); used for the climb energy of ``terrain.contact_heights``
+STEP_PERIOD_INITIAL = 0.3
 
 #: index into q of each leg's first joint (HAA) and of its knee (KFE)
 _Q_HAA: tuple[int, ...] = tuple(joint_index(i, 0) for i in range(N_LEGS))
@@ -119,6 +124,10 @@ class RaibertController:
     _e_touchdown: float
     _t_touchdown: float
     _measure_stance: bool
+    _contact_points: list[tuple[float, float, float]]
+    _plane: tuple[float, float, float]
+    _climb_energy: float
+    _step_period: float
 
     def __init__(self, params: RaibertParams) -> None:
         self.params = params
@@ -131,6 +140,10 @@ class RaibertController:
         self._carry_leg_weight = params.extensions.carry_leg_weight
         self._lateral_integral = params.extensions.lateral_integral
         self._rest_length_floor = params.extensions.rest_length_floor
+        tp = params.terrain
+        self._terrain_on = tp.any
+        self._contact_heights, self._terrain_attitude = tp.contact_heights, tp.attitude
+        self._friction_cone, self._mu = tp.friction_cone, tp.mu
         self._gravity = rb.gravity
         self._width = rb.body_width
         self._length = rb.body_length
@@ -189,6 +202,10 @@ class RaibertController:
         self._energy_ref: float | None = None
         self._clear_state()
         k = self._kinematics(qv, dv)
+        # before any contact: the thesis's floor under each foot (controller.terrain)
+        self._contact_points = [(x, y, 0.0) for x, y, _ in
+                                (self._foot_world(k, i) for i in range(N_LEGS))]
+        self._plane = ter.FLOOR
         if phase % 2 == 0:
             self._begin_stance(float(t0), k, [False] * N_LEGS, measured=False)
         self._ready = True
@@ -232,6 +249,8 @@ class RaibertController:
         vx_des, vy_des, yaw_des = as_floats(command, 3, "command")
         k = self._kinematics(qv, dv)
         p = self.params
+        if self._terrain_on:
+            self._update_terrain(k, cv)
 
         # heading-frame CoM velocity and the integral term of the foot placement
         cy, sy = k.cos_yaw, k.sin_yaw
@@ -377,6 +396,8 @@ class RaibertController:
         self._r0 = 0.0
         self._e_touchdown = 0.0
         self._t_touchdown = 0.0
+        self._climb_energy = 0.0
+        self._step_period = STEP_PERIOD_INITIAL
         self._measure_stance = False
 
     def _kinematics(self, qv: list[float], dv: list[float]) -> _Kin:
@@ -417,6 +438,22 @@ class RaibertController:
         self._com, self._v_com = com, v_com
         return _Kin(qv, dv, rot, com, v_com, feet, jacs, com_jacs)
 
+    def _update_terrain(self, k: _Kin, contact: list[bool]) -> None:
+        """Latest contact point of every foot that has contact, and the plane through all
+        four (:mod:`controller.terrain`)."""
+        changed = False
+        for i in range(N_LEGS):
+            if contact[i]:
+                self._contact_points[i] = self._foot_world(k, i)
+                changed = True
+        if changed:
+            self._plane = ter.fit_plane(self._contact_points)
+
+    def _ground_height(self, x: float, y: float) -> float:
+        """Height of the ground the energy and the touchdowns refer to: the local terrain with
+        ``terrain.contact_heights``, else the thesis's floor z = 0."""
+        return ter.height(self._plane, x, y) if self._contact_heights else 0.0
+
     def _foot_world(self, k: _Kin, i: int) -> tuple[float, float, float]:
         h, f, r, q = self._hips[i], k.feet[i], k.rot, k.q
         x, y, z = h[0] + f[0], h[1] + f[1], h[2] + f[2]
@@ -443,9 +480,21 @@ class RaibertController:
         if measured and self._rest_length_floor:
             # a touchdown below the planned height must not shorten the spring (see params)
             self._r0 = max(self._r0, self.params.placement.touchdown_height)
-        self._e_touchdown = laws.energy(self._mass, self._gravity, k.com[2], k.v_com)
+        com = k.com
+        self._e_touchdown = laws.energy(self._mass, self._gravity,
+                                        com[2] - self._ground_height(com[0], com[1]), k.v_com)
         if self._energy_ref is None and self.params.energy.reference == "first_touchdown":
             self._energy_ref = self._e_touchdown  # thesis: the first calculation is the reference
+        if measured and self._measure_stance:  # two touchdowns in a row: one step
+            self._step_period = min(max(t - self._t_touchdown, 0.5 * STEP_PERIOD_INITIAL),
+                                    4.0 * STEP_PERIOD_INITIAL)
+        self._climb_energy = 0.0
+        if self._contact_heights:
+            # the terrain's rise under the CoM until the next touchdown, at the current velocity
+            tp, v = self._step_period, k.v_com
+            rise = (self._ground_height(com[0] + v[0] * tp, com[1] + v[1] * tp)
+                    - self._ground_height(com[0], com[1]))
+            self._climb_energy = self._mass * self._gravity * rise
         self._t_touchdown = t
         self._measure_stance = measured
         self._touched = [contact[i] if i in pair else False for i in range(N_LEGS)]
@@ -483,13 +532,16 @@ class RaibertController:
         r = self._spring(k, pair)
         f, length = laws.virtual_leg_force(r, self._r0, p.virtual_leg.stiffness)
         e_ref = self._energy_ref if self._energy_ref is not None else e_ref_apex
-        self.energy_error = laws.saturate(e_ref - self._e_touchdown, p.energy.max_error)
+        # plus the potential energy the next step must gain on rising terrain (0 on level)
+        bound = p.energy.max_error + abs(self._climb_energy)
+        self.energy_error = laws.saturate(e_ref - self._e_touchdown, p.energy.max_error) + \
+            self._climb_energy
         f_e = 0.0
         if p.energy.mode == "stance" or (
             length > laws.MIN_SPRING_LENGTH
             and r[0] * k.v_com[0] + r[1] * k.v_com[1] + r[2] * k.v_com[2] > 0.0
         ):
-            f_e = laws.energy_force(self.energy_error, p.energy.max_error, self._r0, length,
+            f_e = laws.energy_force(self.energy_error, bound, self._r0, length,
                                     p.energy.c)
         force_z = f[2] + f_e
         n = len(pair)
@@ -523,11 +575,17 @@ class RaibertController:
     ) -> None:
         """VMC (3.7) for the stance pair, with attitude forces (3.14-3.15) and 3.16-3.17."""
         q, dq, r = k.q, k.dq, k.rot
-        f_pitch = laws.attitude_force(q[4], dq[4], self._k_pitch, self._d_pitch)
-        f_roll = laws.attitude_force(q[3], dq[3], self._k_roll, self._d_roll)
+        roll_ref = pitch_ref = 0.0
+        if self._terrain_attitude:  # body parallel to the local terrain
+            roll_ref, pitch_ref = ter.attitude(self._plane, k.cos_yaw, k.sin_yaw)
+        f_pitch = laws.attitude_force(q[4] - pitch_ref, dq[4], self._k_pitch, self._d_pitch)
+        f_roll = laws.attitude_force(q[3] - roll_ref, dq[3], self._k_roll, self._d_roll)
+        n = ter.normal(self._plane) if self._friction_cone else (0.0, 0.0, 1.0)
         for i, share in zip(stance_pair(self.phase), shares, strict=True):
             sx, sy = LEG_SIGNS[i]
             fw = (share[0], share[1], share[2] + laws.stance_hip_force(sx, sy, f_pitch, f_roll))
+            if self._friction_cone:
+                fw = ter.inside_cone(fw, n, self._mu)
             leg_forces[i] = fw
             # body frame force, then tau = -J^T F_body
             bx, by, bz = rotate_back(r, fw[0], fw[1], fw[2])
@@ -555,9 +613,12 @@ class RaibertController:
         q, r = k.q, k.rot
         # world target minus body CoG: heading offset rotated by the yaw, height below the CoM
         # equal for both feet of the pair (Fig. 3.8)
-        wx = k.com[0] + cy * ox - sy * oy - q[0]
-        wy = k.com[1] + sy * ox + cy * oy - q[1]
-        wz = k.com[2] - p.placement.touchdown_height - q[2]
+        com = k.com
+        tx, ty = com[0] + cy * ox - sy * oy, com[1] + sy * ox + cy * oy
+        wx, wy = tx - q[0], ty - q[1]
+        wz = com[2] - p.placement.touchdown_height - q[2]
+        if self._contact_heights:  # the terrain's rise from under the CoM to the target
+            wz += self._ground_height(tx, ty) - self._ground_height(com[0], com[1])
         # hip frame: R^T (world - CoG) - hip offset
         bx, by, bz = rotate_back(r, wx, wy, wz)
         hx, hy, hz = bx - h[0], by - h[1], bz - h[2]

@@ -40,6 +40,7 @@ Target kinds (keys of one ``[[metric_options.targets]]`` table besides ``kind``,
 
 ==================  ===========================================================================
 ``drift``           ``max``: largest horizontal distance of the CoG from its start (m)
+``distance``        ``min``: horizontal distance of the CoG at the end from its start (m)
 ``lateral_drift``   ``max``: largest ``|y - y0|`` of the CoG (m)
 ``apex_band``       ``tolerance``, ``from``: step peak heights after ``from`` within
                     +-tolerance of their mean
@@ -345,6 +346,14 @@ def _drift(ctx: Context, spec: Mapping[str, Any]) -> dict[str, Any]:
     d = float(np.max(np.hypot(x - x[0], y - y[0])))
     return _result(d, "m", f"< {lim:g} m", d < lim and not ctx.fell,
                    final=float(np.hypot(x[-1] - x[0], y[-1] - y[0])))
+
+
+@_target("distance")
+def _distance(ctx: Context, spec: Mapping[str, Any]) -> dict[str, Any]:
+    lim = float(_need(spec, "min"))
+    x, y = (np.asarray(ctx.cols[BASE_Q_NAMES[n]]) for n in ("x", "y"))
+    d = float(np.hypot(x[-1] - x[0], y[-1] - y[0]))
+    return _result(d, "m", f"> {lim:g} m", d > lim and not ctx.fell)
 
 
 @_target("lateral_drift")
