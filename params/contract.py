@@ -72,6 +72,10 @@ P_FOOT_NAMES = vector_names("p_foot", 3 * N_LEGS)
 #: the quadruped plant's external wrench on the body CoG, world frame (inputs beyond the contract)
 F_EXT_NAMES = vector_names("F_ext", 3)
 M_EXT_NAMES = vector_names("M_ext", 3)
+#: the quadruped plant's ground outputs beyond the contract: foot velocity along the terrain
+#: in contact, world frame (x, y, z) per leg (m/s), and whether the foot slips (friction limit)
+V_SLIP_NAMES = vector_names("v_slip", 3 * N_LEGS)
+SLIPPING_NAMES = vector_names("slipping", N_LEGS)
 
 
 def q_name(i: int) -> str:

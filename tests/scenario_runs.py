@@ -44,7 +44,10 @@ DOCS_DIR = ROOT / "docs" / "scenarios"
 UPDATE_REFERENCES = os.environ.get("QUADCOSIM_UPDATE_REFERENCES") == "1"
 DOCS_FIGURES = os.environ.get("QUADCOSIM_DOCS_FIGURES") == "1"
 
-#: variant -> (system, start values, label): the controllers the scenario tests compare
+#: the controller's switches of params/raibert.toml [terrain]
+TERRAIN_SWITCHES = ("contact_heights", "attitude", "friction_cone")
+#: variant -> (system, start values applied after the scenario's, label): the controllers the
+#: scenario tests compare
 VARIANTS: dict[str, tuple[str, dict[str, Any], str]] = {
     "tuned": ("trot", {}, "Raibert, tuned gains"),
     "empirical": ("trot", {"controller.control.gain_set": "empirical"},
@@ -52,6 +55,12 @@ VARIANTS: dict[str, tuple[str, dict[str, Any], str]] = {
     "optimized": ("trot", {"controller.control.gain_set": "optimized"},
                   "Raibert, thesis table 4.2 (eigenvalue-optimized)"),
     "standpd": ("stand", {}, "StandPD (joint PD, standing)"),
+    # the terrain scenarios turn the controller's [terrain] switches on; these turn them off
+    "no-terrain": ("trot", {f"controller.terrain.{k}": False for k in TERRAIN_SWITCHES},
+                   "Raibert, tuned gains, terrain switches off (thesis's flat floor)"),
+    # and the flat scenarios run with them on
+    "terrain": ("trot", {f"controller.terrain.{k}": True for k in TERRAIN_SWITCHES},
+                "Raibert, tuned gains, terrain switches on"),
 }
 
 
@@ -111,13 +120,12 @@ def scenario_run(name: str, variant: str = "tuned") -> ScenarioRun:
         ensure_fmus()
         system_name, starts, label = VARIANTS[variant]
         system = load_system(system_name)
-        for target, value in starts.items():
-            system.set_start(target, value, f"tests ({variant})")
         out = ARTIFACTS / f"{name}-{variant}"
         if out.exists():
             shutil.rmtree(out)
         res = run(RunRequest(system=system, scenario=load_scenario(name), out_dir=out,
-                             plots=False, extra_summary={"label": f"{name}: {label}"}))
+                             plots=False, extra_summary={"label": f"{name}: {label}"},
+                             overrides=dict(starts)))
         _CACHE[key] = ScenarioRun(name, variant, read_run(res.run_dir))
     return _CACHE[key]
 

@@ -1,4 +1,5 @@
-"""The ``basic`` metric: body height, attitude and drift of the quadruped over a run."""
+"""The ``basic`` metric: body height, attitude and drift of the quadruped over a run, and how
+much its feet slipped (plants with the ground outputs ``v_slip``, ``slipping``)."""
 
 from __future__ import annotations
 
@@ -10,7 +11,14 @@ import numpy as np
 from cosim.analysis.columns import QUADRUPED, contract_of
 from cosim.analysis.registry import register_metric
 from cosim.analysis.settle import BASIC_SETTLE_TIME, settle_time_option
-from params.contract import BASE_NAMES, BASE_Q_NAMES, GRF_Z_NAMES
+from params.contract import (
+    BASE_NAMES,
+    BASE_Q_NAMES,
+    CONTACT_NAMES,
+    GRF_Z_NAMES,
+    SLIPPING_NAMES,
+    V_SLIP_NAMES,
+)
 
 if TYPE_CHECKING:
     from cosim.results.run_folder import RunData
@@ -37,4 +45,21 @@ def basic_metrics(run: RunData, options: Mapping[str, Any]) -> dict[str, Any]:
     }
     if all(run.has(n) for n in GRF_Z_NAMES):
         out["mean_total_fz"] = float(np.mean(sum(r[n][m] for n in GRF_Z_NAMES)))
+    if all(run.has(n) for n in (*V_SLIP_NAMES, *SLIPPING_NAMES, *CONTACT_NAMES)):
+        out.update(slip_metrics(t, r))
     return out
+
+
+def slip_metrics(t: np.ndarray, r: Mapping[str, np.ndarray]) -> dict[str, Any]:
+    """Per foot (FL, FR, RL, RR): the distance slid (m, the slip speed integrated over the
+    samples in which the foot slipped) and the share of its contact samples in which it
+    slipped."""
+    dt = np.diff(t, prepend=t[0])
+    distance, share = [], []
+    for leg in range(len(SLIPPING_NAMES)):
+        slipping = np.asarray(r[SLIPPING_NAMES[leg]]) != 0
+        speed = np.sqrt(sum(np.asarray(r[V_SLIP_NAMES[3 * leg + k]]) ** 2 for k in range(3)))
+        contact = np.asarray(r[CONTACT_NAMES[leg]]) != 0
+        distance.append(float(np.sum(speed * dt * slipping)))
+        share.append(float(slipping.sum() / max(1, contact.sum())))
+    return {"slip_distance": distance, "slip_share": share}

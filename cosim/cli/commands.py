@@ -189,10 +189,11 @@ def cmd_run(args: argparse.Namespace) -> int:
         system.scheme = args.scheme
     if args.output_format:
         system.output_format = args.output_format
-    apply_sets(system, args.set)
+    overrides = dict(parse_set(item, "--set") for item in args.set)  # win over the scenario
     request = RunRequest(system=system, scenario=scenario, stop_time=args.stop_time,
                          step=args.step, out_dir=args.out, plots=not args.no_plots,
-                         inputs=InputTable.from_csv(args.input) if args.input else None)
+                         inputs=InputTable.from_csv(args.input) if args.input else None,
+                         overrides=overrides)
     bar = None
     if _show_progress(args.progress):
         stop = next((x for x in (args.stop_time, scenario.stop_time if scenario else None,

@@ -70,6 +70,9 @@ class RunRequest:
         Run folder (default ``results/<date>-<time>-<name>``).
     plots : bool
         Write the standard figures.
+    overrides : dict
+        ``UNIT.NAME -> value`` start values applied after the scenario's (``--set``: the
+        command line wins over the scenario file).
     """
 
     system: SystemConfig
@@ -80,6 +83,7 @@ class RunRequest:
     plots: bool = True
     inputs: Any = None  # an InputTable (cosim.master.inputs) for unconnected inputs
     extra_summary: dict[str, Any] = field(default_factory=dict)
+    overrides: dict[str, Any] = field(default_factory=dict)
 
 
 @dataclass
@@ -126,6 +130,8 @@ def run(request: RunRequest, progress: Callable[[float], None] | None = None) ->
     system = request.system
     if sc is not None:
         sc.apply(system)
+    for target, value in request.overrides.items():
+        system.set_start(target, value, "--set")
     stop = request.stop_time if request.stop_time is not None else (
         sc.stop_time if sc else None)
     step = request.step if request.step is not None else (sc.step if sc else None)
