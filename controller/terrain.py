@@ -1,7 +1,7 @@
 """What the trot controller knows of the ground: a plane through the feet's last contact points.
 
 Plain functions on plain floats (the controller core is compiled with mypyc). The controller
-sees no terrain map, only its own state: whenever a foot has contact its world position (forward
+sees no terrain map, only its own state: when a foot touches down its world position (forward
 kinematics from q) is that foot's latest *contact point*; the least-squares plane
 ``z = a + b x + c y`` through the four latest contact points is the *local terrain*. Before a
 foot has touched anything its point lies on the thesis's floor z = 0 under its hip.
@@ -76,14 +76,16 @@ def attitude(plane: Plane, cos_yaw: float, sin_yaw: float) -> tuple[float, float
     return math.atan(left), -math.atan(ahead)
 
 
-def inside_cone(force: Vec3, n: Vec3, mu: float) -> Vec3:
+def inside_cone(force: Vec3, n: Vec3, mu: float, carried: float = 0.0) -> Vec3:
     """``force`` with its part tangential to ``n`` limited to ``mu`` times its normal part
-    (zero if the normal part pulls): the nearest force in the friction cone that keeps the
-    normal part."""
+    plus ``carried`` (N, normal force the foot bears besides ``force``: the leg's own weight),
+    keeping the normal part; unchanged if ``force`` pulls (the foot lifts, nothing to keep)."""
     fn = force[0] * n[0] + force[1] * n[1] + force[2] * n[2]
+    if fn <= 0.0:
+        return force
     t0, t1, t2 = force[0] - fn * n[0], force[1] - fn * n[1], force[2] - fn * n[2]
     ft = math.sqrt(t0 * t0 + t1 * t1 + t2 * t2)
-    limit = mu * fn if fn > 0.0 else 0.0
+    limit = mu * (fn + carried)
     if ft <= limit:
         return force
     s = limit / ft

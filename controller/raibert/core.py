@@ -125,6 +125,7 @@ class RaibertController:
     _t_touchdown: float
     _measure_stance: bool
     _contact_points: list[tuple[float, float, float]]
+    _had_contact: list[bool]
     _plane: tuple[float, float, float]
     _climb_energy: float
     _step_period: float
@@ -144,6 +145,8 @@ class RaibertController:
         self._terrain_on = tp.any
         self._contact_heights, self._terrain_attitude = tp.contact_heights, tp.attitude
         self._friction_cone, self._mu = tp.friction_cone, tp.mu
+        self._carried_weight = (rb.leg_mass * rb.gravity
+                                if params.extensions.carry_leg_weight else 0.0)
         self._gravity = rb.gravity
         self._width = rb.body_width
         self._length = rb.body_length
@@ -206,6 +209,7 @@ class RaibertController:
         self._contact_points = [(x, y, 0.0) for x, y, _ in
                                 (self._foot_world(k, i) for i in range(N_LEGS))]
         self._plane = ter.FLOOR
+        self._had_contact = [False] * N_LEGS
         if phase % 2 == 0:
             self._begin_stance(float(t0), k, [False] * N_LEGS, measured=False)
         self._ready = True
@@ -439,13 +443,18 @@ class RaibertController:
         return _Kin(qv, dv, rot, com, v_com, feet, jacs, com_jacs)
 
     def _update_terrain(self, k: _Kin, contact: list[bool]) -> None:
-        """Latest contact point of every foot that has contact, and the plane through all
-        four (:mod:`controller.terrain`)."""
+        """Contact point of every foot that has just touched down, and the plane through all
+        four latest ones (:mod:`controller.terrain`).
+
+        The point is taken at touchdown, not through the stance: a loaded foot sinks into the
+        soft ground by up to ~5 mm and the fresh points of a stance pair would tilt the plane
+        against the older ones (at 1 m/s by 0.004 rad, enough to lose the trot)."""
         changed = False
         for i in range(N_LEGS):
-            if contact[i]:
+            if contact[i] and not self._had_contact[i]:
                 self._contact_points[i] = self._foot_world(k, i)
                 changed = True
+            self._had_contact[i] = contact[i]
         if changed:
             self._plane = ter.fit_plane(self._contact_points)
 
@@ -584,8 +593,8 @@ class RaibertController:
         for i, share in zip(stance_pair(self.phase), shares, strict=True):
             sx, sy = LEG_SIGNS[i]
             fw = (share[0], share[1], share[2] + laws.stance_hip_force(sx, sy, f_pitch, f_roll))
-            if self._friction_cone:
-                fw = ter.inside_cone(fw, n, self._mu)
+            if self._friction_cone:  # the foot also bears its leg's weight if carried
+                fw = ter.inside_cone(fw, n, self._mu, self._carried_weight)
             leg_forces[i] = fw
             # body frame force, then tau = -J^T F_body
             bx, by, bz = rotate_back(r, fw[0], fw[1], fw[2])
