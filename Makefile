@@ -30,12 +30,18 @@ test: lint fmus
 bench: fmus
 	$(BIN)/quadcosim bench
 
-# the README's animation: 3 s of the default trot, drawn headless
+# the README's animations: 3 s of the default trot, and the trot over the 3 cm step (from
+# 4.5 s, when the front feet reach it), drawn headless
 DOCS_RUN := build/docs-trot
+DOCS_STEP_RUN := build/docs-terrain-step
 docs-gif: fmus
 	$(BIN)/quadcosim run --stop-time 3 --no-plots --progress never --out $(DOCS_RUN)
 	$(BIN)/quadcosim animate $(DOCS_RUN) --out docs/trot.gif --size 480x300 --fps 20 \
 		--speed 0.5 --camera fixed
+	$(BIN)/quadcosim run --scenario terrain-step --stop-time 8 --no-plots --progress never \
+		--out $(DOCS_STEP_RUN)
+	$(BIN)/quadcosim animate $(DOCS_STEP_RUN) --out docs/terrain-step.gif --size 400x250 \
+		--fps 10 --start 4.5 --end 7.0 --azim -100 --elev 20
 
 clean:
 	rm -rf build results .pytest_cache

@@ -170,7 +170,7 @@ class _Robot:
         f = self.frames
         corners = f.corners[k]
         shadow = corners[BOX_FACES[4]].copy()  # bottom face, dropped on the ground
-        shadow[:, 2] = 0.0
+        shadow[:, 2] = f.terrain.heights(shadow[:, 0], shadow[:, 1]) + 2e-4
         self.shadow.set_verts([shadow])
         self.body.set_verts(list(corners[BOX_FACES]))
         normals = BOX_NORMALS @ rotation_matrices(f.q[k, ATTITUDE]).T
@@ -316,6 +316,7 @@ class _Panel:
         self.ax = ax
         self.ground = Poly3DCollection([np.zeros((4, 3))], facecolors=GROUND_COLOR,
                                        edgecolors="none", zorder=0)
+        self.terrain = runs[0].terrain  # the panel's first run's ground
         self.grid = Line3DCollection([np.zeros((2, 3))], colors=GRID_COLOR,
                                      linewidths=GRID_WIDTH * scale, zorder=1)
         ax.add_collection3d(self.ground, autolim=False)
@@ -352,9 +353,16 @@ class _Panel:
         self.ax.set_ylim(cy - r, cy + r)
         self.ax.set_zlim(0.0, cam.height)
         g = GROUND_EXTENT * r  # the ground reaches past the limits, the panel clips it
-        self.ground.set_verts([np.array([[cx - g, cy - g, 0], [cx + g, cy - g, 0],
-                                         [cx + g, cy + g, 0], [cx - g, cy + g, 0]])])
-        self.grid.set_segments(_grid_segments(cx, cy, g, cfg.grid_step))
+        if self.terrain.flat:
+            self.ground.set_verts([np.array([[cx - g, cy - g, 0], [cx + g, cy - g, 0],
+                                             [cx + g, cy + g, 0], [cx - g, cy + g, 0]])])
+            self.grid.set_segments(_grid_segments(cx, cy, g, cfg.grid_step))
+        else:
+            quads, shade = _terrain_mesh(self.terrain, cx, cy, g)
+            self.ground.set_verts(quads)
+            self.ground.set_facecolors(shade)
+            self.grid.set_segments(_on_terrain(self.terrain,
+                                               _grid_segments(cx, cy, g, cfg.grid_step)))
         eye = cam.eye
         centre = np.array([cx, cy, 0.0])
 
@@ -368,6 +376,43 @@ class _Panel:
         self.clock.set_text(f"t = {t:.2f} s")
         for text, run in zip(self.labels, self.runs, strict=True):
             text.set_text(run.label + ("  (ended)" if run.ended[k] else ""))
+
+
+#: spacing of the drawn terrain mesh (m) and of the points grid lines follow it by
+TERRAIN_MESH = 0.04
+
+
+def _terrain_mesh(terrain, cx: float, cy: float, r: float) -> tuple[np.ndarray, np.ndarray]:
+    """Quads of the terrain's height field around (cx, cy) and their shaded RGBA colours."""
+    from matplotlib.colors import to_rgba  # matplotlib only when drawing
+
+    n = int(np.ceil(2 * r / TERRAIN_MESH))
+    xs = np.linspace(cx - r, cx + r, n + 1)
+    ys = np.linspace(cy - r, cy + r, n + 1)
+    gx, gy = np.meshgrid(xs, ys)
+    gz = terrain.heights(gx, gy)
+    pts = np.stack([gx, gy, gz], axis=-1)
+    quads = np.stack([pts[:-1, :-1], pts[:-1, 1:], pts[1:, 1:], pts[1:, :-1]], axis=2)
+    normal = np.cross(quads[:, :, 1] - quads[:, :, 0], quads[:, :, 3] - quads[:, :, 0])
+    normal /= np.linalg.norm(normal, axis=-1, keepdims=True)
+    light = 0.55 + 0.45 * np.clip(normal @ LIGHT, 0.0, 1.0) / LIGHT[2]  # level: 1
+    base = np.array(to_rgba(GROUND_COLOR))
+    colors = np.empty((n, n, 4))
+    colors[..., :3] = np.clip(base[:3] * light[..., None], 0.0, 1.0)
+    colors[..., 3] = 1.0
+    return quads.reshape(-1, 4, 3), colors.reshape(-1, 4)
+
+
+def _on_terrain(terrain, segments: np.ndarray) -> np.ndarray:
+    """Straight ground segments broken into pieces that follow the terrain's heights."""
+    pieces = []
+    for a, b in segments:
+        k = max(1, int(np.ceil(np.linalg.norm(b[:2] - a[:2]) / TERRAIN_MESH)))
+        s = np.linspace(0.0, 1.0, k + 1)[:, None]
+        p = a + s * (b - a)
+        p[:, 2] = terrain.heights(p[:, 0], p[:, 1]) + 1e-4  # just above the mesh
+        pieces.extend(np.stack([p[:-1], p[1:]], axis=1))
+    return np.array(pieces)
 
 
 def _grid_segments(cx: float, cy: float, r: float, step: float) -> np.ndarray:

@@ -4,7 +4,8 @@ A plain numpy core shared by the headless renderer (:mod:`cosim.viz.mpl_frames`)
 viewer (:mod:`cosim.viz.exudyn_viewer`); it knows nothing about pixels.
 
 * :class:`Geometry` holds the lengths a drawing needs (``params/mech.toml``, overridden by what a
-  run's ``system.toml`` set for the plant).
+  run's ``system.toml`` set for the plant); :class:`Terrain` the ground the run stood on
+  (``[ground]``, likewise), its heights from the plant's own terrain function.
 * :func:`leg_points` and :func:`body_corners` are a vectorized forward kinematics of the thesis
   layout (``params.contract``): ``R = Rz(yaw) Ry(pitch) Rx(roll)``, hips at
   ``(±L/2, ±W/2, 0)`` in the body frame, HAA about body x, HFE and KFE about the abducted y
@@ -25,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
+import params as _params
 from cosim.results.run_folder import SYSTEM_FILE, RunData
 from params.contract import (
     ATTITUDE,
@@ -40,7 +42,7 @@ from params.contract import (
     Q_NAMES,
     vector_span,
 )
-from plant.quadruped.params import load_mech
+from plant.quadruped.params import Ground, load_mech
 
 log = logging.getLogger(__name__)
 
@@ -102,19 +104,9 @@ class Geometry:
         """The geometry a run simulated: ``params/mech.toml`` overridden by the plant's
         parameter files and start values in the run's ``system.toml`` (if it has one)."""
         base = cls.from_mech()
-        path = Path(folder) / SYSTEM_FILE
-        if not path.is_file():
-            return base
-        try:
-            system = tomllib.loads(path.read_text(encoding="utf-8"))
-        except (OSError, tomllib.TOMLDecodeError) as exc:
-            log.warning("%s: not readable (%s); drawing the geometry of params/mech.toml",
-                        path, exc)
-            return base
         values: dict[str, float] = {}
-        for name, unit in system.get("units", {}).items():
-            if unit.get("role") != "plant" and name != "plant":
-                continue
+        path = Path(folder) / SYSTEM_FILE
+        for unit in _plant_units(folder):
             for file in unit.get("parameters", []):
                 values.update(_geometry_in_parameter_file(Path(file), path.parent))
             for key, value in unit.get("start", {}).items():
@@ -136,6 +128,59 @@ class Geometry:
     def leg_length(self) -> float:
         """HAA to foot with the leg straight (m)."""
         return self.l_hip + self.l_thigh + self.l_shank
+
+
+def _plant_units(folder: str | Path) -> list[dict]:
+    """The plant units' tables in a run's ``system.toml`` (none without a readable one)."""
+    path = Path(folder) / SYSTEM_FILE
+    if not path.is_file():
+        return []
+    try:
+        system = tomllib.loads(path.read_text(encoding="utf-8"))
+    except (OSError, tomllib.TOMLDecodeError) as exc:
+        log.warning("%s: not readable (%s); drawing what params/mech.toml says", path, exc)
+        return []
+    return [unit for name, unit in system.get("units", {}).items()
+            if unit.get("role") == "plant" or name == "plant"]
+
+
+@dataclass(frozen=True)
+class Terrain:
+    """The ground a run's plant stood on (``[ground]`` of ``params/mech.toml`` with the
+    ``ground.*`` start values of the run's plant); heights from the plant's terrain function
+    (:func:`plant.quadruped.contact.terrain`)."""
+
+    ground: Ground
+
+    @classmethod
+    def for_run(cls, folder: str | Path) -> Terrain:
+        starts = {k: v for unit in _plant_units(folder)
+                  for k, v in unit.get("start", {}).items() if k.startswith("ground.")}
+        mech = load_mech()
+        try:
+            mech = _params.replace(mech, starts, source=str(Path(folder) / SYSTEM_FILE))
+        except _params.ParameterError as exc:
+            log.warning("%s; drawing flat ground", exc)
+        return cls(mech.ground)
+
+    @property
+    def flat(self) -> bool:
+        return self.ground.terrain == "flat"
+
+    def heights(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """Terrain heights (m, world z) at world points ``(x, y)`` (arrays of one shape)."""
+        x, y = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
+        if self.flat:
+            return np.zeros(x.shape)
+        from plant.quadruped import contact, ground  # lazy: the compiled kernel, when drawn
+
+        gv = ground.ground_vector(self.ground)
+        return np.array([contact.terrain(gv, a, b)[0] for a, b in zip(x.ravel(), y.ravel(),
+                                                                        strict=True)]
+                        ).reshape(x.shape)
+
+
+FLAT = Terrain(load_mech().ground)
 
 
 def _geometry_in_parameter_file(path: Path, base: Path) -> dict[str, float]:
@@ -266,6 +311,8 @@ class Track:
     geometry : Geometry
     fell_at : float or None
         Time of a detected fall (s), from ``summary.json``.
+    terrain : Terrain
+        The ground the run stood on.
     """
 
     label: str
@@ -275,6 +322,7 @@ class Track:
     grf: np.ndarray | None
     geometry: Geometry
     fell_at: float | None = None
+    terrain: Terrain = FLAT
 
     @property
     def start(self) -> float:
@@ -330,6 +378,7 @@ def load_track(run: RunData, geometry: Geometry | None = None) -> Track:
         grf=None if grf is None else grf.reshape(-1, N_LEGS, 3),
         geometry=geometry,
         fell_at=fall.get("time") if isinstance(fall, dict) else None,
+        terrain=Terrain.for_run(run.path),
     )
 
 
@@ -384,6 +433,7 @@ class Frames:
     grf : ndarray, shape (k, 4, 3), or None
         World frame (N).
     geometry : Geometry
+    terrain : Terrain
     """
 
     label: str
@@ -395,6 +445,7 @@ class Frames:
     contact: np.ndarray
     grf: np.ndarray | None
     geometry: Geometry
+    terrain: Terrain = FLAT
 
     def __len__(self) -> int:
         return len(self.time)
@@ -421,7 +472,8 @@ def sample(track: Track, times: np.ndarray) -> Frames:
         idx = np.clip(np.searchsorted(track.time, t, side="right") - 1, 0, len(track.time) - 1)
         contact = track.contact[idx]
     else:
-        contact = legs[:, :, -1, 2] <= 0.0
+        feet = legs[:, :, -1, :]
+        contact = feet[..., 2] <= track.terrain.heights(feet[..., 0], feet[..., 1])
     grf = None
     if track.grf is not None:
         flat = track.grf.reshape(len(track.time), -1)
@@ -429,4 +481,4 @@ def sample(track: Track, times: np.ndarray) -> Frames:
                                for j in range(flat.shape[1])]).reshape(-1, N_LEGS, 3)
     return Frames(label=track.label, time=times, ended=times > track.end + 1e-12, q=q,
                   legs=legs, corners=body_corners(q, track.geometry), contact=contact, grf=grf,
-                  geometry=track.geometry)
+                  geometry=track.geometry, terrain=track.terrain)

@@ -31,11 +31,12 @@ from cosim.viz.animate import (
     load_tracks,
     sample_runs,
 )
-from cosim.viz.mpl_frames import RUN_COLORS, Camera, FrameRenderer, RenderConfig
+from cosim.viz.mpl_frames import RUN_COLORS, Camera, FrameRenderer, RenderConfig, _terrain_mesh
 from cosim.viz.progress import ProgressBar
 from cosim.viz.scene import (
     AnimateError,
     Geometry,
+    Terrain,
     Track,
     body_corners,
     frame_times,
@@ -412,3 +413,34 @@ def test_viewer_replays_on_a_display(trot_run, tmp_path):
     finally:
         xvfb.terminate()
         xvfb.wait(timeout=10)
+
+
+STEP_SYSTEM = ('[units.plant]\nfmu = "x.fmu"\nrole = "plant"\nparameters = []\n'
+               '[units.plant.start]\n"ground.terrain" = "steps"\n"ground.step_count" = 1\n'
+               '"ground.step_edges[1]" = 0.25\n"ground.step_heights[1]" = 0.1\n')
+
+
+def test_terrain_of_a_run_follows_its_system_and_is_drawn(tmp_path):
+    t = np.array([0.0, 0.1])
+    q = np.tile(STAND, (2, 1))
+    q[:, 2] += 0.01  # feet 1 cm up
+    flat = write_run(tmp_path / "flat", t, q)
+    step = write_run(tmp_path / "step", t, q, system=STEP_SYSTEM)
+    assert Terrain.for_run(flat).flat
+    terrain = Terrain.for_run(step)
+    np.testing.assert_allclose(terrain.heights(np.array([0.0, 0.2, 0.25, 0.5]), np.zeros(4)),
+                               [0.0, 0.0, 0.05, 0.1], atol=1e-12)
+    # without recorded contacts: the front feet (x = +0.25) are inside the riser, the rear not
+    frames = sample(load_track(read_run(step)), t)
+    assert frames.contact[0].tolist() == [True, True, False, False]
+    # the drawn ground: a mesh at the step's heights, its riser (around x = 0.25) the darkest
+    quads, colors = _terrain_mesh(terrain, 0.3, 0.0, 0.5)
+    assert quads[..., 2].min() == 0.0 and quads[..., 2].max() == pytest.approx(0.1)
+    brightness = colors[:, :3].sum(axis=1)
+    darkest = quads[brightness == brightness.min()][..., 0].mean(axis=1)
+    assert np.all(np.abs(darkest - 0.25) < 0.05)
+    cam = Camera(follow=False, center=(0.3, 0.0), radius=0.5)
+    renderer = FrameRenderer([frames], RenderConfig(width=200, height=150, camera=cam))
+    img = renderer.render(0)
+    renderer.close()
+    assert img.shape == (150, 200, 3)
