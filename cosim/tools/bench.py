@@ -439,19 +439,26 @@ def accuracy_guard(h: float = 1e-3, jobs: tuple[str, ...] | list[str] = JOBS,
 
 def guard_report(h: float = 1e-3, jobs: tuple[str, ...] | list[str] = JOBS
                  ) -> tuple[dict[str, dict], dict[str, dict]]:
-    """The accuracy guard of each job with the default plant, and again with
-    ``integrator.split_touchdown`` the other way round (what the touchdown split buys).
+    """The accuracy guard of each job with the default plant, again with
+    ``integrator.split_touchdown`` the other way round (what the touchdown split buys), and
+    with the nonlinear contact law 2.1 (``ground.law``) split and not split.
 
     Returns the default plant's guards by job (they decide the exit status of ``quadcosim
-    bench``) and both sets as report entries, e.g. ``"accuracy guard (trot)"`` and
+    bench``) and every set as report entries, e.g. ``"accuracy guard (trot)"`` and
     ``"accuracy guard (trot, integrator.split_touchdown = false)"``.
     """
     guards = accuracy_guard(h, jobs)
-    other = not _load_mech().integrator.split_touchdown
-    versus = accuracy_guard(h, jobs, {"integrator.split_touchdown": other})
     entries = {f"accuracy guard ({job})": g for job, g in guards.items()}
-    entries.update({f"accuracy guard ({job}, integrator.split_touchdown = "
-                    f"{str(other).lower()})": g for job, g in versus.items()})
+    other = not _load_mech().integrator.split_touchdown
+    variants = [{"integrator.split_touchdown": other}]
+    if _load_mech().ground.law != "nonlinear":
+        variants += [{"ground.law": "nonlinear", "integrator.split_touchdown": split}
+                     for split in (True, False)]
+    for overrides in variants:
+        words = ", ".join(f"{k} = {str(v).lower() if isinstance(v, bool) else v}"
+                          for k, v in overrides.items())
+        entries.update({f"accuracy guard ({job}, {words})": g
+                        for job, g in accuracy_guard(h, jobs, overrides).items()})
     return guards, entries
 
 
