@@ -31,7 +31,7 @@ def plant_fmu() -> Path:
 class Slave:
     """A minimal FMPy co-simulation driver for these tests; FMU log messages are collected."""
 
-    def __init__(self, path: Path, name: str, starts: dict[str, float] | None = None):
+    def __init__(self, path: Path, name: str, starts: dict[str, object] | None = None):
         self.md = read_model_description(path)
         self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
         self.messages: list[tuple[int, str]] = []
@@ -50,7 +50,12 @@ class Slave:
         self.fmu.setupExperiment(startTime=0.0)
         self.fmu.enterInitializationMode()
         for key, value in (starts or {}).items():
-            self.fmu.setReal([self.vr[key]], [value])
+            if isinstance(value, str):
+                self.fmu.setString([self.vr[key]], [value])
+            elif isinstance(value, int):
+                self.fmu.setInteger([self.vr[key]], [value])
+            else:
+                self.fmu.setReal([self.vr[key]], [value])
         self.t = 0.0
         self.n = 0
 
@@ -247,3 +252,38 @@ def test_state_kick_input_changes_the_body_state_once(plant_fmu):
     assert s.real(DQ_NAMES)[0] == pytest.approx(0.1, abs=1e-9)
     assert any("state kick" in m for _, m in s.messages)
     s.close()
+
+
+def test_ground_parameters_through_fmi_and_the_slip_outputs(plant_fmu):
+    q0 = np.array(MECH.initial.q)
+
+    def hold(s: Slave, steps: int) -> None:
+        for _ in range(steps):
+            q, dq = s.real(Q_NAMES), s.real(DQ_NAMES)
+            s.step(1e-3, 200.0 * (q0[6:] - q[6:]) - 3.0 * dq[6:])
+
+    # frictionless ground, the robot sliding forward at 0.5 m/s: it keeps sliding
+    ice = Slave(plant_fmu, "ice", {"ground.mu": 0.0, "initial.dq[1]": 0.5})
+    ice.init()
+    hold(ice, 200)
+    slipping = ice.fmu.getBoolean([ice.vr[f"slipping[{i}]"] for i in range(1, 5)])
+    assert all(slipping)
+    # no horizontal force at all; the feet slide on (their speed rocks with the body's pitch)
+    grf_xy = ice.real([f"grf[{3 * i + k}]" for i in range(4) for k in (1, 2)])
+    assert np.abs(grf_xy).max() == 0.0
+    v_slip = ice.real([f"v_slip[{3 * i + 1}]" for i in range(4)])
+    np.testing.assert_allclose(v_slip, 0.5, atol=0.06)
+    assert ice.real(["q[1]"])[0] == pytest.approx(0.1, abs=0.005)
+    ice.close()
+    # a String and Integer parameter: the robot stands on a 5 cm step (edge behind it)
+    step = Slave(plant_fmu, "step", {"ground.terrain": "steps", "ground.step_count": 1,
+                                     "ground.step_edges[1]": -1.0,
+                                     "ground.step_heights[1]": 0.05,
+                                     "initial.q[3]": q0[2] + 0.05})
+    step.init()
+    hold(step, 1000)
+    feet_z = step.real([f"p_foot[{3 * i + 3}]" for i in range(4)])
+    np.testing.assert_allclose(feet_z, 0.05 - MECH.total_mass * 9.81 / 4 / MECH.contact.k_z,
+                               atol=2e-4)
+    assert all(step.fmu.getBoolean([step.vr[n] for n in CONTACT_NAMES]))
+    step.close()
