@@ -85,7 +85,7 @@ class FmuSpec:
 
 
 def _shipped(p: Path) -> bool:
-    return "__pycache__" not in p.parts and p.suffix in {".py", ".toml"}
+    return "__pycache__" not in p.parts and p.suffix in {".py", ".toml", ".csv"}
 
 
 #: every FMU the project builds, by short name (filled from plant/fmus.py, controller/fmus.py)

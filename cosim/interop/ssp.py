@@ -36,11 +36,14 @@ log = logging.getLogger(__name__)
 
 
 def _text(kind: str, value: Any) -> str:
-    """An SSV/XML attribute for ``value`` (Real: shortest repr that round-trips)."""
+    """An SSV/XML attribute for ``value`` (Real: shortest repr that round-trips; infinities
+    as xs:double spells them, ``INF`` and ``-INF``)."""
     if kind == "Real":
         v = float(value)
-        if not math.isfinite(v):
+        if math.isnan(v):
             raise ConfigError(f"a Real parameter value {v!r} cannot be written to SSP")
+        if math.isinf(v):
+            return "INF" if v > 0 else "-INF"
         return repr(v)
     if kind == "Boolean":
         return "true" if value else "false"
@@ -164,7 +167,14 @@ def _parameter_values(cfg: UnitConfig, unit) -> list[tuple[str, str, Any]]:
             raw = cfg.start.get(v.name, v.start)
             if raw is None:
                 continue
-            rows.append((v.name, v.type, _typed(v.type, raw, f"unit '{cfg.name}': {v.name}")))
+            value = _typed(v.type, raw, f"unit '{cfg.name}': {v.name}")
+            if v.type == "Real" and math.isinf(value) and v.start is not None and \
+                    _typed("Real", v.start, v.name) == value:
+                # the FMU's own start value; left out because libcosim cannot read INF
+                log.info("unit '%s': %s = %s is the FMU's start value: not written to the SSV",
+                         cfg.name, v.name, value)
+                continue
+            rows.append((v.name, v.type, value))
     return rows
 
 

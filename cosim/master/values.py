@@ -19,8 +19,11 @@ def convert_start(unit: str, v: ScalarVariable, value: Any, source: str = "start
     if kind == "Real":
         if isinstance(value, bool) or not isinstance(value, int | float):
             raise ConfigError(f"{where}: expected a number (Real)")
-        if not math.isfinite(value):
-            raise ConfigError(f"{where}: expected a finite number (Real)")
+        if math.isnan(value) or (math.isinf(value) and v.causality != "parameter"):
+            # a parameter may be infinite (ground.mu = inf: no friction limit)
+            raise ConfigError(f"{where}: expected a finite number (Real)"
+                              + ("" if v.causality == "parameter" else
+                                 "; only a parameter may be inf"))
         return float(value)
     if kind in ("Integer", "Enumeration"):
         items = {str(i.name): int(i.value) for i in getattr(v.declaredType, "items", None) or ()}

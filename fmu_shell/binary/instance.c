@@ -372,11 +372,14 @@ int inst_set(Inst *in, const char *fn, int type, CType ct, const uint32_t idx[],
     int bad;
     int direct = check_refs(in, fn, type, idx, n, values, 1, &bad);
     if (bad != ST_OK) return bad;
-    if (ct == CT_F64)
-        for (size_t i = 0; i < n; i++)
-            if (!isfinite(((const double *)values)[i]))
-                return inst_illegal(in, fn, "%s = %g: not a finite number", in->t.name[idx[i]],
-                                    ((const double *)values)[i]);
+    if (ct == CT_F64)  /* NaN never; an infinity only for a parameter (ground.mu = inf) */
+        for (size_t i = 0; i < n; i++) {
+            double v = ((const double *)values)[i];
+            if (isnan(v) || (isinf(v) && in->t.causality[idx[i]] != CA_PARAMETER))
+                return inst_illegal(in, fn, "%s = %g: not a finite number%s",
+                                    in->t.name[idx[i]], v,
+                                    isnan(v) ? "" : " (only a parameter may be infinite)");
+        }
     if (!direct) {
         void *buf = converted(ct) ? calloc(n ? n : 1, bridge_size(type)) : NULL;
         if (buf) to_bridge(ct, values, buf, n);

@@ -254,6 +254,8 @@ ILLEGAL = [
      "value reference 999 is none of this FMU's"),
     ("nan-input", _step, lambda f, v: f.setReal([v["u"]], [math.nan]), "fmi2SetReal",
      "stepComplete", "not a finite number"),
+    ("inf-input", _step, lambda f, v: f.setReal([v["u"]], [math.inf]), "fmi2SetReal",
+     "stepComplete", "only a parameter may be infinite"),
     ("doStep-wrong-time", _step, lambda f, v: f.doStep(0.5, 0.01), "fmi2DoStep",
      "stepComplete", "differs from the FMU's time"),
     ("doStep-beyond-stop", _step, lambda f, v: f.doStep(0.0, 2.0), "fmi2DoStep",

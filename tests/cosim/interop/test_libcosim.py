@@ -76,14 +76,14 @@ def test_bit_identical_to_our_master(plant_fmu, tmp_path, system, stop, robot_we
     p, theirs, summary = run_libcosim_cli(tmp_path, system, stop, H_EXACT, sets)
     assert p.returncode == 0, p.stderr
     assert summary["status"] == "completed" and summary["step_ns"] == 1_953_125
-    assert summary["not_recorded"] == [f"plant.contact[{i}]" for i in range(1, 5)]
+    booleans = [f"contact[{i}]" for i in range(1, 5)] + [f"slipping[{i}]" for i in range(1, 5)]
+    assert summary["not_recorded"] == [f"plant.{n}" for n in booleans]
     ours, status = run_master(exact_system(system, []), stop, H_EXACT)
     assert status == "completed" and len(ours) == len(theirs) == round(stop / H_EXACT) + 1
     cmp = compare_results(ours, theirs)
-    # every column libcosim records (all but the 4 Boolean contacts) is compared
+    # every column libcosim records (all but the Boolean contacts and slip flags) is compared
     assert cmp.columns == list(theirs.dtype.names[1:])
-    assert set(ours.dtype.names) - set(theirs.dtype.names) == {f"contact[{i}]"
-                                                               for i in range(1, 5)}
+    assert set(ours.dtype.names) - set(theirs.dtype.names) == set(booleans)
     assert cmp.identical, f"first difference at t = {cmp.first_difference} s, worst " \
                           f"{cmp.worst()}"
     # and the runs did something physical: standing still at 0.37 m on four loaded feet,

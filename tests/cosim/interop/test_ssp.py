@@ -60,9 +60,11 @@ def test_fmpy_reads_the_archive(trot_ssp):
         "plant": "resources/QuadrupedPlant.fmu", "controller": "resources/RaibertController.fmu"}
     assert len(ssd.system.connections) == N_CONNECTIONS
     kinds = [c.kind for c in comps["plant"].connectors]
-    assert (kinds.count("input"), kinds.count("output")) == (31, 64)
+    assert (kinds.count("input"), kinds.count("output")) == (31, 80)
     params = {p.name: p for p in comps["plant"].parameterBindings[0].parameterValues[0].parameters}
-    assert len(params) == 70  # every entry of params/mech.toml
+    # every entry of params/mech.toml but ground.mu = inf, the FMU's own start value (libcosim
+    # cannot read an xs:double INF)
+    assert len(params) == 100 and "ground.mu" not in params
     assert (params["body.mass"].type, float(params["body.mass"].value)) == ("Real", 10.0)
     assert params["integrator.split_touchdown"].type == "Boolean"
     ctrl = {p.name: p for p in comps["controller"].parameterBindings[0].parameterValues[0]

@@ -15,6 +15,7 @@ from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
 from fmpy.validation import validate_fmu
 from fmus import SOURCES
 
+import params
 from cosim.export.builder import FMU_SPECS, FmuSpec, build_fmu
 from params.contract import CONTACT_NAMES, DQ_NAMES, Q_NAMES, T_NAMES
 from plant.quadruped.model import QuadrupedPlant
@@ -287,3 +288,29 @@ def test_ground_parameters_through_fmi_and_the_slip_outputs(plant_fmu):
                                atol=2e-4)
     assert all(step.fmu.getBoolean([step.vr[n] for n in CONTACT_NAMES]))
     step.close()
+
+
+def test_the_example_height_map_ships_in_the_fmu_and_is_stood_on(plant_fmu, tmp_path,
+                                                                  monkeypatch):
+    from plant.quadruped import contact
+    from plant.quadruped.ground import ground_vector
+
+    monkeypatch.chdir(tmp_path)  # not found here: the FMU's own params/terrain/bumps.csv
+    q0 = np.array(MECH.initial.q)
+    starts = {"ground.terrain": "heightmap", "ground.heightmap_file": "terrain/bumps.csv",
+              "ground.heightmap_origin[1]": -1.0, "ground.heightmap_origin[2]": -1.0,
+              "ground.heightmap_spacing": 0.1, "initial.q[1]": 2.0, "initial.q[3]": 0.45}
+    s = Slave(plant_fmu, "bumps", starts)
+    s.init()
+    for _ in range(1500):
+        q, dq = s.real(Q_NAMES), s.real(DQ_NAMES)
+        s.step(1e-3, 200.0 * (q0[6:] - q[6:]) - 3.0 * dq[6:])
+    feet = s.real([f"p_foot[{i}]" for i in range(1, 13)]).reshape(4, 3)
+    assert all(s.fmu.getBoolean([s.vr[n] for n in CONTACT_NAMES]))
+    s.close()
+    ground = params.replace(MECH, {k: v for k, v in starts.items() if k.startswith("ground.")})
+    monkeypatch.chdir(Path(__file__).resolve().parents[3])  # the repository's copy
+    gv = ground_vector(ground.ground)
+    h = np.array([contact.terrain(gv, x, y)[0] for x, y, _ in feet])
+    assert np.ptp(h) > 0.005  # the four feet stand at different heights
+    np.testing.assert_allclose(feet[:, 2], h - 1.5e-3, atol=2e-3)  # on the map, sunk ~1.5 mm
