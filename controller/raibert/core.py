@@ -45,6 +45,12 @@ Departures from the laws as printed are switchable in ``[extensions]`` of the pa
 rest length of 3.12 is at least the planned touchdown length; the integral term of the foot
 placement acts on the forward axis only; guard 3.9's lost-contact condition needs both stance
 feet to have lost contact.
+
+Beyond the thesis's flat floor, switchable in ``[terrain]`` (all off by default): the local
+terrain is the plane through the feet's last touchdown points (:mod:`controller.terrain`);
+``contact_heights`` puts the touchdown targets and the energy's height on it (plus the climb
+energy of the next step), ``attitude`` regulates roll and pitch relative to it, and
+``friction_cone`` keeps each stance leg's force inside the cone of ``terrain.mu``.
 """
 
 from __future__ import annotations

@@ -262,7 +262,7 @@ def foot_force(gv, contact, p, v, anchor, anchored, f, v_slip):
     Parameters
     ----------
     gv : ndarray
-        Packed ground (:func:`ground_vector`).
+        Packed ground (:func:`plant.quadruped.ground.ground_vector`).
     contact : ndarray, shape (4,)
         k_z, d_z, k_xy, d_xy of ``[contact]``.
     p, v : ndarray, shape (3,)
@@ -398,7 +398,7 @@ def generalized_forces(qt, qt_t, geom, contact, ground, anchors, anchored, torqu
                 acc += jac[i, k, j] * qt_t[cols[j]]
             out_vel[i, k] = acc
         g, slipping = foot_force(ground, contact, out_pos[i], out_vel[i], anchors[i],
-                                    anchored[i], out_grf[i], out_slip[i])
+                                 anchored[i], out_grf[i], out_slip[i])
         out_gap[i] = g
         out_slipping[i] = 1.0 if slipping else 0.0
         fx, fy, fz = out_grf[i, 0], out_grf[i, 1], out_grf[i, 2]
@@ -449,7 +449,7 @@ def slide_anchors(ground, contact, out, anchors, anchored):
     for i in range(4):
         if out[O_SLIPPING + i] != 0.0 and anchored[i]:
             slide_anchor(ground, contact, out[O_POS + 3 * i:O_POS + 3 * i + 3],
-                            out[O_GRF + 3 * i:O_GRF + 3 * i + 3], anchors[i])
+                         out[O_GRF + 3 * i:O_GRF + 3 * i + 3], anchors[i])
             moved = True
     return moved
 
@@ -479,7 +479,7 @@ def touchdown_fraction(ground, prev, gaps, anchored):
     above the terrain) crossed the terrain, smallest over the feet that were above the ground
     (without an anchor) and are not anymore; 2.0 if none.
 
-    ``pos`` is the end of a step in which the contact force already acted, so this lies a
+    The new position is the end of a step in which the contact force already acted, so this lies a
     little after the foot's free-flight crossing (0.04 of the step for a 1 cm drop). Splitting
     there was 3-18x more accurate against a 20x finer step, standing and trotting, than
     splitting at the crossing extrapolated from the start of the step (measured; why is not
