@@ -13,7 +13,7 @@ FMU_SCRIPTS: dict[str, str] = {
 #: beside their sources; ``QUADCOSIM_COMPILE=0`` builds without (see cosim.export.builder)
 FMU_COMPILED: dict[str, tuple[str, ...]] = {
     "raibert": ("controller/kinematics.py", "controller/laws.py", "controller/terrain.py",
-                "controller/raibert/phases.py",
+                "controller/raibert/phases.py", "controller/raibert/sample.py",
                 "controller/raibert/core.py"),
     "standpd": ("controller/laws.py", "controller/standpd/core.py"),
 }

@@ -53,6 +53,24 @@ def fit_plane(points: Sequence[Vec3]) -> Plane:
     return (mz - b * mx - c * my, b, c)
 
 
+def new_touchdowns(had_contact: list[bool], contact: Sequence[bool]) -> list[int]:
+    """The feet that have contact now and had none at the last sample; ``had_contact`` is
+    updated to ``contact``."""
+    new = [i for i in range(len(contact)) if contact[i] and not had_contact[i]]
+    for i in range(len(contact)):
+        had_contact[i] = bool(contact[i])
+    return new
+
+
+def climb_energy(plane: Plane, com: Vec3, v_com: Vec3, period: float, weight: float) -> float:
+    """Potential energy (J) the CoM gains until the next touchdown, ``period`` (s) ahead at
+    velocity ``v_com`` (m/s), if it keeps its height above the plane: ``weight`` (N) times
+    the plane's rise under it."""
+    rise = (height(plane, com[0] + v_com[0] * period, com[1] + v_com[1] * period)
+            - height(plane, com[0], com[1]))
+    return weight * rise
+
+
 def height(plane: Plane, x: float, y: float) -> float:
     """Height of the plane at world (x, y) (m)."""
     return plane[0] + plane[1] * x + plane[2] * y

@@ -20,12 +20,13 @@ from __future__ import annotations
 import os
 import shutil
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from controller.params import Terrain
 from cosim.analysis.scenario_metrics import signal
 from cosim.config.load import load_system
 from cosim.config.scenario import load_scenario
@@ -45,7 +46,7 @@ UPDATE_REFERENCES = os.environ.get("QUADCOSIM_UPDATE_REFERENCES") == "1"
 DOCS_FIGURES = os.environ.get("QUADCOSIM_DOCS_FIGURES") == "1"
 
 #: the controller's switches of params/raibert.toml [terrain]
-TERRAIN_SWITCHES = ("contact_heights", "attitude", "friction_cone")
+TERRAIN_SWITCHES = tuple(f.name for f in fields(Terrain) if f.metadata["kind"] is bool)
 #: variant -> (system, start values applied after the scenario's, label): the controllers the
 #: scenario tests compare
 VARIANTS: dict[str, tuple[str, dict[str, Any], str]] = {

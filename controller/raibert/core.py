@@ -57,7 +57,6 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Sequence
-from math import cos, sin
 
 import numpy as np
 
@@ -65,13 +64,8 @@ from controller import laws
 from controller import terrain as ter
 from controller.base import as_contact, as_floats, as_state
 from controller.kinematics import (
-    Mat3,
-    chain_fk_jacobian,
     chain_ik,
-    omega_world,
-    rotate,
     rotate_back,
-    rotation,
 )
 from controller.params import RaibertParams
 from controller.raibert.phases import (
@@ -84,6 +78,7 @@ from controller.raibert.phases import (
     STANCE_FLRR,
     stance_pair,
 )
+from controller.raibert.sample import Q_HAA, Kin, sample_kinematics
 from params import ParameterError
 from params.contract import JOINTS, LEG_SIGNS, N_LEGS, joint_index
 
@@ -93,8 +88,7 @@ _log = logging.getLogger(__name__)
 #: ~0.31 s); used for the climb energy of ``terrain.contact_heights``
 STEP_PERIOD_INITIAL = 0.3
 
-#: index into q of each leg's first joint (HAA) and of its knee (KFE)
-_Q_HAA: tuple[int, ...] = tuple(joint_index(i, 0) for i in range(N_LEGS))
+#: index into q of each leg's knee (KFE)
 _Q_KFE: tuple[int, ...] = tuple(joint_index(i, JOINTS.index("KFE")) for i in range(N_LEGS))
 
 
@@ -334,7 +328,7 @@ class RaibertController:
             else:
                 target = self._prepare_target(k, i, beta, dx, dy)
             self._joint_targets[i] = target
-            j0 = _Q_HAA[i]
+            j0 = Q_HAA[i]
             for j in range(3):
                 tau[3 * i + j] = laws.swing_pd(target[j], qv[j0 + j], dv[j0 + j], kp[j], kd[j],
                                                limit)
@@ -410,58 +404,20 @@ class RaibertController:
         self._step_period = STEP_PERIOD_INITIAL
         self._measure_stance = False
 
-    def _kinematics(self, qv: list[float], dv: list[float]) -> _Kin:
-        """Everything the laws need from one sample of q, dq, in plain floats."""
-        rot = rotation(qv[3], qv[4], qv[5])
-        w = omega_world(qv[3], qv[4], qv[5], dv[3], dv[4], dv[5])
-        l0, l1, l2 = self._foot_chain
-        m0, m1, m2 = self._com_chain
-        ox, oy, oz = self._hip_com  # CoM offset from the body CoG, body frame
-        ux = uy = uz = 0.0  # its rate of change due to the joints, body frame
-        feet = []
-        jacs = []
-        com_jacs = []
-        for i in range(N_LEGS):
-            j0 = _Q_HAA[i]
-            a, b, c = qv[j0], qv[j0 + 1], qv[j0 + 2]
-            da, db, dc = dv[j0], dv[j0 + 1], dv[j0 + 2]
-            pf, jf = chain_fk_jacobian(a, b, c, l0, l1, l2)
-            feet.append(pf)
-            jacs.append(jf)
-            pc, jc = chain_fk_jacobian(a, b, c, m0, m1, m2)
-            com_jacs.append(jc)
-            ox += pc[0]
-            oy += pc[1]
-            oz += pc[2]
-            ux += jc[1] * db + jc[2] * dc
-            uy += jc[3] * da + jc[4] * db + jc[5] * dc
-            uz += jc[6] * da + jc[7] * db + jc[8] * dc
-        r = rot
-        # CoM offset in world axes, and the CoM position and velocity
-        wx_, wy_, wz_ = rotate(r, ox, oy, oz)
-        com = (qv[0] + wx_, qv[1] + wy_, qv[2] + wz_)
-        v_com = (
-            dv[0] + w[1] * wz_ - w[2] * wy_ + r[0] * ux + r[1] * uy + r[2] * uz,
-            dv[1] + w[2] * wx_ - w[0] * wz_ + r[3] * ux + r[4] * uy + r[5] * uz,
-            dv[2] + w[0] * wy_ - w[1] * wx_ + r[6] * ux + r[7] * uy + r[8] * uz,
-        )
-        self._com, self._v_com = com, v_com
-        return _Kin(qv, dv, rot, com, v_com, feet, jacs, com_jacs)
+    def _kinematics(self, qv: list[float], dv: list[float]) -> Kin:
+        """Everything the laws need from one sample of q, dq (:mod:`controller.raibert.sample`)."""
+        k = sample_kinematics(qv, dv, self._foot_chain, self._com_chain, self._hip_com)
+        self._com, self._v_com = k.com, k.v_com
+        return k
 
-    def _update_terrain(self, k: _Kin, contact: list[bool]) -> None:
-        """Contact point of every foot that has just touched down, and the plane through all
-        four latest ones (:mod:`controller.terrain`).
-
-        The point is taken at touchdown, not through the stance: a loaded foot sinks into the
-        soft ground by up to ~5 mm and the fresh points of a stance pair would tilt the plane
-        against the older ones (at 1 m/s by 0.004 rad, enough to lose the trot)."""
-        changed = False
-        for i in range(N_LEGS):
-            if contact[i] and not self._had_contact[i]:
-                self._contact_points[i] = self._foot_world(k, i)
-                changed = True
-            self._had_contact[i] = contact[i]
-        if changed:
+    def _update_terrain(self, k: Kin, contact: list[bool]) -> None:
+        """Contact point of every foot that has just touched down (not through the stance: a
+        loaded foot sinks by up to ~5 mm and would tilt the plane against the older points, at
+        1 m/s by 0.004 rad, enough to lose the trot), and the plane through all four."""
+        new = ter.new_touchdowns(self._had_contact, contact)
+        for i in new:
+            self._contact_points[i] = self._foot_world(k, i)
+        if new:
             self._plane = ter.fit_plane(self._contact_points)
 
     def _ground_height(self, x: float, y: float) -> float:
@@ -469,14 +425,14 @@ class RaibertController:
         ``terrain.contact_heights``, else the thesis's floor z = 0."""
         return ter.height(self._plane, x, y) if self._contact_heights else 0.0
 
-    def _foot_world(self, k: _Kin, i: int) -> tuple[float, float, float]:
+    def _foot_world(self, k: Kin, i: int) -> tuple[float, float, float]:
         h, f, r, q = self._hips[i], k.feet[i], k.rot, k.q
         x, y, z = h[0] + f[0], h[1] + f[1], h[2] + f[2]
         return (q[0] + r[0] * x + r[1] * y + r[2] * z,
                 q[1] + r[3] * x + r[4] * y + r[5] * z,
                 q[2] + r[6] * x + r[7] * y + r[8] * z)  # fmt: skip
 
-    def _spring(self, k: _Kin, pair: tuple[int, ...]) -> tuple[float, float, float]:
+    def _spring(self, k: Kin, pair: tuple[int, ...]) -> tuple[float, float, float]:
         """``r`` = virtual hip (CoM) - virtual foot (midpoint of the pair's feet), world (m)."""
         n = len(pair)
         fx = fy = fz = 0.0
@@ -487,7 +443,7 @@ class RaibertController:
             fz += z
         return (k.com[0] - fx / n, k.com[1] - fy / n, k.com[2] - fz / n)
 
-    def _begin_stance(self, t: float, k: _Kin, contact: list[bool], measured: bool) -> None:
+    def _begin_stance(self, t: float, k: Kin, contact: list[bool], measured: bool) -> None:
         """Touchdown: store |r0| (3.12), the touchdown energy (3.18) and the start time."""
         pair = stance_pair(self.phase)
         r = self._spring(k, pair)
@@ -503,13 +459,9 @@ class RaibertController:
         if measured and self._measure_stance:  # two touchdowns in a row: one step
             self._step_period = min(max(t - self._t_touchdown, 0.5 * STEP_PERIOD_INITIAL),
                                     4.0 * STEP_PERIOD_INITIAL)
-        self._climb_energy = 0.0
-        if self._contact_heights:
-            # the terrain's rise under the CoM until the next touchdown, at the current velocity
-            tp, v = self._step_period, k.v_com
-            rise = (self._ground_height(com[0] + v[0] * tp, com[1] + v[1] * tp)
-                    - self._ground_height(com[0], com[1]))
-            self._climb_energy = self._mass * self._gravity * rise
+        self._climb_energy = (ter.climb_energy(self._plane, com, k.v_com, self._step_period,
+                                               self._mass * self._gravity)
+                              if self._contact_heights else 0.0)
         self._t_touchdown = t
         self._measure_stance = measured
         self._touched = [contact[i] if i in pair else False for i in range(N_LEGS)]
@@ -529,7 +481,7 @@ class RaibertController:
         self.phase = phase
 
     def _stance_forces(
-        self, k: _Kin, pair: tuple[int, ...], e_ref_apex: float
+        self, k: Kin, pair: tuple[int, ...], e_ref_apex: float
     ) -> tuple[tuple[float, float, float], float, list[tuple[float, float, float]]]:
         """Virtual-leg (3.12-3.13) and energy (3.18-3.19) forces of the stance pair.
 
@@ -583,7 +535,7 @@ class RaibertController:
 
     def _stance_torques(
         self,
-        k: _Kin,
+        k: Kin,
         shares: list[tuple[float, float, float]],
         tau: list[float],
         leg_forces: list[tuple[float, float, float]],
@@ -618,7 +570,7 @@ class RaibertController:
                 tau[j0 + 1] += g[1]
                 tau[j0 + 2] += g[2]
 
-    def _prepare_target(self, k: _Kin, i: int, beta: float, dx: float,
+    def _prepare_target(self, k: Kin, i: int, beta: float, dx: float,
                         dy: float) -> tuple[float, float, float]:  # fmt: skip
         """Joint targets putting foot ``i`` at its touchdown point (3.4-3.5, Fig. 3.8)."""
         p = self.params
@@ -640,26 +592,3 @@ class RaibertController:
         a, b, c, clamped = chain_ik(hx, hy, hz, *self._foot_chain)
         self._ik_clamped[i] = clamped
         return (a, b, c)
-
-
-class _Kin:
-    """One sample's kinematics in plain floats (world frame unless said otherwise)."""
-
-    __slots__ = ("com", "com_jacs", "cos_yaw", "dq", "feet", "jacs", "q", "rot", "sin_yaw",
-                 "v_com")
-
-    def __init__(
-        self,
-        q: list[float],
-        dq: list[float],
-        rot: tuple[float, ...],
-        com: tuple[float, float, float],
-        v_com: tuple[float, float, float],
-        feet: list[tuple[float, float, float]],
-        jacs: list[Mat3],
-        com_jacs: list[Mat3],
-    ) -> None:
-        self.q, self.dq, self.rot, self.com, self.v_com = q, dq, rot, com, v_com
-        self.feet, self.jacs = feet, jacs  # hip frame positions and Jacobians per leg
-        self.com_jacs = com_jacs  # Jacobians of each leg's share of the CoM (com_chain)
-        self.cos_yaw, self.sin_yaw = cos(q[5]), sin(q[5])  # heading frame = world rotated by yaw

@@ -22,6 +22,7 @@ from __future__ import annotations
 import logging
 import tomllib
 from dataclasses import dataclass, replace
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -167,14 +168,20 @@ class Terrain:
     def flat(self) -> bool:
         return self.ground.terrain == "flat"
 
+    @cached_property
+    def _packed(self) -> np.ndarray:
+        from plant.quadruped import ground  # lazy: read a height map once, when drawn
+
+        return ground.ground_vector(self.ground)
+
     def heights(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Terrain heights (m, world z) at world points ``(x, y)`` (arrays of one shape)."""
         x, y = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
         if self.flat:
             return np.zeros(x.shape)
-        from plant.quadruped import contact, ground  # lazy: the compiled kernel, when drawn
+        from plant.quadruped import contact  # lazy: the compiled kernel, when drawn
 
-        gv = ground.ground_vector(self.ground)
+        gv = self._packed
         return np.array([contact.terrain(gv, a, b)[0] for a, b in zip(x.ravel(), y.ravel(),
                                                                         strict=True)]
                         ).reshape(x.shape)
