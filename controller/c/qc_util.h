@@ -1,0 +1,90 @@
+/* What every law of controller/c/ shares besides the laws themselves: Python's float
+ * semantics where they differ from plain C (min/max with NaN, %, math.hypot), one-line error
+ * messages, and the checks of a parameter table (the rules of params/__init__.py: "positive",
+ * "nonnegative", "any", "unit_interval", booleans and string choices).
+ *
+ * C99, libm only, no allocation, no mutable globals.
+ */
+#ifndef QC_UTIL_H
+#define QC_UTIL_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#include "qc_law.h"
+
+/* Python's max(a, b) on floats: b if b > a else a (so max(nan, x) is nan, max(x, nan) is x) */
+double qc_py_max(double a, double b);
+/* Python's min(a, b) on floats: b if b < a else a */
+double qc_py_min(double a, double b);
+/* Python's float x % y (y != 0): fmod with the sign of y, a zero result signed as y */
+double qc_py_mod(double x, double y);
+/* Python 3.11's math.hypot(x, y): the scaled, compensated sum of squares with one
+ * differential correction of the square root (CPython Modules/mathmodule.c vector_norm),
+ * not libm's hypot (whose last bit may differ) */
+double qc_py_hypot(double x, double y);
+
+/* whether x is neither infinite nor NaN (C99 isfinite, without relying on the macro's
+ * argument conversion rules) */
+int qc_finite(double x);
+
+/* shortest decimal text of x that reads back as x, like Python's repr (buf >= 32 bytes) */
+void qc_format_double(char *buf, size_t len, double x);
+
+/* write one line into err (errlen bytes, NUL-terminated when errlen > 0); returns QC_LAW_ERROR */
+int qc_fail(char *err, size_t errlen, const char *fmt, ...)
+#ifdef __GNUC__
+    __attribute__((format(printf, 3, 4)))
+#endif
+    ;
+
+/* what a parameter entry must hold (params/__init__.py _CHECKS), besides its kind */
+enum {
+    QC_CHECK_NONE = 0,         /* a boolean or a choice: its kind says what it may hold */
+    QC_CHECK_ANY = 1,          /* a finite number */
+    QC_CHECK_POSITIVE = 2,     /* a finite number > 0 */
+    QC_CHECK_NONNEGATIVE = 3,  /* a finite number >= 0 */
+    QC_CHECK_UNIT_INTERVAL = 4 /* a number in [0, 1] */
+};
+
+/* the check and unit of one QcParam entry (a table parallel to the law's QcParam table,
+ * generated from the same list) */
+typedef struct QcCheck {
+    int32_t check;
+    const char *unit;
+} QcCheck;
+
+/* check every entry of a parameter table against its kind and its check; the message names
+ * the entry's FMI name, its value and what was expected */
+int qc_check_table(const QcParam *table, const QcCheck *checks, int32_t n, const void *params,
+                   char *err, size_t errlen);
+
+/* the value of a QC_REAL / int32_t entry of a parameter block */
+double qc_real_at(const void *block, size_t offset);
+int32_t qc_int_at(const void *block, size_t offset);
+
+/* the name of the first entry of `table` whose bytes differ between two parameter blocks,
+ * NULL if none does */
+const char *qc_first_difference(const QcParam *table, int32_t n, const void *a, const void *b);
+
+/* the entries of a table built from one list (see the laws' *_PARAMS macros):
+ * QC_ENTRY_<kind>(struct type, member, FMI name, check or choices) */
+#define QC_COUNT(a) ((int32_t)(sizeof(a) / sizeof((a)[0])))
+#define QC_ENTRY_REAL(T, m, name, c) {name, QC_REAL, offsetof(T, m), NULL, 0},
+#define QC_ENTRY_BOOL(T, m, name, c) {name, QC_BOOLEAN, offsetof(T, m), NULL, 0},
+#define QC_ENTRY_CHOICE(T, m, name, c) {name, QC_CHOICE, offsetof(T, m), c, QC_COUNT(c)},
+#define QC_CHECK_REAL(c, unit) {QC_CHECK_##c, unit},
+#define QC_CHECK_BOOL(c, unit) {QC_CHECK_NONE, unit},
+#define QC_CHECK_CHOICE(c, unit) {QC_CHECK_NONE, unit},
+/* vectors: one entry per element, FMI names 1-based */
+#define QC_VEC2(X, m, name, c, unit) \
+    X(REAL, m[0], name "[1]", c, unit) X(REAL, m[1], name "[2]", c, unit)
+#define QC_VEC3(X, m, name, c, unit) QC_VEC2(X, m, name, c, unit) X(REAL, m[2], name "[3]", c, unit)
+#define QC_VEC12(X, m, name, c, unit)                                                        \
+    QC_VEC3(X, m, name, c, unit) X(REAL, m[3], name "[4]", c, unit)                          \
+    X(REAL, m[4], name "[5]", c, unit) X(REAL, m[5], name "[6]", c, unit)                    \
+    X(REAL, m[6], name "[7]", c, unit) X(REAL, m[7], name "[8]", c, unit)                    \
+    X(REAL, m[8], name "[9]", c, unit) X(REAL, m[9], name "[10]", c, unit)                   \
+    X(REAL, m[10], name "[11]", c, unit) X(REAL, m[11], name "[12]", c, unit)
+
+#endif

@@ -1,0 +1,57 @@
+"""What the tests of the C laws share: each law's Python schema, loader, core and binding class.
+
+``LAWS`` grows as the laws are ported; a test parametrized over it covers every ported law.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import params as _params
+from controller.c import binding
+from controller.params import load_standpd
+
+
+@dataclass(frozen=True)
+class LawCase:
+    """One law: its loader, its Python core class, its C class and its FMU's diagnostics."""
+
+    name: str
+    load: Callable[[], Any]
+    schema: type
+    python_core: Callable[[Any], Any]
+    c_class: type[binding.CLaw]
+    diag_names: tuple[str, ...]
+    command_names: tuple[str, ...]
+
+
+def _standpd_core(p: Any) -> Any:
+    from controller.standpd.core import StandPD
+
+    return StandPD(p)
+
+
+LAWS: dict[str, LawCase] = {
+    "standpd": LawCase("standpd", load_standpd, type(load_standpd()), _standpd_core,
+                       binding.StandPD, (), ("vx_des", "vy_des", "yaw_des")),
+}
+
+
+def schema_parameters(p: Any) -> list[tuple[str, str, tuple[str, ...]]]:
+    """``(FMI name, kind, choices)`` of every scalar FMU parameter of a loaded schema, in the
+    order the Python FMUs declare them (fmu_shell.blocks.add_parameter_file): file order,
+    vectors element by element, 1-based."""
+    meta = _params.leaf_metadata(type(p))
+    out = []
+    for key, value in _params.flatten(p).items():
+        if isinstance(value, str):
+            out.append((key, "String", tuple(meta[key]["choices"] or ())))
+        elif isinstance(value, tuple):
+            out.extend((f"{key}[{i + 1}]", "Real", ()) for i in range(len(value)))
+        else:
+            kind = "Boolean" if isinstance(value, bool) else (
+                "Integer" if isinstance(value, int) else "Real")
+            out.append((key, kind, ()))
+    return out
