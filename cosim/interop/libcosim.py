@@ -34,9 +34,12 @@ What libcosim does differently (measured in ``tests/cosim/interop/test_libcosim.
 * **Feedthrough.** libcosim does not re-read an output with direct feedthrough after setting
   the input it depends on: such an output lags one step behind ours where a connection feeds
   a feedthrough unit (no unit of ours has feedthrough).
-* **Unconnected inputs** are not observed (libcosim's observer would read them in
-  initialization mode, which FMI 2.0 allows for outputs only); their columns hold the start
-  values, which is what they are.
+* **Unconnected inputs** are not recorded by the time-series observer (it would read them in
+  initialization mode, which the FMI 2.0 text allows for outputs only, and a strict FMU
+  refuses); their columns hold the start values, which is what they are. A last-value
+  observer is attached as well, as libcosim's users do: it reads every variable of every
+  unit, in initialization mode too, which our FMUs answer as the Reference-FMUs do; its last
+  values are in ``summary.json`` (``last_values``).
 * **Records.** libcosim's time-series observer records Real and Integer variables only, so
   Boolean outputs (the plant's ``contact[*]``) are not in libcosim's results.
 
@@ -104,6 +107,10 @@ class LibcosimResult:
         Wall-clock time of the stepping (s).
     omitted : list of str
         Variables that could not be recorded (Booleans).
+    last_values : dict
+        Unit -> {variable name: value} of every Real variable of every unit, as libcosim's
+        last-value observer holds them at the end (it reads every variable of every slave
+        after every step, in initialization mode too).
     """
 
     results: np.ndarray
@@ -113,6 +120,7 @@ class LibcosimResult:
     step_ns: int = 0
     wall_time: float = 0.0
     omitted: list[str] = field(default_factory=list)
+    last_values: dict[str, dict[str, float]] = field(default_factory=dict)
 
 
 def step_nanoseconds(h: float) -> int:
@@ -298,6 +306,10 @@ def run_libcosim(system: SystemConfig, stop_time: float | None = None,
                  "not recorded: %d Boolean output(s)", len(omitted))
     observer = CosimObserver.create_time_series(n_steps + 1)
     execution.add_observer(observer)
+    # libcosim's usual observer, as its users attach it: it reads every variable of every
+    # slave, parameters and locals included, from initialization mode on
+    last_value = CosimObserver.create_last_value()
+    execution.add_observer(last_value)
     vtype = {"Real": CosimVariableType.REAL, "Integer": CosimVariableType.INTEGER}
     for _, unit, v in columns:
         if not observer.start_time_series(index[unit], v.valueReference, vtype[v.type]):
@@ -319,9 +331,15 @@ def run_libcosim(system: SystemConfig, stop_time: float | None = None,
                             [["time", *order]])
     if status == "failed":
         log.debug("libcosim failed stepping from t = %.9g s: %s", end_ns * NANOSECOND, error)
+    last_values = {}
+    for name, unit in master.units.items():
+        reals = [v for v in unit.variables.values() if v.type == "Real"]
+        got = last_value.last_real_values(index[name], [v.valueReference for v in reals])
+        last_values[name] = {v.name: float(x) for v, x in zip(reals, got, strict=True)}
     del execution  # terminates and frees the instances before the slaves go
     return LibcosimResult(results=results, status=status, end_time=end_ns / 1e9,
-                          error=error, step_ns=h_ns, wall_time=wall, omitted=omitted)
+                          error=error, step_ns=h_ns, wall_time=wall, omitted=omitted,
+                          last_values=last_values)
 
 
 def _collect(observer, columns, index: dict[str, int], n_rows: int, h_ns: int,
@@ -370,6 +388,7 @@ def write_results(result: LibcosimResult, out_dir: Path) -> Path:
         "master": "libcosim", "status": result.status, "end_time": result.end_time,
         "steps": len(r) - 1, "step_ns": result.step_ns, "wall_time": result.wall_time,
         "error": result.error or None, "not_recorded": result.omitted,
+        "last_values": result.last_values,
     })
     return path
 

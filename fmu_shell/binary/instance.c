@@ -284,14 +284,9 @@ static int check_refs(Inst *in, const char *fn, int type, const uint32_t idx[], 
                 return 0;
             }
             if (!t->address[k] || (t->element[k] & SET_ONLY_BY_PYTHON)) direct = 0;
-        } else {
-            if (in->state == ST_INIT && t->causality[k] != CA_OUTPUT) {
-                *bad = inst_illegal(in, fn, "%s (%s): in initializationMode only variables "
-                                    "with causality = output may be read", t->name[k],
-                                    CAUSALITY_NAME[t->causality[k]]);
-                return 0;
-            }
-            if (!t->address[k]) direct = 0;
+        } else if (!t->address[k]) { /* reads: any variable in every state of MASK_GET, as
+                                       * the FMI project's Reference-FMUs answer them */
+            direct = 0;
         }
     }
     return direct;
@@ -471,13 +466,17 @@ int inst_state_free(Inst *in, const char *fn, void **state) {
     return ST_OK;
 }
 
-/* serialized image: "QCFS", the GUID, machine state, terminated, last time, then the unit's
- * pickled state */
+/* serialized image: "QCFS", the format version, the GUID of the build, machine state,
+ * terminated, last time, the payload's size, then the payload: the unit's state in the format
+ * of fmu_shell/state_codec.py (numbers and containers, checked there before it is used) */
+#define STATE_FORMAT_VERSION 2u
 typedef struct {
     char magic[4];
+    uint32_t version;
     char guid[64];
     int32_t state, terminated;
     double last_time;
+    uint64_t payload;
 } Header;
 
 static int serialize(Inst *in, const char *fn, void *state, unsigned char **out, size_t *size) {
@@ -490,7 +489,9 @@ static int serialize(Inst *in, const char *fn, void *state, unsigned char **out,
     Header h;
     memset(&h, 0, sizeof h);
     memcpy(h.magic, "QCFS", 4);
+    h.version = STATE_FORMAT_VERSION;
     snprintf(h.guid, sizeof h.guid, "%s", FMU_GUID);
+    h.payload = (uint64_t)n;
     h.state = (int32_t)s->state;
     h.terminated = s->terminated;
     h.last_time = s->last_time;
@@ -536,9 +537,21 @@ int inst_deserialize(Inst *in, const char *fn, const unsigned char *data, size_t
                                              size);
     memcpy(&h, data, sizeof h);
     h.guid[sizeof h.guid - 1] = '\0';
-    if (memcmp(h.magic, "QCFS", 4) != 0 || strcmp(h.guid, FMU_GUID) != 0)
-        return inst_illegal(in, fn, "the bytes are no FMU state serialized by this FMU (GUID "
-                            "%s)", FMU_GUID);
+    if (memcmp(h.magic, "QCFS", 4) != 0)
+        return inst_illegal(in, fn, "the bytes are no FMU state serialized by this FMU (no "
+                            "QCFS header; GUID %s)", FMU_GUID);
+    if (h.version != STATE_FORMAT_VERSION)
+        return inst_illegal(in, fn, "FMU state format version %u; this FMU reads version %u",
+                            (unsigned)h.version, STATE_FORMAT_VERSION);
+    for (size_t i = 0; h.guid[i]; i++) /* printable only: the GUID goes into the message */
+        if ((unsigned char)h.guid[i] < 0x20 || (unsigned char)h.guid[i] > 0x7e) h.guid[i] = '?';
+    if (strcmp(h.guid, FMU_GUID) != 0)
+        return inst_illegal(in, fn, "the FMU state is of the build with GUID %s; this FMU is "
+                            "the build with GUID %s", h.guid, FMU_GUID);
+    if (h.payload != (uint64_t)(size - sizeof h))
+        return inst_illegal(in, fn, "the FMU state declares %llu bytes of unit state but "
+                            "%zu follow its header", (unsigned long long)h.payload,
+                            size - sizeof h);
     if (h.state < 0 || h.state >= ST_COUNT || h.state == ST_FATAL)
         return inst_illegal(in, fn, "serialized machine state %d is not valid", (int)h.state);
     void *py = api->state_deserialize(in->handle, data + sizeof h, size - sizeof h, bridge_log,

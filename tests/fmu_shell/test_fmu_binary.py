@@ -12,7 +12,10 @@
 from __future__ import annotations
 
 import math
+import os
+import pickle
 import shutil
+import struct
 import subprocess
 import zipfile
 from pathlib import Path
@@ -20,7 +23,7 @@ from pathlib import Path
 import fmpy
 import numpy as np
 import pytest
-from fmpy import extract, read_model_description
+from fmpy import read_model_description
 from fmpy.fmi2 import (
     fmi2Discard,
     fmi2Error,
@@ -30,11 +33,11 @@ from fmpy.fmi2 import (
     fmi2Terminated,
     fmi2Warning,
 )
-from fmus import BUILD_DIR, SOURCES, NoCompilerError, build_c_program
+from fmus import SOURCES, NoCompilerError, build_c_program
 from fmus.fmi_slave import LoggedSlave, status
 
 from cosim.config.load import load_system
-from cosim.export.builder import FMU_SPECS, FmuSpec, build_fmu
+from cosim.export.builder import FMU_SPECS, build_fmu
 from cosim.paths import DEFAULT_FMU3_DIR
 from cosim.results.run_folder import read_run
 from cosim.run.runner import RunRequest, run
@@ -55,13 +58,6 @@ def c_host() -> Path:
 @pytest.fixture(scope="module")
 def our_fmus() -> dict[str, Path]:
     return {name: build_fmu(spec) for name, spec in FMU_SPECS.items()}
-
-
-@pytest.fixture(scope="module")
-def status_py(tmp_path_factory) -> tuple:
-    fmu = build_fmu(FmuSpec(SOURCES / "qc_status_py_fmu.py", ()), BUILD_DIR)
-    return read_model_description(str(fmu)), extract(str(fmu),
-                                                     str(tmp_path_factory.mktemp("status")))
 
 
 def unzip(fmu: Path, where: Path) -> Path:
@@ -244,8 +240,6 @@ ILLEGAL = [
      "fmi2EnterInitializationMode", "instantiated", "fmi2SetupExperiment must be called"),
     ("set-input-instantiated", _setup, lambda f, v: f.setReal([v["u"]], [2.0]), "fmi2SetReal",
      "instantiated", "u (causality input)"),
-    ("get-input-init-mode", _init, lambda f, v: f.getReal([v["u"]]), "fmi2GetReal",
-     "initializationMode", "only variables with causality = output may be read"),
     ("set-output-step-mode", _step, lambda f, v: f.setReal([v["y"]], [1.0]), "fmi2SetReal",
      "stepComplete", "y (causality output)"),
     ("integer-get-of-real", _step, lambda f, v: f.getInteger([v["y"]]), "fmi2GetInteger",
@@ -301,6 +295,25 @@ def test_illegal_call_returns_error_and_logs(slave, status_py, prepare, call, fu
     _step(s)
     s.fmu.doStep(0.0, 0.01)
     assert s.fmu.getReal([v["y"]]) == [pytest.approx(0.01)]
+
+
+def test_every_variable_is_read_in_initialization_mode(slave, status_py):
+    """As the FMI project's Reference-FMUs do (and libcosim's last-value observer relies on):
+    in initializationMode a get of any variable is answered, inputs, parameters and locals
+    too; reads change nothing, and the set rules of that state still hold."""
+    s = slave()
+    v = {n: vr(status_py, n) for n in ("u", "mode", "y", "flag", "label", "gain")}
+    _init(s)
+    s.log.clear()
+    assert s.fmu.getReal([v["u"], v["y"], v["gain"]]) == [1.0, 0.0, 1.0]
+    assert s.fmu.getInteger([v["mode"]]) == [0]
+    assert s.fmu.getBoolean([v["flag"]]) == [False]
+    assert s.fmu.getString([v["label"]]) == [b"start"]
+    assert s.log == []
+    s.fmu.setReal([v["u"]], [2.0])  # inputs may be set there
+    assert s.fmu.getReal([v["u"]]) == [2.0]
+    assert status(s.fmu.setReal, [v["y"]], [1.0]) == fmi2Error  # outputs may not
+    assert "y (causality output)" in s.log[-1][2]
 
 
 @pytest.mark.parametrize(("mode", "expected", "message"), [
@@ -408,6 +421,21 @@ def real_outputs(md) -> list[int]:
             if v.causality == "output" and v.type == "Real"]
 
 
+#: bytes of our binary's state header (fmu_shell/binary/instance.c); its last 8 are the
+#: payload's size
+HEADER_SIZE = 96
+
+
+class _Touch:
+    """Unpickled, it would create ``path``."""
+
+    def __init__(self, path: str) -> None:
+        self.path = path
+
+    def __reduce__(self):
+        return (os.system, (f"touch {self.path}",))
+
+
 def test_plant_and_controller_states_serialize_and_continue_bit_identically(trot_dirs):
     """A serialized state of the plant and of the compiled Raibert controller, restored into
     fresh instances, continues bit for bit."""
@@ -446,6 +474,17 @@ def test_plant_and_controller_states_serialize_and_continue_bit_identically(trot
             fresh.append(f)
         units += [(None, f) for f in fresh]
         assert advance(fresh, 50) == first
+        # a state made from the model description alone (header, GUID, then a pickle that
+        # would run a command) is refused by the plant and the controller alike; nothing runs
+        marker = Path(str(dirs[0])).parent / "pickle-ran"
+        for (_, s), image in zip(units, images, strict=False):
+            evil = pickle.dumps({"core": _Touch(str(marker))})
+            n = len(s.log)
+            assert status(s.fmu.deSerializeFMUstate,
+                          image[:HEADER_SIZE - 8] + struct.pack("<Q", len(evil)) + evil) \
+                == fmi2Error
+            assert len(s.log) == n + 1 and "StateFormatError" in s.log[-1][2], s.log[n:]
+        assert not marker.exists()
     finally:
         for _, s in units:
             s.free()

@@ -86,6 +86,14 @@ def test_bit_identical_to_our_master(plant_fmu, tmp_path, system, stop, robot_we
     assert set(ours.dtype.names) - set(theirs.dtype.names) == set(booleans)
     assert cmp.identical, f"first difference at t = {cmp.first_difference} s, worst " \
                           f"{cmp.worst()}"
+    # libcosim's last-value observer read every Real variable of both units (parameters and
+    # locals too, in initialization mode as well) and the FMUs answered: its last values are
+    # the last row, and the parameters are what was set
+    last = summary["last_values"]
+    assert last["controller"]["control.sample_period"] == H_EXACT
+    assert last["plant"]["integrator.inner_step"] == H_EXACT
+    assert all(last["plant"][f"q[{i}]"] == theirs[f"q[{i}]"][-1] for i in range(1, 19))
+    assert len(last["plant"]) > 100 and len(last["controller"]) > 30
     # and the runs did something physical: standing still at 0.37 m on four loaded feet,
     # or trotting (the body bounces between 0.30 and 0.45 m and every foot swings free)
     z = theirs["q[3]"]
