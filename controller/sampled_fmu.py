@@ -53,6 +53,26 @@ COMMANDS = (
 )
 
 
+def core_state(core) -> dict:
+    """A copy of a controller core's attributes but ``params``: plain numbers, tuples and
+    lists (the cores keep nothing else), also when the core is compiled with mypyc."""
+    import copy
+
+    return copy.deepcopy({k: v for k, v in core.__getstate__().items() if k != "params"})
+
+
+def restore_core(core, state: dict) -> None:
+    """Give ``core`` the attributes of :func:`core_state` (its own ``params`` kept)."""
+    import copy
+
+    full = dict(core.__getstate__())
+    full.update(copy.deepcopy(state))
+    if hasattr(core, "__setstate__"):  # mypyc's classes
+        core.__setstate__(full)
+    else:
+        core.__dict__.update(full)
+
+
 class SampledController(BlockSlave):
     """Base of the controller FMU classes; subclasses set the class attributes below."""
 
@@ -109,21 +129,25 @@ class SampledController(BlockSlave):
                  f"{module_build(type(self._core).__module__)}")
 
     def _get_fmu_state(self):
-        import copy
-
-        return {"core": copy.deepcopy(self._core),
+        # plain data (fmu_shell.state_codec): the core's attributes but its parameters, which
+        # the unit holds anyway (self._params)
+        return {"core": None if self._core is None else core_state(self._core),
                 "values": {k: v.copy() for k, v in self.values.items()},
                 "strings": dict(self._strings), "failed": self.failed,
                 "grid": (self._t0, self._every, self._h, self._n)}
 
     def _set_fmu_state(self, state) -> None:
-        import copy
-
         for k, v in state["values"].items():
             self.values[k][:] = v
         self._strings.update(state["strings"])
         self.failed = state["failed"]
-        self._core = copy.deepcopy(state["core"])
+        if state["core"] is None:
+            self._core = None
+        else:
+            if self._core is None:  # e.g. after fmi2Reset: the parameters as they are now
+                self._params = self.resolve_parameters()
+                self._core = self.make_core(self._params)
+            restore_core(self._core, state["core"])
         self._t0, self._every, self._h, self._n = state["grid"]
 
     def do_step(self, current_time: float, step_size: float) -> bool:

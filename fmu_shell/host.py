@@ -24,7 +24,6 @@ Only the standard library here at import time: the unit's own imports happen in 
 from __future__ import annotations
 
 import importlib
-import pickle
 import sys
 import traceback
 from typing import Any
@@ -268,10 +267,24 @@ class SlaveHost:
     def set_state(self, state: Any) -> int | tuple[int, list]:
         return self.call("_set_fmu_state", state)
 
-    @staticmethod
-    def serialize(state: Any) -> bytes:
-        return pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL)
+    def serialize(self, state: Any) -> bytes:
+        """The unit's state as bytes of :mod:`fmu_shell.state_codec` (numbers, never code)."""
+        from fmu_shell.state_codec import encode
 
-    @staticmethod
-    def deserialize(data: bytes) -> Any:
-        return pickle.loads(data)
+        return encode(state)
+
+    def deserialize(self, data: bytes) -> Any:
+        """The state in ``data``, checked against the structure of a state this instance takes
+        now (so that restoring it cannot hand the unit an array of another shape); anything
+        else raises :class:`fmu_shell.state_codec.StateFormatError`, which the binary reports
+        as an error of the call."""
+        from fmu_shell.state_codec import StateFormatError, conform, decode
+
+        value = decode(data)
+        try:
+            conform(value, self.slave._get_fmu_state())
+        except StateFormatError as exc:
+            raise StateFormatError(f"not a state of this unit as it is now: {exc} (a state "
+                                   "restores into an instance in the same mode, e.g. "
+                                   "initialized)") from None
+        return value

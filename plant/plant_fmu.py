@@ -21,6 +21,8 @@ publishes its outputs.
 
 from __future__ import annotations
 
+from dataclasses import asdict
+
 from fmu_shell import BlockSlave
 
 #: no output depends directly on an input (state-space plant without feedthrough)
@@ -119,7 +121,8 @@ class PlantSlave(BlockSlave):
         return True
 
     def _get_fmu_state(self):
-        return {"core": None if self._core is None else self._core.get_state(),
+        # plain data (fmu_shell.state_codec): the core's state dataclass as a dict
+        return {"core": None if self._core is None else asdict(self._core.get_state()),
                 "values": {k: v.copy() for k, v in self.values.items()},
                 "strings": dict(self._strings), "failed": self.failed,
                 "extra": self.extra_state()}
@@ -131,4 +134,4 @@ class PlantSlave(BlockSlave):
         self.failed = state["failed"]
         self.restore_extra_state(state["extra"])
         if state["core"] is not None and self._core is not None:
-            self._core.set_state(state["core"])
+            self._core.set_state(type(self._core.get_state())(**state["core"]))

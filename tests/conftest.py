@@ -50,6 +50,17 @@ _STATUS_XML = """<?xml version="1.0" encoding="UTF-8"?>
 
 
 @pytest.fixture(scope="session")
+def status_py(tmp_path_factory) -> tuple:
+    """(model description, extracted folder) of the Python test unit ``QcStatusPy``
+    (``tests/fmus/qc_status_py_fmu.py``) built with our FMU binary."""
+    from fmpy import extract, read_model_description
+
+    fmu = build_fmu(FmuSpec(SOURCES / "qc_status_py_fmu.py", ()), BUILD_DIR)
+    return read_model_description(str(fmu)), extract(str(fmu),
+                                                     str(tmp_path_factory.mktemp("status")))
+
+
+@pytest.fixture(scope="session")
 def plant_fmu() -> Path:
     """The project's plant FMU (``build/fmu/QuadrupedPlant.fmu``)."""
     return build_fmu(FMU_SPECS["plant"])
