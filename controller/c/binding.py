@@ -465,6 +465,86 @@ class StandPD(CLaw):
     STATE_FIELDS = "qc_standpd_state_fields"
 
 
+class RaibertController(CLaw):
+    """:class:`controller.raibert.core.RaibertController` in C (``raibert.c``)."""
+
+    SYMBOL = "qc_raibert_law"
+    STATE_FIELDS = "qc_raibert_state_fields"
+    #: phase names (Fig. 3.7), and what each leg does in each phase (0 stance, 1 retract,
+    #: 2 prepare), as controller/raibert/phases.py
+    PHASE_NAMES = ("stanceFLRR", "flightFLRR", "stanceFRRL", "flightFRRL")
+    _STANCE_LEGS = ((0, 3), (), (1, 2), ())
+
+    def reset(self, t0: float, q: np.ndarray, dq: np.ndarray, *, phase: int = 0) -> None:
+        """Start at time ``t0`` (s) in ``phase`` (default stanceFLRR), as the Python core."""
+        if phase not in range(len(self.PHASE_NAMES)):
+            raise ValueError(f"phase = {phase!r}: expected one of 0..{len(self.PHASE_NAMES) - 1}")
+        qa, da = _floats(q, self._law.n_q, "q"), _floats(dq, self._law.n_q, "dq")
+        fn = library().lib.qc_raibert_reset_phase
+        fn.restype = c_int
+        fn.argtypes = [c_void_p, c_double, c_void_p, c_void_p, c_int32, c_char_p, c_size_t]
+        err = _err()
+        if fn(ctypes.addressof(self._state), float(t0), qa.ctypes.data, da.ctypes.data,
+              int(phase), err, ERR_LEN):
+            raise LawError(err.value.decode())
+
+    @property
+    def phase(self) -> int:
+        """0 stanceFLRR, 1 flightFLRR, 2 stanceFRRL, 3 flightFRRL."""
+        return int(self._field("phase"))
+
+    @property
+    def phase_name(self) -> str:
+        return self.PHASE_NAMES[self.phase]
+
+    @property
+    def stance_time(self) -> float:
+        """Estimate of the stance duration T_st (s), §3.2.3."""
+        return float(self._field("stance_time"))
+
+    @property
+    def energy_error(self) -> float:
+        """Bounded energy error dE of eq. 3.19 of the current stance (J)."""
+        return float(self._field("energy_error"))
+
+    @property
+    def virtual_force(self) -> np.ndarray:
+        """Virtual-leg force on the CoM, eqs. 3.13 + 3.19, world frame, shape (3,) (N)."""
+        return self._vector("virtual_force", 3)
+
+    @property
+    def leg_forces(self) -> np.ndarray:
+        """Force each leg is commanded to exert on the body, world frame, shape (4, 3) (N)."""
+        return self._vector("leg_forces", 12).reshape(4, 3)
+
+    @property
+    def joint_targets(self) -> np.ndarray:
+        """Swing-PD joint targets of the last sample, shape (4, 3) (rad); NaN for stance legs."""
+        out = self._vector("joint_targets", 12).reshape(4, 3)
+        out[list(self._STANCE_LEGS[self.phase])] = np.nan
+        return out
+
+    @property
+    def ik_clamped(self) -> np.ndarray:
+        """Whether the last foot target of each leg was outside the workspace, shape (4,)."""
+        return self._vector("ik_clamped", 4).astype(bool)
+
+    @property
+    def com(self) -> np.ndarray:
+        """Whole-robot CoM at the last sample, world frame, shape (3,) (m)."""
+        return self._vector("com", 3)
+
+    @property
+    def com_velocity(self) -> np.ndarray:
+        """Velocity of the whole-robot CoM at the last sample, world frame, shape (3,) (m/s)."""
+        return self._vector("v_com", 3)
+
+    @property
+    def yaw_correction(self) -> float:
+        """Foot rotation angle beta of eq. 3.6 at the last preparing sample (rad)."""
+        return float(self._field("beta"))
+
+
 def run(law: CLaw, t: np.ndarray, q: np.ndarray, dq: np.ndarray, contact: np.ndarray,
         command: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Step ``law`` through ``len(t)`` samples in one C loop (``qc_law_run``).
@@ -504,6 +584,5 @@ def py_hypot(x: float, y: float) -> float:
 
 
 __all__ = ["API_VERSION", "CLaw", "Entry", "Law", "LawError", "Library", "LibraryMismatchError",
-           "StandPD", "declared_layout", "fmi_values", "library", "library_path", "py_hypot",
-           "run"]
-
+           "RaibertController", "StandPD", "declared_layout", "fmi_values", "library",
+           "library_path", "py_hypot", "run"]

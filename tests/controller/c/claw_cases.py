@@ -11,7 +11,7 @@ from typing import Any
 
 import params as _params
 from controller.c import binding
-from controller.params import load_standpd
+from controller.params import load_raibert, load_standpd
 
 
 @dataclass(frozen=True)
@@ -33,7 +33,17 @@ def _standpd_core(p: Any) -> Any:
     return StandPD(p)
 
 
+def _raibert_core(p: Any) -> Any:
+    from controller.raibert.core import RaibertController
+
+    return RaibertController(p)
+
+
 LAWS: dict[str, LawCase] = {
+    "raibert": LawCase("raibert", load_raibert, type(load_raibert()), _raibert_core,
+                       binding.RaibertController,
+                       ("phase", "stance_time", "F_virtual[1]", "F_virtual[2]", "F_virtual[3]"),
+                       ("vx_des", "vy_des", "yaw_des")),
     "standpd": LawCase("standpd", load_standpd, type(load_standpd()), _standpd_core,
                        binding.StandPD, (), ("vx_des", "vy_des", "yaw_des")),
 }

@@ -66,28 +66,28 @@ def _ramp(t: float, start: float, end: float, value: float) -> float:
 RECORDINGS: dict[str, Recording] = {
     "trot-in-place": Recording(
         "raibert", "trot in place from the reset (params/scenarios/trot-in-place.toml): the "
-        "first stance, lift-off, flight, touchdown", 0.0, 0.32),
+        "first stance, lift-off, flight, touchdown", 0.0, 0.3),
     "push": Recording(
         "raibert", "lateral push of 50 N on the body from 5.0 to 5.1 s (params/scenarios/"
-        "push.toml)", 5.0, 0.3,
+        "push.toml)", 5.0, 0.25,
         wrench=lambda t: (0.0, 50.0, 0.0) if 5.0 <= t < 5.1 else (0.0, 0.0, 0.0)),
     "forward-1.0": Recording(
         "raibert", "trot at 1.0 m/s after the ramp of params/scenarios/forward-1.0.toml",
-        6.0, 0.3, command=lambda t: (_ramp(t, 2.0, 4.0, 1.0), 0.0, 0.0)),
+        6.0, 0.25, command=lambda t: (_ramp(t, 2.0, 4.0, 1.0), 0.0, 0.0)),
     "yaw-turn": Recording(
         "raibert", "yaw_des 0 -> 30 deg at 5 s, in place (params/scenarios/yaw-turn.toml)",
-        5.0, 0.3, command=lambda t: (0.0, 0.0, 0.5235987755982988 if t >= 5.0 else 0.0)),
+        5.0, 0.25, command=lambda t: (0.0, 0.0, 0.5235987755982988 if t >= 5.0 else 0.0)),
     "terrain-step": Recording(
         "raibert", "0.3 m/s onto the 3 cm step at x = 1.0 m with the terrain switches on "
         "(params/scenarios/terrain-step.toml): touchdowns on the step tilt the plane",
-        4.55, 0.3, controller=TERRAIN_ON,
+        4.65, 0.25, controller=TERRAIN_ON,
         plant={"ground.terrain": "steps", "ground.step_count": 2,
                "ground.step_edges[1]": 1.0, "ground.step_heights[1]": 0.03,
                "ground.step_edges[2]": 2.5, "ground.step_heights[2]": 0.0},
         command=lambda t: (_ramp(t, 1.0, 2.0, 0.3), 0.0, 0.0)),
     "empirical": Recording(
         "raibert", "trot in place with the thesis gain set of table 4.1 (control.gain_set = "
-        "empirical), yaw control off", 1.0, 0.2,
+        "empirical), yaw control off", 1.0, 0.15,
         controller={"control.gain_set": "empirical", "yaw.enabled": False}),
     "standpd": Recording(
         "standpd", "StandPD holding the stand after a 2 cm drop", 0.0, 0.1,

@@ -89,6 +89,21 @@ def test_recorded_window_in_one_c_loop(name):
     assert within(diag, rec["diag"]).all()
 
 
+@pytest.mark.parametrize("name", [n for n in RECORDINGS if load(n)["t"][0] == 0.0])
+def test_reset_makes_the_python_cores_start_state(name):
+    """A window that starts at the reset: the C law's reset alone gives the recorded state."""
+    rec = load(name)
+    if str(rec["law"]) not in LAWS:
+        pytest.skip(f"{rec['law']} not ported yet")
+    case = LAWS[str(rec["law"])]
+    law = case.c_class(case.load())
+    law.reset(0.0, rec["q"][0], rec["dq"][0])
+    got = law.fields()
+    want = {str(k): float(v) for k, v in zip(rec["state_names"], rec["state_values"],
+                                             strict=True)}
+    assert {k: got[k] for k in want} == want
+
+
 def test_recordings_are_small_and_cover_every_law():
     total = sum(p.stat().st_size for p in DATA.glob("*.npz"))
     assert total < 1_000_000
