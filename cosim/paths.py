@@ -18,8 +18,6 @@ FMU_DIR_ENV = "QUADCOSIM_FMU_DIR"
 RESULTS_DIR = ROOT / "results"
 #: system descriptions found by name
 SYSTEMS_DIR = ROOT / "params" / "systems"
-#: environment variable overriding the extraction cache folder of FMUs and SSPs
-CACHE_ENV = "QUADCOSIM_FMU_CACHE"
 #: scenarios found by name
 SCENARIOS_DIR = ROOT / "params" / "scenarios"
 
@@ -37,14 +35,3 @@ def file_sha256(path: Path) -> str:
         for chunk in iter(lambda: f.read(1 << 20), b""):
             h.update(chunk)
     return h.hexdigest()
-
-
-def cache_root_for(path: Path) -> Path:
-    """Extraction cache of an FMU: ``$QUADCOSIM_FMU_CACHE`` or ``<fmu dir>/.extracted``."""
-    env = os.environ.get(CACHE_ENV)
-    if env:
-        return Path(env)
-    root = Path(path).resolve().parent / ".extracted"
-    if os.access(root.parent, os.W_OK):
-        return root
-    return Path.home() / ".cache" / "quadcosim" / "fmu"

@@ -23,8 +23,6 @@ element and problem.
 from __future__ import annotations
 
 import logging
-import shutil
-import tempfile
 import zipfile
 from pathlib import Path
 from typing import Any
@@ -33,6 +31,7 @@ from xml.etree import ElementTree as ET
 import fmpy
 from lxml import etree
 
+from cosim.cache import extract
 from cosim.config.files import integer, number
 from cosim.config.system import (
     OUTPUT_FORMATS,
@@ -44,7 +43,7 @@ from cosim.config.system import (
     check_order,
 )
 from cosim.errors import ConfigError
-from cosim.paths import cache_root_for, file_sha256
+from cosim.paths import file_sha256
 
 log = logging.getLogger(__name__)
 
@@ -133,7 +132,8 @@ def _validate(xml: bytes, schema_file: str, where: str) -> list[str]:
 
 # ---------------------------------------------------------------------------- import
 def extract_ssp(path: Path) -> Path:
-    """Unpack an ``.ssp`` once (cache keyed by its SHA-256, beside the FMU extractions).
+    """Unpack an ``.ssp`` once into the extraction cache (:mod:`cosim.cache`, keyed by its
+    SHA-256, beside the FMU extractions).
 
     Raises
     ------
@@ -146,34 +146,22 @@ def extract_ssp(path: Path) -> Path:
     if not zipfile.is_zipfile(path):
         raise ConfigError(f"{path} is not an SSP archive (not a zip file)")
     sha = file_sha256(path)
-    target = cache_root_for(path) / f"{path.stem}-ssp-{sha[:16]}"
-    if (target / ".complete").exists():
-        return target
-    target.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{path.stem}-ssp-", dir=target.parent))
-    try:
+
+    def unpack(folder: Path) -> None:
         with zipfile.ZipFile(path) as z:
             if SSD_FILE not in z.namelist():
                 raise ConfigError(f"{path} is not an SSP archive: no {SSD_FILE}")
             for member in z.namelist():  # no absolute paths or '..' out of the folder
-                dest = (tmp / member).resolve()
-                if not dest.is_relative_to(tmp.resolve()):
+                dest = (folder / member).resolve()
+                if not dest.is_relative_to(folder.resolve()):
                     raise ConfigError(f"{path}: member {member!r} points outside the archive")
-            z.extractall(tmp)
-        (tmp / ".complete").write_text(sha + "\n")
-        if target.exists():
-            shutil.rmtree(target, ignore_errors=True)
-        try:
-            tmp.rename(target)
-        except OSError:
-            if not (target / ".complete").exists():
-                raise
+            z.extractall(folder)
+
+    try:
+        with extract(path, sha, "ssp-", unpack) as extraction:
+            return extraction.path
     except zipfile.BadZipFile as exc:
         raise ConfigError(f"{path} is not a readable SSP archive: {exc}") from None
-    finally:
-        if tmp.exists():
-            shutil.rmtree(tmp, ignore_errors=True)
-    return target
 
 
 def load_ssp(path: Path) -> SystemConfig:

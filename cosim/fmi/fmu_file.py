@@ -2,25 +2,25 @@
 
 :func:`load_description` accepts FMI 2.0 and 3.0 co-simulation FMUs (an FMI 3.0 one seen
 element by element, :mod:`cosim.fmi.fmi3_view`), with a message naming the unit otherwise.
-:func:`extract_cached` unpacks an FMU once into a folder keyed by its SHA-256
-(``<fmu dir>/.extracted/NAME-SHA``), so that what an FMU caches beside its sources (numba
-kernels of the plant) survives between runs. Nothing here loads a binary.
+:func:`open_extraction` unpacks an FMU once into the extraction cache (:mod:`cosim.cache`:
+the platform's cache folder, keyed by the FMU's SHA-256, never beside the FMU file). Nothing
+here loads a binary.
 """
 
 from __future__ import annotations
 
 import logging
-import shutil
-import tempfile
 import zipfile
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from fmpy import extract, read_model_description
+from fmpy import extract as unzip_fmu
+from fmpy import read_model_description
 
+from cosim.cache import Extraction, extract
 from cosim.errors import ConfigError
 from cosim.fmi.fmi3_view import element_view
-from cosim.paths import cache_root_for, file_sha256
+from cosim.paths import file_sha256
 
 if TYPE_CHECKING:
     from fmpy.model_description import ModelDescription, ScalarVariable
@@ -93,37 +93,22 @@ def feedthrough_outputs(md: ModelDescription) -> tuple[list[str], list[str]]:
     return listed, unlisted
 
 
-def extract_cached(path: Path, sha256: str | None = None, cache_root: Path | None = None) -> Path:
-    """Extract an FMU once into ``cache_root/NAME-SHA16`` and return that folder.
-
-    A complete extraction is marked by the file ``.complete``; extraction goes to a temporary
-    sibling folder that is renamed into place, so concurrent runs never see half an FMU.
-    """
+def open_extraction(path: Path, sha256: str | None = None) -> Extraction:
+    """The FMU unpacked in the extraction cache (:mod:`cosim.cache`), held until released:
+    never beside the FMU file."""
     path = Path(path)
     sha256 = sha256 or file_sha256(path)
-    root = Path(cache_root) if cache_root else cache_root_for(path)
-    target = root / f"{path.stem}-{sha256[:16]}"
-    if (target / ".complete").exists():
-        return target
-    root.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{path.stem}-", dir=root))
-    try:
-        extract(str(path), unzipdir=str(tmp))
-        (tmp / ".complete").write_text(sha256 + "\n")
-        if (target / ".complete").exists():  # another process finished meanwhile: use it
-            return target
-        if target.exists():  # a stale incomplete extraction
-            shutil.rmtree(target, ignore_errors=True)
-        try:
-            tmp.rename(target)
-        except OSError:  # another process was faster
-            if not (target / ".complete").exists():
-                raise
-    finally:
-        if tmp.exists():
-            shutil.rmtree(tmp, ignore_errors=True)
-    log.debug("extracted %s to %s", path, target)
-    return target
+    extraction = extract(path, sha256, "", lambda folder: unzip_fmu(str(path),
+                                                                   unzipdir=str(folder)))
+    log.debug("%s is unpacked in %s", path, extraction.path)
+    return extraction
+
+
+def extract_cached(path: Path, sha256: str | None = None) -> Path:
+    """The folder of :func:`open_extraction`, not held (the cache may evict it once no
+    instance holds it)."""
+    with open_extraction(path, sha256) as extraction:
+        return extraction.path
 
 
 def fmu_platforms(path: Path) -> tuple[list[str], str]:

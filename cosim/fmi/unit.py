@@ -29,9 +29,10 @@ from typing import TYPE_CHECKING
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave, fmi2Boolean, fmi2Real
 
+from cosim.cache import Extraction
 from cosim.errors import ConfigError, FmuCallError
 from cosim.fmi.binding import C_TYPES, Binding
-from cosim.fmi.fmu_file import CALL_KIND, extract_cached, feedthrough_outputs, load_description
+from cosim.fmi.fmu_file import CALL_KIND, feedthrough_outputs, load_description, open_extraction
 from cosim.fmi.fmu_log import FmuLog, make_callbacks
 from cosim.paths import file_sha256
 
@@ -93,6 +94,8 @@ class Unit:
         self.last_successful_time: float | None = None
         self.stats = CallStats()
         self.fmu_log = FmuLog(name)
+        #: the FMU's folder in the extraction cache (cosim.cache), held while instantiated
+        self.extraction: Extraction | None = None
         self._callbacks = None  # kept alive as long as the instance
 
     # ---------------------------------------------------------------- description queries
@@ -180,11 +183,14 @@ class Unit:
 
     def instantiate(self) -> None:
         """Load the binary and create the instance (:meth:`_create`, logging on)."""
-        unzip = extract_cached(self.path, self.sha256)
+        # held until the instance is freed: the cache never evicts an FMU in use
+        self.extraction = open_extraction(self.path, self.sha256)
+        unzip = self.extraction.path
         try:
             self.fmu = self._create(str(unzip))
         except Exception as exc:
             self.fmu = None
+            self.extraction.release()
             raise FmuCallError(self.name, self.INSTANTIATE, None, -1,
                                f"{exc} {self.last_error()}".strip()) from None
         self.component = self.fmu.component
@@ -316,3 +322,5 @@ class Unit:
             log.error("unit '%s': fmi2FreeInstance failed: %s", self.name, exc)
         self.binding = None
         self.state = "freed"
+        if self.extraction is not None:
+            self.extraction.release()

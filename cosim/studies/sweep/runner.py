@@ -131,7 +131,7 @@ def _extract_fmus(spec: SweepSpec) -> None:
     """Unpack the system's FMUs into their cache before the workers start using them.
 
     Workers that find a new FMU unextracted at the same moment race in
-    :func:`cosim.fmi.unit.extract_cached` (one removes the folder the other has just completed
+    :func:`cosim.fmi.fmu_file.extract_cached` (one removes the folder the other has just completed
     and is loading from); extracting once here avoids that on the local machine.
     """
     for unit in load_system(spec.system).units.values():

@@ -13,6 +13,7 @@ import sys
 
 import pytest
 
+from cosim.cache import cache_root
 from cosim.export.builder import cannot_compile
 from cosim.tools import bench
 
@@ -60,7 +61,8 @@ def test_core_and_full_stack_run_the_fmus_controller_modules(report):
     expected = "interpreted" if cannot_compile() else "compiled"
     for variant in ("full", "core"):  # the same modules: the overhead compares like with like
         assert results[variant]["controller"].startswith(expected)
-        assert ".extracted" in results[variant]["controller"]  # the FMU's own module
+        # the FMU's own module, from its folder in the extraction cache
+        assert str(cache_root()) in results[variant]["controller"]
     assert "exudyn" in report["machine"] and "numpy" in report["machine"]
 
 
