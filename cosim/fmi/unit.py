@@ -31,6 +31,7 @@ from fmpy.fmi2 import FMU2Slave, fmi2Boolean, fmi2Real
 
 from cosim.cache import Extraction
 from cosim.errors import ConfigError, FmuCallError
+from cosim.fmi.binary_check import check_binary
 from cosim.fmi.binding import C_TYPES, Binding
 from cosim.fmi.fmu_file import CALL_KIND, feedthrough_outputs, load_description, open_extraction
 from cosim.fmi.fmu_log import FmuLog, make_callbacks
@@ -181,10 +182,20 @@ class Unit:
     INSTANTIATE, DO_STEP = "fmi2Instantiate", "fmi2DoStep"
     EXIT_INIT = "fmi2ExitInitializationMode"
 
+    def check_binary(self) -> None:
+        """Unpack the FMU (held in the cache until the instance is freed) and check that its
+        binary loads here (:func:`cosim.fmi.binary_check.check_binary`): a
+        :class:`ConfigError` in one line otherwise, before any FMI call."""
+        if self.extraction is None or not self.extraction.held:
+            self.extraction = open_extraction(self.path, self.sha256)
+        check_binary(self.extraction.path, self.model_identifier, self.fmi_version, self.name,
+                     self.path)
+
     def instantiate(self) -> None:
         """Load the binary and create the instance (:meth:`_create`, logging on)."""
-        # held until the instance is freed: the cache never evicts an FMU in use
-        self.extraction = open_extraction(self.path, self.sha256)
+        if self.extraction is None or not self.extraction.held:
+            # held until the instance is freed: the cache never evicts an FMU in use
+            self.extraction = open_extraction(self.path, self.sha256)
         unzip = self.extraction.path
         try:
             self.fmu = self._create(str(unzip))
@@ -301,6 +312,8 @@ class Unit:
     def close(self) -> None:
         """Terminate and free the instance as far as FMI 2.0 allows; never raises."""
         if self.fmu is None or self.state == "freed":
+            if self.extraction is not None:
+                self.extraction.release()
             return
         if self.failed_status >= 4:
             log.error("unit '%s' returned Fatal: it is not called again (not terminated, not "

@@ -214,6 +214,8 @@ class Master:
             The first problem found, naming unit and variable.
         """
         system, units, notes = self.system, self.units, self.notes
+        for u in units.values():  # a binary that cannot load here is named before anything
+            u.check_binary()
         self.connections = checks.resolve_connections(system, units, notes)
         self.driven_inputs = driven = checks.driven_inputs(self.connections)
         checks.check_contracts(units)
