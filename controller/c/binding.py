@@ -545,6 +545,68 @@ class RaibertController(CLaw):
         return float(self._field("beta"))
 
 
+@dataclass(frozen=True)
+class HopperKinematics:
+    """One sample's kinematics of the hopper (the attributes of
+    :class:`controller.hopper.core.Kinematics`): world (x, z) unless said otherwise."""
+
+    com: tuple[float, float]  # whole-leg CoM (m)
+    v_com: tuple[float, float]  # its velocity (m/s)
+    foot: tuple[float, float]  # foot point (m)
+    jac: tuple[float, float, float, float]  # row-major d(u, w)/d(hip, knee), body frame (m/rad)
+    cos_p: float
+    sin_p: float
+
+
+class Hopper(CLaw):
+    """:class:`controller.hopper.core.Hopper` in C (``hopper.c``)."""
+
+    SYMBOL = "qc_hopper_law"
+    STATE_FIELDS = "qc_hopper_state_fields"
+    PHASE_NAMES = ("flight", "compression", "thrust")
+
+    @property
+    def phase(self) -> int:
+        """0 flight, 1 compression, 2 thrust."""
+        return int(self._field("phase"))
+
+    @property
+    def phase_name(self) -> str:
+        return self.PHASE_NAMES[self.phase]
+
+    @property
+    def stance_time(self) -> float:
+        """Estimate of the stance duration T_st (s), §3.2.3."""
+        return float(self._field("stance_time"))
+
+    @property
+    def apex(self) -> float:
+        """Body CoG height at the apex of the last flight begun by a lift-off (m)."""
+        return float(self._field("apex"))
+
+    @property
+    def thrust(self) -> float:
+        """Axial thrust of the current stance (N), 0 outside the thrust phase."""
+        return float(self._field("thrust"))
+
+    @property
+    def apex_bias(self) -> float:
+        """The integrated apex correction added to the CoM apex target (m)."""
+        return float(self._field("bias"))
+
+    def kinematics(self, q: Sequence[float], dq: Sequence[float]) -> HopperKinematics:
+        """CoM, its velocity and the foot (world) and the foot Jacobian (body frame)."""
+        qa, da = _floats(q, self._law.n_q, "q"), _floats(dq, self._law.n_q, "dq")
+        fn = library().lib.qc_hopper_kinematics
+        fn.restype = None
+        fn.argtypes = [c_void_p, c_void_p, c_void_p, c_void_p]
+        out = np.empty(12)
+        fn(ctypes.addressof(self._state), qa.ctypes.data, da.ctypes.data, out.ctypes.data)
+        v = out.tolist()
+        return HopperKinematics((v[0], v[1]), (v[2], v[3]), (v[4], v[5]),
+                                (v[6], v[7], v[8], v[9]), v[10], v[11])
+
+
 def run(law: CLaw, t: np.ndarray, q: np.ndarray, dq: np.ndarray, contact: np.ndarray,
         command: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Step ``law`` through ``len(t)`` samples in one C loop (``qc_law_run``).
@@ -583,6 +645,6 @@ def py_hypot(x: float, y: float) -> float:
     return float(library().lib.qc_hypot(x, y))
 
 
-__all__ = ["API_VERSION", "CLaw", "Entry", "Law", "LawError", "Library", "LibraryMismatchError",
-           "RaibertController", "StandPD", "declared_layout", "fmi_values", "library",
-           "library_path", "py_hypot", "run"]
+__all__ = ["API_VERSION", "CLaw", "Entry", "Hopper", "HopperKinematics", "Law", "LawError",
+           "Library", "LibraryMismatchError", "RaibertController", "StandPD", "declared_layout",
+           "fmi_values", "library", "library_path", "py_hypot", "run"]

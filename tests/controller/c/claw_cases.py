@@ -11,6 +11,7 @@ from typing import Any
 
 import params as _params
 from controller.c import binding
+from controller.hopper.params import load_hopper
 from controller.params import load_raibert, load_standpd
 
 
@@ -39,7 +40,15 @@ def _raibert_core(p: Any) -> Any:
     return RaibertController(p)
 
 
+def _hopper_core(p: Any) -> Any:
+    from controller.hopper.core import Hopper
+
+    return Hopper(p)
+
+
 LAWS: dict[str, LawCase] = {
+    "hopper": LawCase("hopper", load_hopper, type(load_hopper()), _hopper_core, binding.Hopper,
+                      ("phase", "stance_time", "apex", "thrust"), ("vx_des", "apex_des")),
     "raibert": LawCase("raibert", load_raibert, type(load_raibert()), _raibert_core,
                        binding.RaibertController,
                        ("phase", "stance_time", "F_virtual[1]", "F_virtual[2]", "F_virtual[3]"),

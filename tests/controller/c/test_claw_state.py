@@ -17,6 +17,12 @@ import params as _params
 BAD_FIELDS: dict[str, list[tuple[dict[str, float], str]]] = {
     "standpd": [({"ready": 2}, "ready"), ({"t_prev": math.nan}, "t_prev"),
                 ({"pad_": 1}, "padding")],
+    "raibert": [({"phase": 99}, "phase = 99"), ({"r0": math.nan}, "r0")],
+    "hopper": [({"phase": 99}, "phase = 99"), ({"phase": 3}, "phase = 3"),
+               ({"r0": math.nan}, "r0"), ({"z_max": math.inf}, "z_max"),
+               ({"has_apex_com": 1, "apex_com": math.nan}, "apex_com"),
+               ({"after_liftoff": 2}, "after_liftoff"), ({"stance_time": -1.0}, "stance_time"),
+               ({"derived.mass": 5.0}, "derived")],
 }
 
 
