@@ -369,8 +369,10 @@ def collect(law: CLaw, compiler: str | None = None) -> Model:
             var.choices = tuple(v.get("choices", ()))
             if typ in ("Real", "Integer"):
                 var.min, var.max, var.infinite_ok = _BOUNDS[md["check"]]
-                if typ == "Integer":
+                if typ == "Integer":  # whole numbers: > 0 is >= 1
                     var.infinite_ok = False
+                    if md["check"] == "positive":
+                        var.min = 1.0
             if typ != "Real":
                 var.unit = None
         elif role in ("q", "dq", "contact", "torque"):
@@ -417,9 +419,12 @@ def generation_tool() -> str:
 
 
 def _xs_double(x: float) -> str:
+    """``x`` as xs:double text that reads back exactly: Python's shortest repr, without a
+    trailing ``.0`` (``100``, ``0.001``), ``INF`` for infinity."""
     if math.isinf(x):
         return "INF" if x > 0 else "-INF"
-    return repr(float(x))
+    text = repr(float(x))
+    return text[:-2] if text.endswith(".0") else text
 
 
 def _start_text(var: Variable, value: Any) -> str:
