@@ -296,6 +296,12 @@ class Library:
             c_char_p, c_size_t]
         self.lib.qc_hypot.restype = c_double
         self.lib.qc_hypot.argtypes = [c_double, c_double]
+        # the laws' own entry points beyond QcLaw (raibert.h, hopper.h)
+        self.lib.qc_raibert_reset_phase.restype = c_int
+        self.lib.qc_raibert_reset_phase.argtypes = [c_void_p, c_double, c_void_p, c_void_p,
+                                                    c_int32, c_char_p, c_size_t]
+        self.lib.qc_hopper_kinematics.restype = None
+        self.lib.qc_hopper_kinematics.argtypes = [c_void_p] * 4
         self._laws: dict[str, Law] = {}
 
     def law(self, symbol: str) -> Law:
@@ -325,12 +331,53 @@ def _floats(x: Any, n: int, name: str) -> np.ndarray:
     return a
 
 
-def _flags(x: Any, n: int, name: str) -> np.ndarray:
-    """Contact flags as 0/1 int32 (truth as Python's ``bool``: nonzero is true)."""
-    a = np.asarray(x)
-    if a.shape != (n,):
-        raise ValueError(f"{name}: expected {n} flags, got shape {a.shape}")
-    return np.ascontiguousarray(a != 0, dtype=np.int32)
+def _put(dst: np.ndarray, x: Any, name: str) -> None:
+    """Copy ``x`` into the law's contiguous buffer ``dst`` (converted to its dtype, any strides
+    accepted); ValueError naming the buffer when ``x`` has another shape or is not numbers."""
+    if type(x) is np.ndarray and x.shape == dst.shape and x.dtype.kind in "fiub":
+        np.copyto(dst, x, casting="unsafe")
+        return
+    shape = np.shape(x)
+    if shape != dst.shape:
+        raise ValueError(f"{name}: expected {dst.shape[0]} values, got shape {shape}")
+    try:
+        dst[:] = x
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name}: expected {dst.shape[0]} numbers ({exc})") from None
+
+
+class _Buffers:
+    """One law instance's input and output buffers (contiguous, of the C types), allocated
+    once: the inputs are copied in by name-checked :func:`_put`, their addresses taken once
+    (numpy's ``.ctypes`` costs microseconds per use)."""
+
+    def __init__(self, law: Law) -> None:
+        self.q, self.dq = np.zeros(law.n_q), np.zeros(law.n_q)
+        self.contact = np.zeros(law.n_contact, dtype=np.int32)
+        self.truth = np.zeros(law.n_contact, dtype=bool)
+        self.command = np.zeros(law.n_command)
+        self.torque = np.zeros(law.n_torque)
+        self.diag = np.zeros(law.n_diag)
+        self.err = _err()
+        self.a_q, self.a_dq = self.q.ctypes.data, self.dq.ctypes.data
+        self.a_contact, self.a_command = self.contact.ctypes.data, self.command.ctypes.data
+        self.a_torque, self.a_diag = self.torque.ctypes.data, self.diag.ctypes.data
+
+    def put_state(self, q: Any, dq: Any) -> None:
+        _put(self.q, q, "q")
+        _put(self.dq, dq, "dq")
+
+    def put_contact(self, contact: Any) -> None:
+        """Contact flags as 0/1 (truth as Python's ``bool``: nonzero is true)."""
+        if type(contact) is np.ndarray and contact.dtype == bool and \
+                contact.shape == self.truth.shape:
+            np.copyto(self.contact, contact, casting="unsafe")
+            return
+        if np.shape(contact) != self.truth.shape:
+            raise ValueError(f"contact: expected {self.truth.shape[0]} flags, got shape "
+                             f"{np.shape(contact)}")
+        np.not_equal(contact, 0, out=self.truth)
+        self.contact[:] = self.truth
 
 
 # --- the laws as Python classes ---------------------------------------------------------------
@@ -349,38 +396,35 @@ class CLaw:
         self._law = law = lib.law(self.SYMBOL)
         self._block = law.pack_schema(params)
         self._state = ctypes.create_string_buffer(law.state_size)
-        err = _err()
-        if law.init_fn(ctypes.addressof(self._state), ctypes.addressof(self._block), err,
-                       ERR_LEN):
-            raise ParameterError(err.value.decode())
+        self._a_state, self._a_block = ctypes.addressof(self._state), ctypes.addressof(
+            self._block)
+        self._buf = _Buffers(law)
+        self._step_fn = law.step_fn
+        if law.init_fn(self._a_state, self._a_block, self._buf.err, ERR_LEN):
+            raise ParameterError(self._buf.err.value.decode())
         self._fields = law.state_fields(lib.lib, self.STATE_FIELDS) if self.STATE_FIELDS else {}
-        self._diag = np.zeros(law.n_diag)
+        self._diag = self._buf.diag
 
     # --- the Python cores' API --------------------------------------------------------------
 
     def reset(self, t0: float, q: np.ndarray, dq: np.ndarray) -> None:
         """Start at time ``t0`` (s) from ``q``, ``dq`` (the law's own start phase)."""
-        n = self._law.n_q
-        qa, da = _floats(q, n, "q"), _floats(dq, n, "dq")
-        err = _err()
-        if self._law.reset_fn(ctypes.addressof(self._state), float(t0), qa.ctypes.data,
-                              da.ctypes.data, err, ERR_LEN):
-            raise LawError(err.value.decode())
+        b = self._buf
+        b.put_state(q, dq)
+        if self._law.reset_fn(self._a_state, float(t0), b.a_q, b.a_dq, b.err, ERR_LEN):
+            raise LawError(b.err.value.decode())
 
     def step(self, t: float, q: np.ndarray, dq: np.ndarray, contact: Sequence[bool],
              command: Sequence[float]) -> np.ndarray:
         """Joint torques (N m) for the sample at time ``t`` (s), as the Python core's."""
-        law = self._law
-        qa, da = _floats(q, law.n_q, "q"), _floats(dq, law.n_q, "dq")
-        ca = _flags(contact, law.n_contact, "contact")
-        cmd = _floats(command, law.n_command, "command")
-        torque = np.empty(law.n_torque)
-        err = _err()
-        if law.step_fn(ctypes.addressof(self._state), float(t), qa.ctypes.data, da.ctypes.data,
-                       ca.ctypes.data, cmd.ctypes.data, torque.ctypes.data,
-                       self._diag.ctypes.data, err, ERR_LEN):
-            raise LawError(err.value.decode())
-        return torque
+        b = self._buf
+        b.put_state(q, dq)
+        b.put_contact(contact)
+        _put(b.command, command, "command")
+        if self._step_fn(self._a_state, float(t), b.a_q, b.a_dq, b.a_contact, b.a_command,
+                         b.a_torque, b.a_diag, b.err, ERR_LEN):
+            raise LawError(b.err.value.decode())
+        return b.torque.copy()
 
     # --- state ------------------------------------------------------------------------------
 
@@ -410,7 +454,7 @@ class CLaw:
     def __deepcopy__(self, memo: dict) -> CLaw:
         new = type(self)(copy.deepcopy(self.params, memo))
         new.set_state(self.get_state())
-        new._diag[:] = self._diag
+        new._buf.diag[:] = self._buf.diag
         return new
 
     def __reduce__(self) -> tuple:
@@ -479,13 +523,11 @@ class RaibertController(CLaw):
         """Start at time ``t0`` (s) in ``phase`` (default stanceFLRR), as the Python core."""
         if phase not in range(len(self.PHASE_NAMES)):
             raise ValueError(f"phase = {phase!r}: expected one of 0..{len(self.PHASE_NAMES) - 1}")
-        qa, da = _floats(q, self._law.n_q, "q"), _floats(dq, self._law.n_q, "dq")
-        fn = library().lib.qc_raibert_reset_phase
-        fn.restype = c_int
-        fn.argtypes = [c_void_p, c_double, c_void_p, c_void_p, c_int32, c_char_p, c_size_t]
-        err = _err()
-        if fn(ctypes.addressof(self._state), float(t0), qa.ctypes.data, da.ctypes.data,
-              int(phase), err, ERR_LEN):
+        b = self._buf
+        b.put_state(q, dq)
+        err = b.err
+        if library().lib.qc_raibert_reset_phase(self._a_state, float(t0), b.a_q, b.a_dq,
+                                                int(phase), err, ERR_LEN):
             raise LawError(err.value.decode())
 
     @property
@@ -596,12 +638,10 @@ class Hopper(CLaw):
 
     def kinematics(self, q: Sequence[float], dq: Sequence[float]) -> HopperKinematics:
         """CoM, its velocity and the foot (world) and the foot Jacobian (body frame)."""
-        qa, da = _floats(q, self._law.n_q, "q"), _floats(dq, self._law.n_q, "dq")
-        fn = library().lib.qc_hopper_kinematics
-        fn.restype = None
-        fn.argtypes = [c_void_p, c_void_p, c_void_p, c_void_p]
+        b = self._buf
+        b.put_state(q, dq)
         out = np.empty(12)
-        fn(ctypes.addressof(self._state), qa.ctypes.data, da.ctypes.data, out.ctypes.data)
+        library().lib.qc_hopper_kinematics(self._a_state, b.a_q, b.a_dq, out.ctypes.data)
         v = out.tolist()
         return HopperKinematics((v[0], v[1]), (v[2], v[3]), (v[4], v[5]),
                                 (v[6], v[7], v[8], v[9]), v[10], v[11])

@@ -107,8 +107,10 @@ static void kinematics(const S *s, const double *q, const double *dq, Kin *k)
     double cp = cos(q[PITCH]), sp = sin(q[PITCH]);
     double b = q[HIP], c = q[KNEE], db = dq[HIP], dc = dq[KNEE];
     double pf[3], jf[9], pc[3], jc[9], ox, oz, du, dw, wp;
-    qc_chain_fk_jacobian(0.0, b, c, fc[0], fc[1], fc[2], pf, jf);
-    qc_chain_fk_jacobian(0.0, b, c, cc[0], cc[1], cc[2], pc, jc);
+    QcAngles t;
+    qc_angles(0.0, b, c, &t); /* each sine once (kinematics.h) */
+    qc_chain_fk_jacobian_at(&t, fc[0], fc[1], fc[2], pf, jf);
+    qc_chain_fk_jacobian_at(&t, cc[0], cc[1], cc[2], pc, jc);
     /* body frame (u, w) -> world (x, z): rotation about +y by the pitch */
     k->foot[0] = q[X] + cp * pf[0] + sp * pf[2];
     k->foot[1] = q[Z] - sp * pf[0] + cp * pf[2];

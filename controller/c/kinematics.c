@@ -8,8 +8,25 @@
 void qc_chain_fk_jacobian(double a, double b, double c, double l0, double l1, double l2,
                           double p[3], double jac[9])
 {
-    double sa = sin(a), ca = cos(a);
-    double sb = sin(b), cb = cos(b), sc = sin(c), cc = cos(c);
+    QcAngles t;
+    qc_angles(a, b, c, &t);
+    qc_chain_fk_jacobian_at(&t, l0, l1, l2, p, jac);
+}
+
+void qc_angles(double a, double b, double c, QcAngles *t)
+{
+    t->sa = sin(a);
+    t->ca = cos(a);
+    t->sb = sin(b);
+    t->cb = cos(b);
+    t->sc = sin(c);
+    t->cc = cos(c);
+}
+
+void qc_chain_fk_jacobian_at(const QcAngles *t, double l0, double l1, double l2, double p[3],
+                             double jac[9])
+{
+    double sa = t->sa, ca = t->ca, sb = t->sb, cb = t->cb, sc = t->sc, cc = t->cc;
     /* sin, cos of b + c without forming b + c */
     double sbc = sb * cc + cb * sc, cbc = cb * cc - sb * sc;
     /* leg-plane coordinates (u along x, w along the abducted -z) and their derivatives */
@@ -69,9 +86,14 @@ int qc_chain_ik(double x, double y, double z, double l0, double l1, double l2, d
 
 void qc_rotation(double roll, double pitch, double yaw, double r[9])
 {
-    double sr = sin(roll), cr = cos(roll);
-    double sp = sin(pitch), cp = cos(pitch);
-    double sy = sin(yaw), cy = cos(yaw);
+    QcAngles t;
+    qc_angles(roll, pitch, yaw, &t);
+    qc_rotation_at(&t, r);
+}
+
+void qc_rotation_at(const QcAngles *t, double r[9])
+{
+    double sr = t->sa, cr = t->ca, sp = t->sb, cp = t->cb, sy = t->sc, cy = t->cc;
     r[0] = cy * cp;
     r[1] = cy * sp * sr - sy * cr;
     r[2] = cy * sp * cr + sy * sr;
@@ -100,9 +122,14 @@ void qc_rotate_back(const double r[9], double x, double y, double z, double out[
 void qc_omega_world(double roll, double pitch, double yaw, double droll, double dpitch,
                     double dyaw, double w[3])
 {
-    double sp = sin(pitch), cp = cos(pitch);
-    double sy = sin(yaw), cy = cos(yaw);
-    (void)roll; /* the world-frame rate does not depend on the roll angle */
+    QcAngles t;
+    qc_angles(roll, pitch, yaw, &t);
+    qc_omega_world_at(&t, droll, dpitch, dyaw, w);
+}
+
+void qc_omega_world_at(const QcAngles *t, double droll, double dpitch, double dyaw, double w[3])
+{
+    double sp = t->sb, cp = t->cb, sy = t->sc, cy = t->cc;
     w[0] = cy * cp * droll - sy * dpitch;
     w[1] = sy * cp * droll + cy * dpitch;
     w[2] = dyaw - sp * droll;

@@ -13,14 +13,27 @@
 /* a target this far beyond the reach shell (m) counts as outside the workspace */
 #define QC_REACH_TOL 1e-12
 
+/* sines and cosines of three angles (a, b, c): a leg's (HAA, HFE, KFE) or the body's (roll,
+ * pitch, yaw). The functions named *_at take them precomputed, so that one sample computes each
+ * sine once; libm's sin and cos give the same bits however often they are called, so the
+ * results equal those of the functions that take the angles (which the Python code is). */
+typedef struct QcAngles {
+    double sa, ca, sb, cb, sc, cc;
+} QcAngles;
+
+void qc_angles(double a, double b, double c, QcAngles *t);
+
 /* end point p (hip frame, m) and Jacobian jac = dp/d(a, b, c) (eq. 3.8, m/rad) of the chain */
 void qc_chain_fk_jacobian(double a, double b, double c, double l0, double l1, double l2,
                           double p[3], double jac[9]);
+void qc_chain_fk_jacobian_at(const QcAngles *t, double l0, double l1, double l2, double p[3],
+                             double jac[9]);
 /* joint angles (rad) putting the chain's end at (x, y, z) (hip frame, m): knee forwards,
  * a = atan2(y, -z); a target outside the reach shell is moved onto it (returns 1, else 0) */
 int qc_chain_ik(double x, double y, double z, double l0, double l1, double l2, double angles[3]);
 /* R = Rz(yaw) Ry(pitch) Rx(roll), body to world */
 void qc_rotation(double roll, double pitch, double yaw, double r[9]);
+void qc_rotation_at(const QcAngles *attitude, double r[9]);
 /* R v: a body-frame vector in world axes */
 void qc_rotate(const double r[9], double x, double y, double z, double out[3]);
 /* R^T v: a world-frame vector in body axes */
@@ -28,5 +41,7 @@ void qc_rotate_back(const double r[9], double x, double y, double z, double out[
 /* angular velocity of the body in the world frame from the Euler-angle rates (rad/s) */
 void qc_omega_world(double roll, double pitch, double yaw, double droll, double dpitch,
                     double dyaw, double w[3]);
+void qc_omega_world_at(const QcAngles *attitude, double droll, double dpitch, double dyaw,
+                       double w[3]);
 
 #endif

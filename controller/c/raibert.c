@@ -183,20 +183,22 @@ static void sample_kinematics(const S *s, const double *q, const double *dq, Kin
     double w[3], wo[3], pc[3], ox = d->hip_com[0], oy = d->hip_com[1], oz = d->hip_com[2];
     double ux = 0.0, uy = 0.0, uz = 0.0; /* the CoM offset's rate due to the joints, body frame */
     const double *r = k->rot;
+    QcAngles att, legs;
     int i;
     k->q = q;
     k->dq = dq;
-    qc_rotation(q[Q_ROLL], q[Q_PITCH], q[Q_YAW], k->rot);
-    qc_omega_world(q[Q_ROLL], q[Q_PITCH], q[Q_YAW], dq[Q_ROLL], dq[Q_PITCH], dq[Q_YAW], w);
+    qc_angles(q[Q_ROLL], q[Q_PITCH], q[Q_YAW], &att); /* each sine once (kinematics.h) */
+    qc_rotation_at(&att, k->rot);
+    qc_omega_world_at(&att, dq[Q_ROLL], dq[Q_PITCH], dq[Q_YAW], w);
     for (i = 0; i < N_LEGS; i++) {
         int j0 = Q_HAA(i);
-        double a = q[j0], b = q[j0 + 1], c = q[j0 + 2];
         double da = dq[j0], db = dq[j0 + 1], dc = dq[j0 + 2];
         const double *jc = k->com_jacs[i];
-        qc_chain_fk_jacobian(a, b, c, d->foot_chain[0], d->foot_chain[1], d->foot_chain[2],
-                             k->feet[i], k->jacs[i]);
-        qc_chain_fk_jacobian(a, b, c, d->com_chain[0], d->com_chain[1], d->com_chain[2], pc,
-                             k->com_jacs[i]);
+        qc_angles(q[j0], q[j0 + 1], q[j0 + 2], &legs);
+        qc_chain_fk_jacobian_at(&legs, d->foot_chain[0], d->foot_chain[1], d->foot_chain[2],
+                                k->feet[i], k->jacs[i]);
+        qc_chain_fk_jacobian_at(&legs, d->com_chain[0], d->com_chain[1], d->com_chain[2], pc,
+                                k->com_jacs[i]);
         ox += pc[0];
         oy += pc[1];
         oz += pc[2];
@@ -212,8 +214,8 @@ static void sample_kinematics(const S *s, const double *q, const double *dq, Kin
     k->v_com[0] = dq[0] + w[1] * wo[2] - w[2] * wo[1] + r[0] * ux + r[1] * uy + r[2] * uz;
     k->v_com[1] = dq[1] + w[2] * wo[0] - w[0] * wo[2] + r[3] * ux + r[4] * uy + r[5] * uz;
     k->v_com[2] = dq[2] + w[0] * wo[1] - w[1] * wo[0] + r[6] * ux + r[7] * uy + r[8] * uz;
-    k->cos_yaw = cos(q[Q_YAW]);
-    k->sin_yaw = sin(q[Q_YAW]);
+    k->cos_yaw = att.cc;
+    k->sin_yaw = att.sc;
 }
 
 /* foot i in the world frame (m) */

@@ -92,3 +92,22 @@ def test_class_raises_parameter_error_naming_the_parameter():
     bad = dataclasses.replace(p, gains=dataclasses.replace(p.gains, kp=(100.0, -1.0, 100.0)))
     with pytest.raises(ParameterError, match=r"^gains\.kp\[2\] = -1\.0: expected"):
         binding.StandPD(bad)
+
+
+def test_missing_library_says_how_to_build_it(monkeypatch):
+    monkeypatch.setattr(binding.importlib.machinery, "EXTENSION_SUFFIXES", [".nothing.so"])
+    with pytest.raises(FileNotFoundError, match=r"run `pip install -e \.`"):
+        binding.library_path()
+
+
+def test_version_and_layout_mismatch_name_both(monkeypatch):
+    path = binding.library_path()
+    monkeypatch.setattr(binding, "API_VERSION", 2)
+    with pytest.raises(binding.LibraryMismatchError,
+                       match=r"built for QC_LAW_API_VERSION 1, this binding .* is written for 2"):
+        binding.Library(path)
+    monkeypatch.setattr(binding, "API_VERSION", 1)
+    monkeypatch.setattr(binding, "declared_layout", lambda: [0] * 32)
+    with pytest.raises(binding.LibraryMismatchError, match=r"struct layout .* in the library "
+                       r"and \[0, 0"):
+        binding.Library(path)
