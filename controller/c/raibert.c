@@ -151,9 +151,9 @@ static const QcDiag DIAG[N_DIAG] = {
     {"phase", QC_INTEGER, "",
      "state machine phase: 0 stanceFLRR, 1 flightFLRR, 2 stanceFRRL, 3 flightFRRL (Fig. 3.7)"},
     {"stance_time", QC_REAL, "s", "stance duration estimate T_st"},
-    {"F_virtual[1]", QC_REAL, "N", "virtual-leg force (eqs. 3.12-3.13), world frame, x"},
-    {"F_virtual[2]", QC_REAL, "N", "virtual-leg force (eqs. 3.12-3.13), world frame, y"},
-    {"F_virtual[3]", QC_REAL, "N", "virtual-leg force (eqs. 3.12-3.13), world frame, z"},
+    {"F_virtual[1]", QC_REAL, "N", "virtual-leg force (eqs. 3.12-3.13), world frame"},
+    {"F_virtual[2]", QC_REAL, "N", "virtual-leg force (eqs. 3.12-3.13), world frame"},
+    {"F_virtual[3]", QC_REAL, "N", "virtual-leg force (eqs. 3.12-3.13), world frame"},
 };
 
 static const char *const COMMANDS[N_COMMAND] = {"vx_des", "vy_des", "yaw_des"};

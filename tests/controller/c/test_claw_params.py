@@ -111,3 +111,35 @@ def test_version_and_layout_mismatch_name_both(monkeypatch):
     with pytest.raises(binding.LibraryMismatchError, match=r"struct layout .* in the library "
                        r"and \[0, 0"):
         binding.Library(path)
+
+
+def _fmu_diagnostics(law: str) -> list[tuple[str, str, str, str]]:
+    """(FMI name, kind, unit, description) of the Python FMU's diagnostic outputs."""
+    if law == "standpd":
+        return []
+    if law == "raibert":
+        from controller.raibert.raibert_fmu import RaibertController as Fmu
+    else:
+        from controller.hopper.hopper_fmu import HopperController as Fmu
+    out = []
+    for block, _ in Fmu.DIAGNOSTICS:
+        names = [block.name] if block.n is None else [f"{block.name}[{i + 1}]"
+                                                     for i in range(block.n)]
+        out.extend((n, block.kind, block.unit, block.description) for n in names)
+    return out
+
+
+def _fmu_commands(law: str) -> list[str]:
+    if law == "hopper":
+        from controller.hopper.hopper_fmu import HopperController as Fmu
+    else:
+        from controller.sampled_fmu import SampledController as Fmu
+    return [block.name for block, _ in Fmu.COMMANDS]
+
+
+def test_diagnostics_and_commands_are_the_python_fmus(case):
+    law = binding.library().law(case.c_class.SYMBOL)
+    got = [(name, binding.KIND_NAMES[kind], unit, description)
+           for name, kind, unit, description in law.diag]
+    assert got == _fmu_diagnostics(case.name)
+    assert list(law.command_names) == _fmu_commands(case.name)
