@@ -1019,10 +1019,11 @@ int qcu_deserialize(QcUnit *u, const char *fn, const unsigned char *data, size_t
     if (!qcu_allowed(u, fn, QCP_FMU_STATE)) return QCU_ERROR;
     if (!data || !state)
         return qcu_illegal(u, fn, "the serialized state or the FMU state pointer is NULL");
+    Snapshot *s = NULL;
+    if (*state && !(s = ours(u, fn, *state))) return QCU_ERROR; /* reused: no allocation */
     int r = decode(u, fn, data, size, 0);
     if (r != QCU_OK) return r;
-    Snapshot *s = new_snapshot(u, fn);
-    if (!s) return QCU_ERROR;
+    if (!s && !(s = new_snapshot(u, fn))) return QCU_ERROR;
     memcpy(s->bytes, data, size);
     *state = s;
     return QCU_OK;

@@ -70,8 +70,7 @@ class Logged2:
         return [m for s, _, m in self.log if s >= 3]
 
     def free(self) -> None:
-        self.fmu.freeInstance()
-        self.fmu.freeLibrary()
+        self.fmu.freeInstance()  # the library stays: other instances may use it
 
 
 class Logged3:
@@ -94,8 +93,7 @@ class Logged3:
         return [m for s, _, m in self.log if s >= 3]
 
     def free(self) -> None:
-        self.fmu.freeInstance()
-        self.fmu.freeLibrary()
+        self.fmu.freeInstance()  # the library stays: other instances may use it
 
 
 # ----------------------------------------------------------------------------- ELF
