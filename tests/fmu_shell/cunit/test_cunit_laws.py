@@ -15,7 +15,7 @@ from cosim.export.builder import FMU_SPECS, build_fmu
 from cosim.export.c_unit import LAWS
 from cosim.paths import DEFAULT_FMU3_DIR, DEFAULT_FMU_DIR
 
-PYTHON_SPEC = {"StandPD": "standpd", "RaibertController": "raibert",
+PYTHON_UNIT = {"StandPD": "standpd", "RaibertController": "raibert",
                "HopperController": "hopper"}
 STANDS = {"RaibertController": [0, 0, 0.38, 0, 0, 0] + [0, -0.6, 1.2] * 4,
           "HopperController": [0, 0.40, 0, -0.6, 1.2],
@@ -62,8 +62,8 @@ def built(cfmu):
     """The C FMUs first (see conftest), then the Python ones."""
     c = {(m, v): str(cfmu(m, v)) for m in LAWS if LAWS[m].source.is_file()
          for v in ("2.0", "3.0")}
-    py = {(m, "2.0"): str(build_fmu(FMU_SPECS[PYTHON_SPEC[m]], DEFAULT_FMU_DIR)) for m in LAWS}
-    py |= {(m, "3.0"): str(build_fmu(FMU_SPECS[PYTHON_SPEC[m]], DEFAULT_FMU3_DIR,
+    py = {(m, "2.0"): str(build_fmu(FMU_SPECS[PYTHON_UNIT[m]], DEFAULT_FMU_DIR)) for m in LAWS}
+    py |= {(m, "3.0"): str(build_fmu(FMU_SPECS[PYTHON_UNIT[m]], DEFAULT_FMU3_DIR,
                                      fmi_version="3.0")) for m in LAWS}
     return c, py
 
