@@ -139,6 +139,13 @@ def _setup_run(p: argparse.ArgumentParser) -> None:
     p.add_argument("--format", choices=OUTPUT_FORMATS, dest="output_format",
                    help="results file: csv (results.csv, the default) or npy (results.npy, "
                         "numpy.load reads it; faster to write); default: the system's")
+    p.add_argument("--record", action="append", default=[], metavar="[UNIT.]NAME",
+                   help="also record this variable, of any causality (locals and parameters "
+                        "too): UNIT.NAME, or NAME for every unit that has it; * and ? are "
+                        "wildcards, e.g. 'plant.q[*]' (repeatable)")
+    p.add_argument("--record-only", action="store_true",
+                   help="record only the --record variables (and time), not every output "
+                        "and unconnected input")
     p.add_argument("--no-plots", action="store_true", help="do not write figures")
     p.add_argument("--progress", choices=("auto", "always", "never"), default="auto",
                    help="progress bar on stderr (auto: only on a terminal)")
@@ -189,6 +196,12 @@ def cmd_run(args: argparse.Namespace) -> int:
         system.scheme = args.scheme
     if args.output_format:
         system.output_format = args.output_format
+    system.record += args.record
+    if args.record_only:
+        if not system.record:
+            raise UserError("--record-only needs at least one --record NAME (or record = "
+                              "[...] in the system's [output])")
+        system.record_default = False
     overrides = dict(parse_set(item, "--set") for item in args.set)  # win over the scenario
     request = RunRequest(system=system, scenario=scenario, stop_time=args.stop_time,
                          step=args.step, out_dir=args.out, plots=not args.no_plots,
@@ -296,9 +309,50 @@ def cmd_validate(args: argparse.Namespace) -> int:
     return 0 if not problems and (contract_ok or args.role is None) else 1
 
 
-@command("info", "an FMU's variables and whether it meets the plant or controller contract",
-         _setup_fmu_arg)
+def _setup_info_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("fmu", type=Path, metavar="FMU|RUN",
+                   help="an FMI 2.0 or 3.0 co-simulation FMU, or a run folder (its columns)")
+    p.add_argument("--role", choices=("plant", "controller"),
+                   help="also check the robot unit contract of this role")
+
+
+def run_columns_text(run_dir: Path) -> list[str]:
+    """The lines of ``quadcosim info RUN``: each recorded column with its unit, variable,
+    type and unit of measure (from the run's summary.json)."""
+    summary_file = run_dir / "summary.json"
+    if not summary_file.is_file():
+        raise UserError(f"{run_dir}: no summary.json (is it a run folder?)")
+    summary = json.loads(summary_file.read_text(encoding="utf-8"))
+    table = summary.get("columns")
+    if not table:
+        raise UserError(f"{summary_file}: no column table (a run of an older version; run it "
+                        "again)")
+    lines = [f"{run_dir}: {summary.get('status', '?')} run of {summary.get('name', '?')}, "
+             f"t = {summary.get('start_time')} .. {summary.get('end_time')} s"]
+    for file in ("results", "strings"):
+        rows = [c for c in table if c["file"] == file]
+        if not rows:
+            continue
+        name = "results.npy" if (run_dir / "results.npy").is_file() and file == "results" \
+            else f"{file}.csv"
+        lines.append(f"  {name}: time, then {len(rows)} column(s)")
+        width = max(len(c["column"]) for c in rows)
+        for c in rows:
+            measure = f" [{c['measure']}]" if c.get("measure") else ""
+            items = (" {" + ", ".join(f"{k}: {v}" for k, v in c["items"].items()) + "}"
+                     if c.get("items") else "")
+            lines.append(f"    {c['column']:<{width}}  {c['unit']}.{c['variable']} "
+                         f"({c['type']}, {c['causality']}){measure}{items}")
+    return lines
+
+
+@command("info", "an FMU's variables and whether it meets the plant or controller contract; "
+         "a run folder's columns", _setup_info_args)
 def cmd_info(args: argparse.Namespace) -> int:
+    if args.fmu.is_dir():
+        for line in run_columns_text(args.fmu):
+            print(line)
+        return 0
     md = load_description(args.fmu, args.fmu.stem)
     cs = md.coSimulation
     de = md.defaultExperiment
@@ -372,13 +426,18 @@ def _setup_run_libcosim(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", type=Path, metavar="DIR",
                    help="folder for results.csv and summary.json (default: "
                         "results/<date>-<time>-libcosim-<name>)")
+    p.add_argument("--last-value-observer", action="store_true",
+                   help="also attach libcosim's last-value observer, as its users do: it "
+                        "reads every variable of every unit, in initialization mode too "
+                        "(summary.json: last_values)")
 
 
 @command("run-libcosim", "run a system under libcosim (a second, independent master) for "
          "comparison", _setup_run_libcosim)
 def cmd_run_libcosim(args: argparse.Namespace) -> int:
     system = _load_with_sets(args)
-    result = run_libcosim(system, args.stop_time, args.step)
+    result = run_libcosim(system, args.stop_time, args.step,
+                          last_value_observer=args.last_value_observer)
     out = args.out or default_run_dir(f"libcosim-{system.name}")
     write_results(result, out)
     if result.status == "failed":

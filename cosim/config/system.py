@@ -31,6 +31,15 @@ A system description is a TOML file (``params/systems/*.toml``)::
     [output]
     interval = 1                # record every N-th communication point
     format = "csv"              # results.csv; "npy": results.npy (numpy.load reads it)
+    record = ["plant.anchor*", "controller.stance_time"]  # more variables to record: any
+                                # causality (locals, parameters too); "unit.name" or a bare
+                                # name for every unit that has it; * ? [..] patterns
+    record_default = true       # also every output and unconnected input (the default set)
+    short_names = ["plant", "controller"]  # units whose columns may have bare FMI names,
+                                # in this order of precedence; the others' are "unit.name"
+                                # (default: every unit, the plant, the controller, then the
+                                # rest in file order); a name a unit before it has is
+                                # "unit.name"
 
 Everything is checked with messages naming the file and the key; :meth:`SystemConfig.to_toml`
 writes the resolved description (explicit connections, absolute FMU paths) that a run keeps.
@@ -143,6 +152,13 @@ class SystemConfig:
     output_interval: int = 1
     #: results file format: "csv" (results.csv) or "npy" (results.npy)
     output_format: str = "csv"
+    #: variables recorded beyond the default set: "unit.pattern" or "pattern" (fnmatch)
+    record: list[str] = field(default_factory=list)
+    #: whether every output and unconnected input is recorded too
+    record_default: bool = True
+    #: units whose columns may have bare names, by precedence (None: every unit; plant,
+    #: controller, then file order)
+    short_names: list[str] | None = None
     description: str = ""
     source: Path | None = None
 
@@ -184,7 +200,10 @@ class SystemConfig:
             "start_time": self.start_time,
             "scheme": self.scheme,
             "auto_connect": self.auto_connect,
-            "output": {"interval": self.output_interval, "format": self.output_format},
+            "output": {"interval": self.output_interval, "format": self.output_format,
+                       "record": list(self.record), "record_default": self.record_default,
+                       **({"short_names": list(self.short_names)}
+                          if self.short_names is not None else {})},
             "fall": dataclasses.asdict(self.fall),
         }
         if self.stop_time is not None:
@@ -284,14 +303,25 @@ def system_from_dict(data: Mapping[str, Any], path: Path | None = None) -> Syste
 
     fall = FallConfig(**fall_settings(data.get("fall", {}), src))
     interval, fmt = 1, "csv"
+    record, record_default, short = [], True, None
     if "output" in data:
         output = table(data["output"], f"{src}: [output]")
-        check_keys(output, {"interval", "format"}, f"{src}: [output]")
+        check_keys(output, {"interval", "format", "record", "record_default", "short_names"},
+                   f"{src}: [output]")
         interval = integer(output.get("interval", 1), f"{src}: output.interval", 1)
         fmt = output.get("format", "csv")
         if fmt not in OUTPUT_FORMATS:
             raise ConfigError(f"{src}: output.format = {fmt!r}: expected one of "
                               f"{', '.join(map(repr, OUTPUT_FORMATS))}")
+        record = _names(output.get("record", []), f"{src}: output.record")
+        record_default = boolean(output.get("record_default", True),
+                                 f"{src}: output.record_default")
+        if "short_names" in output:
+            short = _names(output["short_names"], f"{src}: output.short_names")
+            for u in short:
+                if u not in units:
+                    raise ConfigError(f"{src}: output.short_names names unknown unit {u!r}; "
+                                      f"units: {', '.join(units)}")
     order = list(data.get("order", []))
     check_order(order, units, f"{src}: order")
     auto = boolean(data.get("auto_connect", True), f"{src}: auto_connect")
@@ -304,9 +334,16 @@ def system_from_dict(data: Mapping[str, Any], path: Path | None = None) -> Syste
         tolerance=(number(data["tolerance"], f"{src}: tolerance", positive=True)
                    if "tolerance" in data else None),
         scheme=str(data.get("scheme", "jacobi")), order=order, fall=fall,
-        output_interval=interval, output_format=fmt,
+        output_interval=interval, output_format=fmt, record=record,
+        record_default=record_default, short_names=short,
         description=str(data.get("description", "")), source=path,
     )
+
+
+def _names(raw: Any, where: str) -> list[str]:
+    if not isinstance(raw, list) or not all(isinstance(x, str) and x for x in raw):
+        raise ConfigError(f"{where} = {raw!r}: expected a list of names")
+    return list(raw)
 
 
 def fall_settings(raw: Any, src: str) -> dict[str, Any]:

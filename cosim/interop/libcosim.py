@@ -36,10 +36,10 @@ What libcosim does differently (measured in ``tests/cosim/interop/test_libcosim.
   a feedthrough unit (no unit of ours has feedthrough).
 * **Unconnected inputs** are not recorded by the time-series observer (it would read them in
   initialization mode, which the FMI 2.0 text allows for outputs only, and a strict FMU
-  refuses); their columns hold the start values, which is what they are. A last-value
-  observer is attached as well, as libcosim's users do: it reads every variable of every
-  unit, in initialization mode too, which our FMUs answer as the Reference-FMUs do; its last
-  values are in ``summary.json`` (``last_values``).
+  refuses); their columns hold the start values, which is what they are. With
+  ``--last-value-observer`` libcosim's last-value observer is attached as well, as its users
+  do: it reads every variable of every unit, in initialization mode too, which our FMUs answer
+  as the Reference-FMUs do; its last values are in ``summary.json`` (``last_values``).
 * **Records.** libcosim's time-series observer records Real and Integer variables only, so
   Boolean outputs (the plant's ``contact[*]``) are not in libcosim's results.
 
@@ -64,7 +64,7 @@ from numpy.lib.recfunctions import repack_fields
 from cosim.config.system import SystemConfig
 from cosim.errors import ConfigError, CosimError
 from cosim.master.core import Master
-from cosim.master.exchange import free_inputs
+from cosim.master.exchange import column_names, free_inputs, short_units
 from cosim.master.values import convert_start
 from cosim.results.run_folder import RESULTS_FILE, SUMMARY_FILE, write_json
 
@@ -173,7 +173,8 @@ def _connect_integer(execution):
 
 def _columns(master: Master) -> list[tuple[str, str, Any]]:
     """(column, unit, variable) recorded: the master's layout (outputs, then unconnected
-    inputs, by type), Real and Integer only."""
+    inputs, by type) and column names (:func:`cosim.master.exchange.column_names`), Real and
+    Integer only."""
     driven = master.driven_inputs
     picked: list[tuple[str, Any]] = []
     for u in master.units.values():
@@ -182,15 +183,14 @@ def _columns(master: Master) -> list[tuple[str, str, Any]]:
         for kind in RECORDED_KINDS:
             picked += [(u.name, v) for v in u.inputs()
                        if v.type == kind and (u.name, v.name) not in driven]
-    count: dict[str, int] = {}
-    for _, v in picked:
-        count[v.name] = count.get(v.name, 0) + 1
-    return [(v.name if count[v.name] == 1 else f"{unit}.{v.name}", unit, v)
-            for unit, v in picked]
+    names = column_names([(unit, [v.name]) for unit, v in picked],
+                         short_units(master.system, master.units))
+    return [(name, unit, v) for name, (unit, v) in zip(names, picked, strict=True)]
 
 
 def run_libcosim(system: SystemConfig, stop_time: float | None = None,
-                 step: float | None = None) -> LibcosimResult:
+                 step: float | None = None, last_value_observer: bool = False,
+                 ) -> LibcosimResult:
     """Run ``system`` under libcosim's fixed-step (Jacobi) algorithm.
 
     Parameters
@@ -199,6 +199,10 @@ def run_libcosim(system: SystemConfig, stop_time: float | None = None,
         Units, connections, start values (as for :class:`cosim.master.core.Master`).
     stop_time, step : float, optional
         Override the system's experiment (s); ``step`` must be whole nanoseconds.
+    last_value_observer : bool
+        Also attach libcosim's last-value observer (it reads every variable of every unit,
+        from initialization mode on; a unit stricter than the FMI project's Reference-FMUs
+        may refuse that); its last Real values are returned in ``last_values``.
 
     Returns
     -------
@@ -308,8 +312,9 @@ def run_libcosim(system: SystemConfig, stop_time: float | None = None,
     execution.add_observer(observer)
     # libcosim's usual observer, as its users attach it: it reads every variable of every
     # slave, parameters and locals included, from initialization mode on
-    last_value = CosimObserver.create_last_value()
-    execution.add_observer(last_value)
+    last_value = CosimObserver.create_last_value() if last_value_observer else None
+    if last_value is not None:
+        execution.add_observer(last_value)
     vtype = {"Real": CosimVariableType.REAL, "Integer": CosimVariableType.INTEGER}
     for _, unit, v in columns:
         if not observer.start_time_series(index[unit], v.valueReference, vtype[v.type]):
@@ -332,7 +337,7 @@ def run_libcosim(system: SystemConfig, stop_time: float | None = None,
     if status == "failed":
         log.debug("libcosim failed stepping from t = %.9g s: %s", end_ns * NANOSECOND, error)
     last_values = {}
-    for name, unit in master.units.items():
+    for name, unit in master.units.items() if last_value is not None else ():
         reals = [v for v in unit.variables.values() if v.type == "Real"]
         got = last_value.last_real_values(index[name], [v.valueReference for v in reals])
         last_values[name] = {v.name: float(x) for v, x in zip(reals, got, strict=True)}

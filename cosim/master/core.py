@@ -48,11 +48,16 @@ from cosim.master.exchange import (
     FreeInputs,
     Gather,
     InputGroup,
+    column_names,
     free_inputs,
     input_groups,
+    make_port,
     make_ports,
     non_finite_outputs,
     record_layout,
+    recorded_blocks,
+    recorded_variables,
+    short_units,
 )
 from cosim.master.graph import dependencies, propagation_actions, settle
 from cosim.master.interrupts import install_stop_handler
@@ -100,6 +105,17 @@ class RunOutcome:
     wall_time: float
     events: list[dict[str, Any]] = field(default_factory=list)
     error: BaseException | None = None
+
+
+class _ReadingRecorder:
+    """A recorder that first reads the variables recorded on request."""
+
+    def __init__(self, recorder, read: Callable[[], None]) -> None:
+        self._recorder, self._read = recorder, read
+
+    def record(self, t: float) -> None:
+        self._read()
+        self._recorder.record(t)
 
 
 class Master:
@@ -174,6 +190,8 @@ class Master:
         self._gathers: dict[str, tuple[list[Gather], list[Port]]] = {}
         self.free_inputs: FreeInputs = {}
         self._input_groups: list[InputGroup] = []
+        self._recorded: dict[str, dict[str, list[str]]] = {}  # set by check()
+        self.record_ports: dict[str, dict[str, Port]] = {}
         self.n = 0
         self.end_time: float | None = None  # set when a unit ends the simulation early
         self.state = "created"
@@ -224,6 +242,7 @@ class Master:
         checks.check_step(system, units, notes, h=self.h, last_h=self.last_h,
                           t_last=self.grid_time(self.n_full), stop_time=self.stop_time)
         checks.check_events(self.events, units, driven)
+        self._recorded = self._resolve_records()
         deps = dependencies(units, self.connections)
         self._blocks, self._loops, self._feedthrough = deps.blocks, deps.loops, deps.feedthrough
         for loop in self._loops:
@@ -281,12 +300,35 @@ class Master:
         for kind, items in self._start[u.name][phase].items():
             u.set_values(kind, [vr for vr, _ in items], [val for _, val in items])
 
+    def _resolve_records(self) -> dict[str, dict[str, list[str]]]:
+        """The variables recorded on request (``[output] record``, ``--record``) that the
+        default set does not hold already; unknown names are refused here."""
+        system = self.system
+        picked = recorded_variables(system, self.units, system.record)
+        if not system.record_default:
+            return picked
+        out: dict[str, dict[str, list[str]]] = {}
+        for unit, kinds in picked.items():
+            u = self.units[unit]
+            default = {v.name for v in u.outputs()} | {
+                v.name for v in u.inputs() if (unit, v.name) not in self.driven_inputs}
+            for kind, names in kinds.items():
+                rest = [n for n in names if n not in default]
+                if rest:
+                    out.setdefault(unit, {})[kind] = rest
+        return out
+
     def _make_ports(self) -> None:
         """Resolve value references once and build the buffers for the exchange (no FMI
         call: the free inputs start from their start values)."""
         self.out_ports, self.in_ports, self._gathers = make_ports(self.units, self.connections)
         self.free_inputs = free_inputs(self.system, self.units, self.driven_inputs)
         self._input_groups = input_groups(self._input_specs, self.free_inputs)
+        #: unit -> call kind -> port of the variables recorded on request (read at each row)
+        self.record_ports = {
+            unit: {kind: make_port(self.units[unit], kind, names, "out")
+                   for kind, names in kinds.items()}
+            for unit, kinds in self._recorded.items()}
 
     def _settle(self, units: list[Unit], where: str) -> int:
         """Gauss-Seidel sweeps over ``units`` until their connected inputs settle
@@ -444,6 +486,8 @@ class Master:
         interval = self.system.output_interval
         events: list[dict[str, Any]] = []
         status, error = "completed", None
+        if recorder is not None and self.record_ports:
+            recorder = _ReadingRecorder(recorder, self.read_records)
         restore = install_stop_handler(self._on_stop_signal)
         t_start = _time.perf_counter()
         rec_time = 0.0
@@ -515,10 +559,43 @@ class Master:
         """Columns of the results (after ``time``) and the live buffers they come from.
 
         Every unit's outputs and unconnected inputs of the call ``kinds`` (default: the
-        numeric ones of results.csv; ``("String",)`` for strings.csv), by their FMI names; a
-        name that occurs in several units is written ``unit.name`` for each of them.
+        numeric ones of results.csv; ``("String",)`` for strings.csv; none with
+        ``[output] record_default = false``), then the variables recorded on request; named
+        by :func:`cosim.master.exchange.column_names`: bare FMI names for the units of
+        :func:`cosim.master.exchange.short_units`, ``unit.name`` for the others.
         """
-        return record_layout(self.units, self.out_ports, self.free_inputs, kinds)
+        return record_layout(self._recorded_blocks(kinds), short_units(self.system, self.units))
+
+    def _recorded_blocks(self, kinds: Sequence[str]) -> list[tuple[str, list[str], np.ndarray]]:
+        return recorded_blocks(self.units, self.out_ports, self.free_inputs, kinds,
+                               self.record_ports, self.system.record_default)
+
+    def column_table(self) -> list[dict[str, Any]]:
+        """Every recorded column (results and strings) with its unit, FMI variable, type and
+        unit of measure; Enumerations with their items (``{value: name}``)."""
+        out = []
+        for kinds, file in ((NUMERIC_KINDS, "results"), (("String",), "strings")):
+            blocks = self._recorded_blocks(kinds)
+            columns = column_names([(u, names) for u, names, _ in blocks],
+                                   short_units(self.system, self.units))
+            pairs = [(u, nm) for u, names, _ in blocks for nm in names]
+            for column, (unit, name) in zip(columns, pairs, strict=True):
+                v = self.units[unit].variables[name]
+                entry = {"column": column, "file": file, "unit": unit, "variable": name,
+                         "type": v.type, "causality": v.causality}
+                if getattr(v, "unit", None):
+                    entry["measure"] = v.unit
+                items = getattr(getattr(v, "declaredType", None), "items", None)
+                if v.type == "Enumeration" and items:
+                    entry["items"] = {str(it.value): it.name for it in items}
+                out.append(entry)
+        return out
+
+    def read_records(self) -> None:
+        """Read the variables recorded on request into their ports (before each row)."""
+        for ports in self.record_ports.values():
+            for port in ports.values():
+                port.get()
 
     # ================================================================ snapshots
     def _buffers(self) -> list[np.ndarray]:

@@ -9,13 +9,15 @@ the end of initialization).
 
 from __future__ import annotations
 
+import difflib
 import math
+import re
 from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from cosim.errors import CosimError
+from cosim.errors import ConfigError, CosimError
 from cosim.fmi.fmu_file import CALL_KIND, start_value
 from cosim.fmi.port import Port
 from cosim.fmi.unit3 import Port3, Unit3
@@ -129,27 +131,115 @@ def input_groups(specs: Sequence[tuple[Unit, str, list[str], Callable]],
             for u, kind, names, fn in specs]
 
 
-def record_layout(units: dict[str, Unit], out_ports: dict[str, Ports], free: FreeInputs,
-                  kinds: Sequence[str]) -> tuple[list[str], list[tuple[int, int, np.ndarray]]]:
-    """Columns of the results (after ``time``) and the live buffers they come from: every
-    unit's outputs and unconnected inputs of the call ``kinds``, by their FMI names; a name
-    that occurs in several units is written ``unit.name`` for each of them."""
+#: the roles whose units come first when two units have a variable of the same name
+SHORT_ROLES = ("plant", "controller")
+
+
+def short_units(system: SystemConfig, units: dict[str, Unit]) -> list[str]:
+    """The units whose results columns may have bare FMI names, in order of precedence:
+    ``[output] short_names`` of the system if given, else every unit: the plant, the
+    controller, then the others in the order of the system file."""
+    if system.short_names is not None:
+        return list(system.short_names)
+    ranked = sorted(units.values(), key=lambda u: SHORT_ROLES.index(u.role)
+                    if u.role in SHORT_ROLES else len(SHORT_ROLES))
+    return [u.name for u in ranked]
+
+
+def column_names(blocks: Sequence[tuple[str, Sequence[str]]], short: Sequence[str],
+                 ) -> list[str]:
+    """The column of each (unit, variable name) of ``blocks``: a unit of ``short`` writes the
+    bare name unless a unit before it in ``short`` has a variable of that name (or it is
+    ``time``); every other column is ``unit.name``. A unit added after the others never
+    renames their columns."""
+    owner: dict[str, str] = {"time": ""}
+    rank = {u: k for k, u in enumerate(short)}
+    for unit in sorted({u for u, _ in blocks if u in rank}, key=rank.__getitem__):
+        for u, names in blocks:
+            if u == unit:
+                for nm in names:
+                    owner.setdefault(nm, unit)
+    return [nm if owner.get(nm) == unit else f"{unit}.{nm}"
+            for unit, names in blocks for nm in names]
+
+
+def _pattern(text: str) -> re.Pattern:
+    """``*`` and ``?`` are wildcards, everything else (brackets too) is literal."""
+    return re.compile("".join(".*" if c == "*" else "." if c == "?" else re.escape(c)
+                              for c in text) + r"\Z")
+
+
+def recorded_variables(system: SystemConfig, units: dict[str, Unit],
+                       patterns: Sequence[str]) -> dict[str, dict[str, list[str]]]:
+    """Unit -> call kind -> names of the variables ``patterns`` (``unit.pattern`` or a bare
+    pattern for every unit) select, in model-description order.
+
+    Raises
+    ------
+    ConfigError
+        For a pattern that selects nothing (with the closest names), or a variable whose type
+        cannot be recorded (FMI 3.0 Binary and Clock variables).
+    """
+    picked: dict[str, set[str]] = {u: set() for u in units}
+    for text in patterns:
+        head, dot, rest = text.partition(".")
+        targets = [head] if dot and head in units else list(units)
+        pat = _pattern(rest if dot and head in units else text)
+        found = False
+        for name in targets:
+            for v in units[name].md.modelVariables:
+                if pat.match(v.name):
+                    if v.type not in CALL_KIND:
+                        raise ConfigError(f"record {text!r}: {name}.{v.name} is a {v.type} "
+                                          "variable, which is not recorded")
+                    picked[name].add(v.name)
+                    found = True
+        if not found:
+            every = [f"{n}.{v.name}" for n in targets for v in units[n].md.modelVariables]
+            close = difflib.get_close_matches(text if dot and head in units
+                                              else f"{targets[0]}.{text}", every, n=4,
+                                              cutoff=0.4)
+            where = f"unit '{head}'" if dot and head in units else "any unit"
+            hint = f"; closest: {', '.join(close)}" if close else ""
+            raise ConfigError(f"record {text!r}: no variable of {where} matches{hint}")
+    out: dict[str, dict[str, list[str]]] = {}
+    for name, u in units.items():
+        for v in u.md.modelVariables:
+            if v.name in picked[name]:
+                out.setdefault(name, {}).setdefault(CALL_KIND[v.type], []).append(v.name)
+    return out
+
+
+def recorded_blocks(units: dict[str, Unit], out_ports: dict[str, Ports], free: FreeInputs,
+                    kinds: Sequence[str], record_ports: dict[str, Ports] | None = None,
+                    default: bool = True) -> list[tuple[str, list[str], np.ndarray]]:
+    """(unit, variable names, live buffer) of what is recorded, in column order: every unit's
+    outputs and unconnected inputs of the call ``kinds`` (unless ``default`` is false), then
+    its ``record_ports`` (variables recorded on request)."""
     blocks: list[tuple[str, list[str], np.ndarray]] = []
     for u in units.values():
-        for kind, port in out_ports[u.name].items():
+        if default:
+            for kind, port in out_ports[u.name].items():
+                if kind in kinds:
+                    blocks.append((u.name, port.names, port.values))
+            for kind, (names, values) in free[u.name].items():
+                if kind in kinds:
+                    blocks.append((u.name, names, values))
+        for kind, port in (record_ports or {}).get(u.name, {}).items():
             if kind in kinds:
                 blocks.append((u.name, port.names, port.values))
-        for kind, (names, values) in free[u.name].items():
-            if kind in kinds:
-                blocks.append((u.name, names, values))
-    count: dict[str, int] = {}
-    for _, names, _ in blocks:
-        for nm in names:
-            count[nm] = count.get(nm, 0) + 1
-    columns: list[str] = []
+    return blocks
+
+
+def record_layout(blocks: Sequence[tuple[str, list[str], np.ndarray]], short: Sequence[str],
+                  ) -> tuple[list[str], list[tuple[int, int, np.ndarray]]]:
+    """Columns of the results (after ``time``) of :func:`recorded_blocks`, named by
+    :func:`column_names` with the units ``short``, and the buffers they come from as
+    ``(first column, end column, buffer)``."""
+    columns = column_names([(unit, names) for unit, names, _ in blocks], short)
     sources = []
-    for unit, names, values in blocks:
-        start = len(columns)
-        columns += [nm if count[nm] == 1 else f"{unit}.{nm}" for nm in names]
-        sources.append((start, len(columns), values))
+    start = 0
+    for _, names, values in blocks:
+        sources.append((start, start + len(names), values))
+        start += len(names)
     return columns, sources

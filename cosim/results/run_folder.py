@@ -17,10 +17,10 @@ appended block by block like the CSV's and the header's row count is rewritten a
 block, so a run that stops keeps every flushed row there too. Writing a block costs a copy of
 its bytes instead of formatting every value as text (the CSV's ``%.12g`` costs ~170 ns a value).
 
-String variables go to ``strings.csv`` beside it, on the same rows (``time`` first, every field
-quoted the CSV way, RFC 4180: ``"a ""b"", c"``): ``fmpy.util.read_csv`` parses every field of a
-file as a number, so strings in ``results.csv`` would make it unreadable there. Read them with
-:func:`read_strings` (or Python's ``csv`` module).
+String variables go to ``strings.csv`` beside it, on the same rows (``time`` first as a
+number, every string quoted the CSV way, RFC 4180: ``"a ""b"", c"``): ``fmpy.util.read_csv``
+parses every field of a file as a number, so strings in ``results.csv`` would make it unreadable
+there. Read them with :func:`read_strings` (or Python's ``csv`` module).
 """
 
 from __future__ import annotations
@@ -80,7 +80,8 @@ class BlockRecorder:
         if string_columns:
             self._strings = open(self.path.with_name(STRINGS_FILE), "w", encoding="utf-8",
                                  newline="")
-            self._string_writer = csv.writer(self._strings, quoting=csv.QUOTE_ALL,
+            # time unquoted (a number every CSV reader takes), every string quoted
+            self._string_writer = csv.writer(self._strings, quoting=csv.QUOTE_NONNUMERIC,
                                              lineterminator="\n")
             self._string_writer.writerow(["time", *string_columns])
         self.columns = list(columns)
@@ -114,8 +115,8 @@ class BlockRecorder:
         row = self._block[self._k]
         row[0] = t
         if self._strings is not None:
-            self._string_rows.append([repr(t), *(x for arr in self._string_sources
-                                                 for x in arr)])
+            self._string_rows.append([float(t), *(str(x) for arr in self._string_sources
+                                                  for x in arr)])
         if self._tiled is not None:
             np.concatenate(self._tiled, out=row[1:])
         else:

@@ -164,6 +164,8 @@ def run(request: RunRequest, progress: Callable[[float], None] | None = None) ->
                                      f"{run_dir / SUMMARY_FILE})", result) from None
             columns, sources = master.record_layout()
             s_columns, s_sources = master.record_layout(("String",))
+            summary["columns"] = master.column_table()
+            write_json(run_dir / SUMMARY_FILE, summary)
             recorder = make_recorder(system.output_format, run_dir, columns, sources,
                                      string_columns=s_columns, string_sources=s_sources)
             monitors = [m for m in (FallMonitor.for_master(master, system.fall),) if m]

@@ -26,6 +26,7 @@
  *    4 gain         Real     parameter fixed      exact    start 1
  *    5 k            Real     parameter tunable    exact    start 0
  *    6 terminate_at Real     parameter fixed      exact    start -1 (s; < 0: never)
+ *    7 energy       Real     local     continuous calc.    integral of u^2 (u at each step start)
  *   10 ui           Integer  input     discrete            start 0
  *   11 yi           Integer  output    discrete   calc.    yi = 2*ui
  *   12 steps        Integer  output    discrete   exact    start 0; completed fmi2DoStep calls
@@ -73,7 +74,7 @@
 
 #define QC_STRLEN 255          /* bytes of a String variable, without the terminating NUL */
 #define QC_MAGIC 0x51435354u   /* "QCST": first word of every FMU state and serialized image */
-#define QC_LAYOUT 1u           /* version of the Snapshot layout */
+#define QC_LAYOUT 2u           /* version of the Snapshot layout */
 #define TRACE_MAX 4096         /* longest trace line (longer ones are cut and end in "...") */
 #define MSG_MAX 1024
 
@@ -114,7 +115,7 @@ static const char *const STATE_NAME[ST_COUNT] = {
 /* ---------------------------------------------------------------- values and instance */
 
 typedef struct {
-    fmi2Real u, y, x, yd, gain, k, terminate_at;
+    fmi2Real u, y, x, yd, gain, k, terminate_at, energy;
     fmi2Integer ui, yi, steps, ue, ye;
     fmi2Boolean ub, yb;
     char us[QC_STRLEN + 1];
@@ -146,12 +147,12 @@ typedef struct {
 /* ---------------------------------------------------------------- variables */
 
 typedef enum { T_REAL, T_INTEGER, T_BOOLEAN, T_STRING } VType;
-typedef enum { CA_INPUT, CA_OUTPUT, CA_PARAMETER } Causality;
+typedef enum { CA_INPUT, CA_OUTPUT, CA_PARAMETER, CA_LOCAL } Causality;
 typedef enum { VA_CONSTANT, VA_FIXED, VA_TUNABLE, VA_DISCRETE, VA_CONTINUOUS } Variability;
 typedef enum { IN_NONE, IN_EXACT, IN_APPROX, IN_CALCULATED } Initial;
 
 static const char *const TYPE_NAME[] = {"Real", "Integer", "Boolean", "String"};
-static const char *const CAUSALITY_NAME[] = {"input", "output", "parameter"};
+static const char *const CAUSALITY_NAME[] = {"input", "output", "parameter", "local"};
 static const char *const VARIABILITY_NAME[] = {"constant", "fixed", "tunable", "discrete",
                                                "continuous"};
 
@@ -177,6 +178,7 @@ static const Var VARS[] = {
     VAR(4, gain, T_REAL, CA_PARAMETER, VA_FIXED, IN_EXACT, 0),
     VAR(5, k, T_REAL, CA_PARAMETER, VA_TUNABLE, IN_EXACT, 0),
     VAR(6, terminate_at, T_REAL, CA_PARAMETER, VA_FIXED, IN_EXACT, 0),
+    VAR(7, energy, T_REAL, CA_LOCAL, VA_CONTINUOUS, IN_CALCULATED, 0),
     VAR(10, ui, T_INTEGER, CA_INPUT, VA_DISCRETE, IN_NONE, 0),
     VAR(11, yi, T_INTEGER, CA_OUTPUT, VA_DISCRETE, IN_CALCULATED, 0),
     VAR(12, steps, T_INTEGER, CA_OUTPUT, VA_DISCRETE, IN_EXACT, 0),
@@ -1057,6 +1059,7 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
         /* the FMU asks to terminate: integrate up to terminate_at only, then Discard */
         const double t_end = fmax(t, fmin(ta, t + h));
         v->x += (t_end - t) * (u0 + v->k);
+        v->energy += (t_end - t) * (u0 * u0);
         v->yd = u0;
         if (!QC_FEEDTHROUGH) compute_feedthrough(v);
         s->time = s->last_successful_time = t_end;
@@ -1078,6 +1081,7 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
         return fmi2Discard;
     }
     v->x += h * (u0 + v->k);
+    v->energy += h * (u0 * u0);
     v->yd = u0;
     v->steps++;
     if (!QC_FEEDTHROUGH) compute_feedthrough(v);

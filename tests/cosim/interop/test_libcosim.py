@@ -44,7 +44,8 @@ EXACT_STEP_SETS = ("plant.integrator.inner_step", "controller.control.sample_per
 def run_libcosim_cli(tmp_path, system, stop, step, sets=()):
     out = tmp_path / "libcosim"
     args = [sys.executable, "-m", "cosim", "run-libcosim", "--system", str(system),
-            "--stop-time", str(stop), "--step", repr(step), "--out", str(out)]
+            "--stop-time", str(stop), "--step", repr(step), "--out", str(out),
+            "--last-value-observer"]
     for s in sets:
         args += ["--set", s]
     p = subprocess.run(args, cwd=ROOT, capture_output=True, text=True, timeout=300,

@@ -120,13 +120,14 @@ def test_string_and_enumeration_connections_are_exchanged_and_recorded(strict_fm
     assert illegal_calls(trace) == [] and result.status == "completed"
     strings = read_strings(tmp_path / "run")
     assert strings["time"] == pytest.approx([0.0, 0.01, 0.02, 0.03, 0.04, 0.05], abs=1e-15)
-    assert set(strings["a.ys"]) == {'qc:say "hi", ok'}
+    # a, first in the file, has the bare names; b's names that a has too are "b.name"
+    assert set(strings["ys"]) == {'qc:say "hi", ok'}
     assert set(strings["b.ys"]) == {'b:qc:say "hi", ok'}  # through the connection
     assert set(strings["us"]) == {'say "hi", ok'}  # a's unconnected String input
     # results.csv stays readable by FMPy: Enumerations as integers, no String column
     res = read_csv(tmp_path / "run" / "results.csv")
-    assert set(res["b.ye"]) == {2} and "a.ys" not in res.dtype.names
-    assert set(res["a.yb"]) == {1} and set(res["b.yb"]) == {0}  # b.yb = not a.yb
+    assert set(res["b.ye"]) == {2} and "ys" not in res.dtype.names
+    assert set(res["yb"]) == {1} and set(res["b.yb"]) == {0}  # b.yb = not a.yb
 
 
 # ---------------------------------------------------------------------------- loops
@@ -141,10 +142,10 @@ def test_algebraic_loop_settles_by_propagating_along_it(strict_fmus, trace, sche
         assert any("algebraic loop through the feedthrough of f1, f2" in n for n in notes)
     out, r = run_master(cfg)
     assert illegal_calls(trace) == [] and out.status == "completed"
-    for name in ("f1.y", "f2.y", "f1.x"):
+    for name in ("y", "f2.y", "x"):  # f1 first in the file: its names are bare
         assert name in r
-    assert set(r["f1.y"]) == {3.0} and set(r["f2.y"]) == {3.0}
-    assert r["f1.x"][-1] == pytest.approx(0.15, abs=1e-12)  # integrates u1 = 3
+    assert set(r["y"]) == {3.0} and set(r["f2.y"]) == {3.0}
+    assert r["x"][-1] == pytest.approx(0.15, abs=1e-12)  # integrates u1 = 3
 
 
 def test_contracting_loop_converges_to_its_fixed_point(strict_fmus, trace):
@@ -154,7 +155,7 @@ def test_contracting_loop_converges_to_its_fixed_point(strict_fmus, trace):
                  [("f1.y", "f2.u"), ("f2.y", "f1.u")], stop_time=0.02, step=H)
     out, r = run_master(cfg)
     assert illegal_calls(trace) == [] and out.status == "completed"
-    assert np.max(np.abs(r["f1.y"])) < 1e-14
+    assert np.max(np.abs(r["y"])) < 1e-14
 
 
 @pytest.mark.parametrize(("gain", "why"), [(2.0, "growing"), (-1.0, "oscillating")])
@@ -368,7 +369,7 @@ def test_run_libcosim_with_strict_units(strict_fmus, trace, tmp_path):
     # (no connection into a feedthrough unit here: libcosim's fixed-step algorithm does not
     # re-read a feedthrough output after setting the input it depends on; ours does)
     cmp = compare_results(ours, theirs)
-    assert {"a.x", "b.yd", "b.yi", "a.yi", "b.steps"} <= set(cmp.columns)
+    assert {"x", "b.yd", "b.yi", "yi", "b.steps"} <= set(cmp.columns)
     assert cmp.identical, cmp.max_abs
     assert theirs["b.yi"][-1] == 2 * 63  # b.ui = a.steps one step late: 2 * (64 - 1)
     # a scheme libcosim cannot run is refused in one line
