@@ -298,7 +298,7 @@ static int check_params(QcUnit *u, const double *reals, const int32_t *ints, voi
 
 static void *zalloc(size_t n, size_t size) { return calloc(n ? n : 1, size); }
 
-const char *qcu_instance_name(const QcUnit *u) { return u->name; }
+const char *qcu_instance_name(const QcUnit *u) { return u->name ? u->name : ""; }
 
 static void fresh(QcUnit *u) {
     u->state = QCP_INSTANTIATED;
