@@ -83,3 +83,24 @@ def test_law_gives_the_python_outputs_bit_for_bit(built, model, fmi_version):
         assert rc[name].tobytes() == rp[name].tobytes(), name
     torques = rc["T"] if fmi_version == "3.0" else rc["T[1]"]
     assert np.abs(torques).max() > 0.1
+
+
+@pytest.mark.parametrize("fmi_version", ["2.0", "3.0"])
+def test_c_raibert_trots_in_the_master_as_the_python_one(built, fmi_version, tmp_path):
+    """1.5 s of the default trot (plant + Raibert, our master) with the C controller FMU in
+    place of the Python one: the same results.csv, byte for byte."""
+    _present("RaibertController")
+    from cosim.config.load import load_system
+    from cosim.run.runner import RunRequest, run
+
+    c, py = built
+    out = {}
+    for name, fmu in (("c", c[("RaibertController", fmi_version)]),
+                      ("py", py[("RaibertController", "2.0")])):
+        system = load_system("trot")
+        system.replace_fmu("controller", fmu)
+        out[name] = tmp_path / name
+        result = run(RunRequest(system=system, stop_time=1.5, step=H, out_dir=out[name],
+                                plots=False))
+        assert result.summary["status"] == "completed"
+    assert (out["c"] / "results.csv").read_bytes() == (out["py"] / "results.csv").read_bytes()
