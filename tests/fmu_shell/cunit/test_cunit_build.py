@@ -43,10 +43,16 @@ def test_fmpy_validates_with_no_problem(cfmu, model, fmi_version):
     assert validate_fmu(str(cfmu(model, fmi_version))) == []
 
 
-@pytest.fixture(scope="module")
-def python_standpd() -> dict[str, Path]:
-    return {"2.0": build_fmu(FMU_SPECS["standpd"], DEFAULT_FMU_DIR),
-            "3.0": build_fmu(FMU_SPECS["standpd"], DEFAULT_FMU3_DIR, fmi_version="3.0")}
+#: the Python FMU of each law (cosim.export.builder's short names)
+PYTHON_UNIT = {"StandPD": "standpd", "RaibertController": "raibert",
+               "HopperController": "hopper"}
+
+
+def python_fmu(model: str, fmi_version: str) -> Path:
+    spec = FMU_SPECS[PYTHON_UNIT[model]]
+    if fmi_version == "2.0":
+        return build_fmu(spec, DEFAULT_FMU_DIR)
+    return build_fmu(spec, DEFAULT_FMU3_DIR, fmi_version="3.0")
 
 
 def _start(v):
@@ -58,9 +64,12 @@ def _start(v):
 
 
 @pytest.mark.parametrize("fmi_version", VERSIONS)
-def test_description_matches_the_python_fmu(cfmu, python_standpd, fmi_version):
-    c = read_model_description(str(cfmu("StandPD", fmi_version)))
-    py = read_model_description(str(python_standpd[fmi_version]))
+@pytest.mark.parametrize("model", sorted(PYTHON_UNIT))
+def test_description_matches_the_python_fmu(cfmu, model, fmi_version):
+    if not c_unit.LAWS[model].source.is_file():
+        pytest.skip(f"{c_unit.LAWS[model].source} is not there yet")
+    c = read_model_description(str(cfmu(model, fmi_version)))
+    py = read_model_description(str(python_fmu(model, fmi_version)))
 
     def row(v):
         return (v.name, v.valueReference, v.type, v.causality, v.variability, v.initial,
@@ -75,10 +84,12 @@ def test_description_matches_the_python_fmu(cfmu, python_standpd, fmi_version):
     assert [(u.variable.name, u.dependencies) for u in c.outputs] == \
         [(u.variable.name, []) for u in py.outputs]
     cs = c.coSimulation
-    assert cs.modelIdentifier == "StandPD"
+    assert cs.modelIdentifier == model
     assert cs.canGetAndSetFMUstate and cs.canSerializeFMUstate
     assert not cs.needsExecutionTool
     assert c.generationTool.startswith("quadcosim ") and "fmu_shell/cunit" in c.generationTool
+    if model != "StandPD":
+        return
     # what the Python FMU's description lacks: units and the schema's bounds
     by = {v.name: v for v in c.modelVariables}
     kp = by["gains.kp[1]" if fmi_version == "2.0" else "gains.kp"]
