@@ -49,7 +49,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 __all__ = ["ALL_TARGETS", "BuildReport", "CompileError", "Target", "build_binaries",
-           "skipped", "target", "targets"]
+           "skipped", "target", "targets", "unit_targets"]
 
 #: flags of every compile, every target
 BASE_FLAGS = ("-std=c99", "-O2", "-ffp-contract=off")
@@ -187,6 +187,12 @@ class Target:
                                f"{proc.stderr.strip()}")
         return out
 
+    def link_flags(self) -> tuple[str, ...]:
+        """The flags of a shared library beyond ``-shared``, ``-fPIC`` and visibility: what
+        a builder with its own shared-library flags (``cosim.export.c_unit``) adds."""
+        return tuple(f for f in self.shared_flags
+                     if f not in ("-shared", "-fPIC", "-fvisibility=hidden"))
+
     def _export_flags(self, names: list[str], tmp: Path) -> list[str]:
         if self.windows:
             deffile = tmp / "exports.def"
@@ -266,6 +272,20 @@ def skipped(fmi_version: str) -> list[str]:
     which Debian packages bring it."""
     return [t.missing() for t in targets(fmi_version, only_available=False)
             if not t.available()]
+
+
+def unit_targets(fmi_version: str) -> tuple[list, list[str]]:
+    """The :class:`cosim.export.c_unit.Target` of every target of ``fmi_version`` this machine
+    can build (for ``build_c_unit_fmu(..., targets=...)``), and :func:`skipped`'s lines.
+
+    ``c_unit.compile_binary`` adds its own ``-std=c99 -O2 -ffp-contract=off`` and the
+    shared-library flags; each target adds what it needs beyond them (:meth:`Target.link_flags`).
+    """
+    from cosim.export import c_unit  # the C-law builder; imported only when asked for
+
+    made = [c_unit.Target(t.compiler() or "", t.folder(fmi_version), t.link_flags())
+            for t in targets(fmi_version)]
+    return made, skipped(fmi_version)
 
 
 @dataclass
