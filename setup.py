@@ -1,4 +1,5 @@
-"""Build step of quadcosim beyond pyproject.toml: the control laws in C (controller/c/).
+"""Build step of quadcosim beyond pyproject.toml: the control laws in C (controller/c/), and
+the plants' kernels in C (plant/c/, at the end of this file).
 
 Every ``controller/c/*.c`` is compiled into one plain shared library inside the package,
 ``controller/c/_qclaws<EXT_SUFFIX>``, which :mod:`controller.c.binding` loads with ctypes (it has
@@ -44,6 +45,57 @@ class BuildPlainLibrary(build_ext):
         super().build_extension(ext)
 
 
+# ------------------------------------------------------------------------------------------
+# The plants' kernels (plant/c/): a normal CPython extension module, plant.c._kernels, with
+# its own flags; BuildPlainLibrary above stays as it is for the control laws' library.
+PLANT_C_DIR = Path("plant") / "c"
+PLANT_GCC_FLAGS = ["-std=c99", "-O2", "-ffp-contract=off", "-fno-fast-math", "-Wall", "-Wextra",
+                   "-Werror", "-pedantic", "-fvisibility=hidden"]
+
+
+def _plant_source_digest() -> str:
+    """plant/c/source_digest.py by path: the package cannot be imported before it is built."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("_plant_c_source_digest",
+                                                  HERE / PLANT_C_DIR / "source_digest.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod.source_digest(HERE / PLANT_C_DIR)
+
+
+class PlantKernels(Extension):
+    """plant.c._kernels: every plant/c/*.c, libm, the flags above (MSVC: /fp:precise)."""
+
+    def __init__(self) -> None:
+        super().__init__(
+            "plant.c._kernels",
+            sources=sorted(str(p.relative_to(HERE)) for p in (HERE / PLANT_C_DIR).glob("*.c")),
+            depends=sorted(str(p.relative_to(HERE)) for p in (HERE / PLANT_C_DIR).glob("*.h")),
+            include_dirs=[str(PLANT_C_DIR)],
+            define_macros=[("PK_SOURCE_DIGEST", f'"{_plant_source_digest()}"')],
+        )
+
+
+class BuildExtensions(BuildPlainLibrary):
+    """build_ext for both: PlantKernels as a normal extension module, everything else by
+    BuildPlainLibrary."""
+
+    def get_export_symbols(self, ext: Extension) -> list[str]:
+        if isinstance(ext, PlantKernels):
+            return build_ext.get_export_symbols(self, ext)
+        return super().get_export_symbols(ext)
+
+    def build_extension(self, ext: Extension) -> None:
+        if not isinstance(ext, PlantKernels):
+            return super().build_extension(ext)
+        msvc = self.compiler.compiler_type == "msvc"
+        ext.extra_compile_args = MSVC_FLAGS if msvc else PLANT_GCC_FLAGS
+        if not msvc:
+            ext.libraries = ["m"]
+        return build_ext.build_extension(self, ext)
+
+
 setup(
     ext_modules=[
         Extension(
@@ -52,7 +104,8 @@ setup(
             depends=sorted(str(p.relative_to(HERE)) for p in (HERE / C_DIR).glob("*.h")),
             include_dirs=[str(C_DIR)],
             export_symbols=EXPORTS,
-        )
+        ),
+        PlantKernels(),
     ],
-    cmdclass={"build_ext": BuildPlainLibrary},
+    cmdclass={"build_ext": BuildExtensions},
 )
