@@ -23,6 +23,9 @@ The FMU ships its C sources flat in ``sources/`` (FMI 2.0: ``<SourceFiles>`` in 
 description; FMI 3.0: ``sources/buildDescription.xml``), so another machine compiles it with
 ``cc -std=c99 -shared -fPIC sources/*.c -lm``. Its binaries need libc and libm only.
 
+Other platforms: pass ``targets=`` (one :class:`Target` per binary: compiler, platform folder,
+extra flags), e.g. ``cosim.export.toolchains.unit_targets(fmi_version)[0]``.
+
 ``quadcosim build`` does not call this yet: :func:`build_c_unit_fmu` is the entry point to wire.
 """
 
