@@ -88,8 +88,9 @@ class Runner:
             self._wine_prefix = Path(tempfile.mkdtemp(prefix="qc-wine-"))
             env = self._env_with_prefix()
             # a persistent wineserver first: else every run starts one and its services
-            # (~2.5 s a run). It detaches; its output must not hold our pipes open.
-            subprocess.run(["wineserver", "-p"], env=env, stdin=subprocess.DEVNULL,
+            # (~2.5 s a run). It stays 2 min after its last client (also when close() is never
+            # reached). It detaches; its output must not hold our pipes open.
+            subprocess.run(["wineserver", "-p120"], env=env, stdin=subprocess.DEVNULL,
                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, timeout=60,
                            check=True)
             # first use creates the prefix (~6 s); mono and gecko are not wanted. Its services

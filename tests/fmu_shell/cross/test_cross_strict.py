@@ -20,7 +20,18 @@ from dataclasses import replace
 from pathlib import Path
 
 import pytest
-from cross_tools import CROSS, FMI_HEADERS, NATIVE, Runner, f32, f64, need_target, read_output, text
+from cross_tools import (
+    CROSS,
+    FMI_HEADERS,
+    NATIVE,
+    Runner,
+    f32,
+    f64,
+    need,
+    need_target,
+    read_output,
+    text,
+)
 from fmus.qc_strict import VARIANTS, compile_flags, illegal_calls, model_description
 from fmus.qc_strict3 import SOURCE as SOURCE3
 from fmus.qc_strict3 import TOKEN as TOKEN3
@@ -211,6 +222,16 @@ def test_missing_compiler_is_skipped_with_its_package(tmp_path):
         assert list(report.built) == ["x86_64-linux"]
         assert report.built["x86_64-linux"].is_file()
     assert report.skipped == ["aarch64-linux: no no-such-gcc-xyz (apt-get install gcc-xyz)"]
+
+
+def test_missing_tool_fails_in_ci_and_skips_elsewhere(monkeypatch):
+    monkeypatch.setenv("CI", "true")
+    with pytest.raises(pytest.fail.Exception, match="CI=true but no-such-tool"):
+        need(False, "no-such-tool")
+    monkeypatch.setenv("CI", "false")
+    with pytest.raises(pytest.skip.Exception, match="no-such-tool"):
+        need(False, "no-such-tool")
+    need(True, "never said")
 
 
 # ------------------------------------------------------------------ bit identity
