@@ -75,6 +75,30 @@ def cmd_build(args: argparse.Namespace) -> int:
     return 0
 
 
+def _setup_build_unit(p: argparse.ArgumentParser) -> None:
+    p.add_argument("source", type=Path, metavar="MODULE.py",
+                   help="a Python module holding one FMU class (e.g. on fmu_shell.BlockSlave; "
+                        "see examples/python_controller/)")
+    p.add_argument("--out", type=Path, default=Path("build") / "units",
+                   help="folder for the FMU (default: build/units)")
+    p.add_argument("--fmi", choices=("2.0", "3.0"), default="2.0",
+                   help="FMI version (default: 2.0)")
+    p.add_argument("--force", action="store_true", help="rebuild even if up to date")
+
+
+@command("build-unit", "build your own unit (a Python FMU class) into an FMU with our binary",
+         _setup_build_unit)
+def cmd_build_unit(args: argparse.Namespace) -> int:
+    from cosim.export.builder import BuildError, build_unit
+
+    try:
+        path = build_unit(args.source, args.out, args.fmi, args.force)
+    except BuildError as exc:
+        raise UserError(str(exc)) from None
+    print(f"FMI {args.fmi}  {path}")
+    return 0
+
+
 # ------------------------------------------------------------------------------ bench
 def _setup_bench(p: argparse.ArgumentParser) -> None:
     p.add_argument("--variant", action="append", choices=tuple(bench.VARIANTS),

@@ -339,6 +339,25 @@ def build_all(dest_dir: Path = DEFAULT_FMU_DIR, force: bool = False,
             for name, spec in FMU_SPECS.items()}
 
 
+def build_unit(source: Path, dest_dir: Path, fmi_version: str = "2.0",
+               force: bool = False) -> Path:
+    """Build a user's unit into an FMU in ``dest_dir``: a Python module holding one FMU class
+    (a ``pythonfmu.Fmi2Slave``, e.g. on :class:`fmu_shell.BlockSlave`), shipped with our FMU
+    binary, ``fmu_shell`` and ``params`` (so it may use ``params.contract``).
+
+    Raises
+    ------
+    BuildError
+        For a missing file or one of another kind, naming it.
+    """
+    source = Path(source).resolve()
+    if not source.is_file():
+        raise BuildError(f"{source}: no such file")
+    if source.suffix != ".py":
+        raise BuildError(f"{source}: expected a Python module (.py) holding one FMU class")
+    return build_fmu(FmuSpec(source, (ROOT / "params",)), dest_dir, force, fmi_version)
+
+
 def _register_units() -> None:
     """Each unit package lists its FMU scripts in ``PACKAGE/fmus.py``; each FMU ships that
     package and ``params``."""
