@@ -13,24 +13,21 @@ publishes its outputs.
   cannot return Error).
 * ``fmi2GetFMUstate``/``fmi2SetFMUstate`` save and restore the core's whole state and every
   variable, so a rollback continues bit for bit.
-* The first instance of a plant class in a process steps a throwaway core once in
-  ``fmi2ExitInitializationMode``: numba compiles the kernels (or loads them from its cache)
-  at their first call, which would otherwise land in the first ``fmi2DoStep`` and in the
-  stepping loop's time (the first run after a build: several seconds).
+* The cores' kernels are compiled at build time (:mod:`plant.c`, shipped in the FMU's
+  resources): the first ``fmi2DoStep`` costs what every other does.
 """
 
 from __future__ import annotations
 
 from dataclasses import asdict
 
+import plant.c  # noqa: F401 - the compiled kernels: an FMU build without them fails here
 from fmu_shell import BlockSlave
 
 #: no output depends directly on an input (state-space plant without feedthrough)
 OUTPUT_DEPENDENCIES: dict[str, list[str]] = {}
 #: fmi2GetFMUstate/fmi2SetFMUstate are supported (in memory, and serialized)
 CAN_GET_AND_SET_STATE = True
-#: plant classes whose kernels this process has compiled (see the module docstring)
-_COMPILED: set[type] = set()
 
 
 class PlantSlave(BlockSlave):
@@ -85,22 +82,6 @@ class PlantSlave(BlockSlave):
         except Exception as exc:  # logged through the FMI logger: fmi2Error
             self.fail(f"initialization failed: {exc}")
             raise
-        self._compile_kernels()
-
-    def _compile_kernels(self) -> None:
-        """Step a throwaway core by one inner step (first instance of the class only)."""
-        if type(self) in _COMPILED:
-            return
-        _COMPILED.add(type(self))
-        kicks = getattr(self, "_kicks_applied", None)
-        try:
-            spare = self.make_core(self.resolve_parameters())
-            spare.step(spare.inner_step)
-        except Exception:  # the real core reports its own problems when it steps
-            pass
-        finally:
-            if kicks is not None:
-                self._kicks_applied = kicks
 
     def do_step(self, current_time: float, step_size: float) -> bool:
         core = self._core

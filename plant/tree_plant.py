@@ -26,7 +26,7 @@ import math
 
 import numpy as np
 
-from plant.kernels import state_is_sane
+from plant.c import kernels as _k
 
 #: the state is considered diverged beyond these bounds (m, m/s): no walking robot gets there
 MAX_ABS_POSITION = 1.0e3
@@ -121,13 +121,13 @@ class TreePlant:
         """Update outputs and discrete state after a step (self._qt, self._qt_t are fresh).
 
         Returns False, before changing anything, if the new state is not sane
-        (:func:`plant.kernels.state_is_sane` with :data:`MAX_ABS_POSITION`,
+        (``state_is_sane`` of :mod:`plant.c` with :data:`MAX_ABS_POSITION`,
         :data:`MAX_ABS_VELOCITY`); :meth:`step` then fails the plant.
         """
         raise NotImplementedError
 
     def _state_is_sane(self) -> bool:
-        return state_is_sane(self._qt, self._qt_t, MAX_ABS_POSITION, MAX_ABS_VELOCITY)
+        return _k.state_is_sane(self._qt, self._qt_t, MAX_ABS_POSITION, MAX_ABS_VELOCITY)
 
     def _describe_state(self) -> str:
         return f"tree coordinates {self._qt}"

@@ -156,8 +156,9 @@ class Leg2DPlant(TreePlant):
 
     # ------------------------------------------------------------------ Exudyn hooks
     def _force_user_function(self, mbs, t, itemNumber, q, q_t):
+        # q, q_t: Exudyn's lists of floats (or the plant's arrays), read by the kernel as they are
         k2.generalized_forces(
-            np.asarray(q), np.asarray(q_t), self._geom, self._pitch_col, self._contact,
+            q, q_t, self._geom, self._pitch_col, self._contact,
             self._anchor, self._anchored, self._torques, self.params.joint.damping, self._jac,
             self._gen, self._pos, self._vel, self._grf,
         )
@@ -166,8 +167,8 @@ class Leg2DPlant(TreePlant):
     def _pre_step(self, mbs, t) -> bool:
         """Store/release the touchdown point from the accepted state at the start of a step."""
         pos = np.empty(2)
-        k2.foot_jacobian(np.asarray(mbs.systemData.GetODE2Coordinates()), self._geom,
-                         self._pitch_col, pos, np.empty((2, self._n_tree)))
+        k2.foot_jacobian(mbs.systemData.GetODE2Coordinates(), self._geom, self._pitch_col, pos,
+                         np.empty((2, self._n_tree)))
         k2.latch_anchor(pos, self._prev_foot, self._anchor, self._anchored)
         return True
 

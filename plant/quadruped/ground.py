@@ -1,9 +1,9 @@
 """The ground beyond the thesis's floor: terrain, Coulomb friction and the nonlinear law 2.1.
 
-The parameters and their packing live here; the compiled functions that evaluate them
-(``terrain``, ``foot_force``, ``touchdown_point``, ``slide_anchor``) are in
-:mod:`plant.quadruped.contact` beside their callers, because numba's cache of a function is
-invalidated only by changes to its own file. All vectors are in the world frame (z up).
+The parameters and their packing live here; the kernels that evaluate them (``terrain``,
+``foot_force``, ``touchdown_point``, ``slide_anchor``: C, ``plant/c/terrain.c`` and
+``quadruped_contact.c``) are named in :mod:`plant.quadruped.contact`. All vectors are in the
+world frame (z up).
 
 Terrain (``[ground] terrain``): a height field ``h(x, y)`` with its unit normal ``n``:
 
@@ -33,7 +33,8 @@ On level ground (n = e_z) the tangential force is computed with the thesis kerne
 expressions, so with ``mu = inf`` and the linear law the flat plant is bit-identical to the plant
 before this module (signed zeros included).
 
-Packed parameters (:func:`ground_vector`, layout ``G_*``): the kernel receives one float array.
+Packed parameters (:func:`ground_vector`, layout ``G_*``): the kernel receives one float array;
+the layout and the codes are the C kernels' (``plant/c/terrain.h``), read from the extension.
 """
 
 from __future__ import annotations
@@ -44,20 +45,31 @@ from pathlib import Path
 import numpy as np
 
 from params import PARAMS_DIR, ParameterError
+from plant.c import kernels as _k
 from plant.quadruped.params import CONTACT_LAWS, MAX_STEP_EDGES, TERRAINS, Ground
 
 #: terrain kind codes (index in :data:`plant.quadruped.params.TERRAINS`)
-FLAT, SLOPE, STEPS, HEIGHTMAP = range(4)
-#: contact law codes
-LINEAR, NONLINEAR = range(2)
+FLAT, SLOPE, STEPS, HEIGHTMAP = _k.FLAT, _k.SLOPE, _k.STEPS, _k.HEIGHTMAP
+#: contact law codes (index in :data:`plant.quadruped.params.CONTACT_LAWS`)
+LINEAR, NONLINEAR = _k.LINEAR, _k.NONLINEAR
 
 # packed layout
-G_TERRAIN, G_LAW, G_MU, G_KN, G_LAMBDA, G_N = range(6)
-G_TAN, G_COS, G_SIN, G_S0, G_NSTEPS, G_RAMP = range(6, 12)
-G_EDGES = 12
-G_HEIGHTS = G_EDGES + MAX_STEP_EDGES
-G_HM = G_HEIGHTS + MAX_STEP_EDGES  # nx, ny, x0, y0, spacing
-G_GRID = G_HM + 5  # then nx * ny heights, row-major (row = y index)
+G_TERRAIN, G_LAW, G_MU, G_KN, G_LAMBDA, G_N = (_k.G_TERRAIN, _k.G_LAW, _k.G_MU, _k.G_KN,
+                                               _k.G_LAMBDA, _k.G_N)
+G_TAN, G_COS, G_SIN, G_S0, G_NSTEPS, G_RAMP = (_k.G_TAN, _k.G_COS, _k.G_SIN, _k.G_S0,
+                                               _k.G_NSTEPS, _k.G_RAMP)
+G_EDGES = _k.G_EDGES  # MAX_STEP_EDGES step edges (m along the heading)
+G_HEIGHTS = _k.G_HEIGHTS  # their heights (m)
+G_HM = _k.G_HM  # nx, ny, x0, y0, spacing
+G_GRID = _k.G_GRID  # then nx * ny heights, row-major (row = y index)
+
+if (_k.MAX_STEP_EDGES != MAX_STEP_EDGES
+        or (FLAT, SLOPE, STEPS, HEIGHTMAP) != tuple(range(len(TERRAINS)))
+        or (LINEAR, NONLINEAR) != tuple(range(len(CONTACT_LAWS)))):
+    raise ImportError(f"plant.c._kernels packs {_k.MAX_STEP_EDGES} step edges and terrains "
+                      f"{FLAT, SLOPE, STEPS, HEIGHTMAP}, laws {LINEAR, NONLINEAR}; the ground "
+                      f"parameters have {MAX_STEP_EDGES} edges, terrains {TERRAINS}, laws "
+                      f"{CONTACT_LAWS}: plant/c/terrain.h and plant/quadruped/params.py disagree")
 
 
 def resolve_heightmap(name: str, source: str = "ground.heightmap_file") -> Path:

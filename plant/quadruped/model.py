@@ -204,8 +204,9 @@ class QuadrupedPlant(TreePlant):
 
     # ------------------------------------------------------------------ Exudyn hooks
     def _force_user_function(self, mbs, t, itemNumber, q, q_t):
-        kc.packed_forces(np.asarray(q), np.asarray(q_t), self._par, self._inp, self._anchors,
-                         self._anchored, self._out)
+        # q, q_t: Exudyn's lists of floats, read by the kernel as they are
+        kc.packed_forces(q, q_t, self._par, self._inp, self._anchors, self._anchored,
+                         self._out)
         return self._gen
 
     def _latch_anchors(self) -> bool:
