@@ -84,8 +84,14 @@ class FmuSpec:
         return files
 
 
+#: a package's compiled extension modules for this interpreter (plant/c/_kernels<EXT_SUFFIX>,
+#: built by setup.py) ship with it, so they count in the digest
+EXT_SUFFIX = sysconfig.get_config_var("EXT_SUFFIX") or ".so"
+
+
 def _shipped(p: Path) -> bool:
-    return "__pycache__" not in p.parts and p.suffix in {".py", ".toml", ".csv"}
+    return "__pycache__" not in p.parts and (p.suffix in {".py", ".toml", ".csv"}
+                                             or p.name.endswith(EXT_SUFFIX))
 
 
 #: every FMU the project builds, by short name (filled from plant/fmus.py, controller/fmus.py)
