@@ -1,4 +1,4 @@
-"""The unit contract (SPEC §4) and the thesis's coordinate layout (§2.5), named once.
+"""The unit contract (docs/contract.md) and the thesis's coordinate layout (§2.5), named once.
 
 Plant, controller and master all import this module; it has no dependencies, so an FMU can
 ship it in its resources.
@@ -16,6 +16,12 @@ ship it in its resources.
 ``dq`` has the same layout; ``dq[3:6]`` are the Euler-angle *rates*, not the angular velocity.
 Torques ``T`` in R^12 follow the joint order of ``q[6:18]``.
 
+:class:`Contract` is the contract of one robot as data (its vector lengths, the names the
+master's fall monitor and the figures read); :data:`QUADRUPED` is built from this module's
+layout, ``params.contract_leg2d.LEG2D`` from the planar leg's, and :data:`CONTRACTS` names both:
+the master and the analysis take what they need from a :class:`Contract`, so a third robot is one
+more instance, not new code there.
+
 Joint sign conventions (right-hand rule, body frame x forward, y left, z up):
 
 * HAA rotates about the body x axis: positive moves the foot towards +y (left).
@@ -25,6 +31,8 @@ Joint sign conventions (right-hand rule, body frame x forward, y left, z up):
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass, field
 
 LEGS: tuple[str, ...] = ("FL", "FR", "RL", "RR")
 JOINTS: tuple[str, ...] = ("HAA", "HFE", "KFE")
@@ -129,3 +137,95 @@ CONTROLLER_CONTRACT: tuple[tuple[str, str, str], ...] = (
     + tuple((n, "Boolean", "input") for n in CONTACT_NAMES)
     + tuple((n, "Real", "output") for n in T_NAMES)
 )
+
+
+@dataclass(frozen=True)
+class Contract:
+    """The unit contract of one robot (docs/contract.md): which variables a plant and a
+    controller of it offer, and what the master and the analysis read from them.
+
+    Attributes
+    ----------
+    name : str
+        ``"quadruped"``, ``"leg2d"``, ...
+    coordinates : tuple of str
+        Names of the entries of ``q`` (and ``dq``), in order.
+    n_joints, n_feet : int
+        Lengths of ``T`` and ``contact``.
+    height : str
+        FMI name of the body height coordinate (world z, m).
+    tilts : tuple of str
+        FMI names of the body angles whose magnitude the fall monitor bounds (rad).
+    forward : str
+        FMI name of the body's forward position (world x, m).
+    grf_z : tuple of str
+        FMI names of the vertical ground reaction force on each foot (N; figures).
+    """
+
+    name: str
+    coordinates: tuple[str, ...]
+    n_joints: int
+    n_feet: int
+    height: str
+    tilts: tuple[str, ...]
+    forward: str
+    grf_z: tuple[str, ...] = field(default=())
+
+    @property
+    def n_q(self) -> int:
+        return len(self.coordinates)
+
+    @property
+    def q_names(self) -> list[str]:
+        return vector_names("q", self.n_q)
+
+    @property
+    def dq_names(self) -> list[str]:
+        return vector_names("dq", self.n_q)
+
+    @property
+    def t_names(self) -> list[str]:
+        return vector_names("T", self.n_joints)
+
+    @property
+    def contact_names(self) -> list[str]:
+        return vector_names("contact", self.n_feet)
+
+    @property
+    def plant(self) -> tuple[tuple[str, str, str], ...]:
+        """What every plant must offer: (name, FMI type, causality)."""
+        return (tuple((n, "Real", "input") for n in self.t_names)
+                + tuple((n, "Real", "output") for n in self.q_names + self.dq_names)
+                + tuple((n, "Boolean", "output") for n in self.contact_names))
+
+    @property
+    def controller(self) -> tuple[tuple[str, str, str], ...]:
+        """What every controller must offer: (name, FMI type, causality)."""
+        return (tuple((n, "Real", "input") for n in self.q_names + self.dq_names)
+                + tuple((n, "Boolean", "input") for n in self.contact_names)
+                + tuple((n, "Real", "output") for n in self.t_names))
+
+    def label(self, fmi_name: str) -> str:
+        """``"roll q[4]"`` for a ``q`` element (its coordinate's name first), else the name."""
+        if fmi_name in self.q_names:
+            return f"{self.coordinates[self.q_names.index(fmi_name)]} {fmi_name}"
+        return fmi_name
+
+    def role(self, role: str) -> tuple[tuple[str, str, str], ...]:
+        """:attr:`plant` or :attr:`controller`."""
+        return {"plant": self.plant, "controller": self.controller}[role]
+
+
+#: the quadruped's contract (this module's layout)
+QUADRUPED = Contract("quadruped", COORDINATE_NAMES, N_JOINTS, N_LEGS,
+                     height=BASE_Q_NAMES["z"],
+                     tilts=(BASE_Q_NAMES["roll"], BASE_Q_NAMES["pitch"]),
+                     forward=BASE_Q_NAMES["x"], grf_z=GRF_Z_NAMES)
+assert QUADRUPED.plant == PLANT_CONTRACT and QUADRUPED.controller == CONTROLLER_CONTRACT
+
+
+def contracts() -> dict[str, Contract]:
+    """Every robot's contract by name (the quadruped's first: it is checked first)."""
+    from params.contract_leg2d import LEG2D  # the planar leg's layout lives there
+
+    return {QUADRUPED.name: QUADRUPED, LEG2D.name: LEG2D}

@@ -20,15 +20,15 @@ With all angles 0 the leg hangs straight down. ``dq`` has the same layout; torqu
 ``T = (T_hip, T_knee)`` (N m) act on the thigh (hip) and on the shank (knee), the reactions on
 the parent link. ``contact[1]`` is true while the foot touches the ground (eq. 2.6).
 
-The names are those of SPEC §4 with shorter vectors (``q[1..5]`` instead of ``q[1..18]``), a
-subset of the quadruped contract. :mod:`cosim.fmi.contract_check` tells the two apart by vector
-length:
-a 2D unit has no ``q[6]``, a quadruped unit has.
+The names are the quadruped's (docs/contract.md) with shorter vectors (``q[1..5]`` instead of
+``q[1..18]``): :data:`LEG2D` is the same :class:`params.contract.Contract` with this layout.
+:mod:`cosim.fmi.contract_check` tells the two apart by vector length: a 2D unit has no
+``q[6]``, a quadruped unit has.
 """
 
 from __future__ import annotations
 
-from params.contract import vector_names
+from params.contract import Contract, vector_names
 
 COORDINATE_NAMES: tuple[str, ...] = ("x", "z", "pitch", "hip", "knee")
 X, Z, PITCH, HIP, KNEE = range(len(COORDINATE_NAMES))
@@ -39,20 +39,21 @@ N_FEET = 1
 #: index into q of each joint, order of T
 JOINT_INDEX: tuple[int, ...] = (HIP, KNEE)
 
-Q_NAMES = vector_names("q", N_Q)
-DQ_NAMES = vector_names("dq", N_Q)
-T_NAMES = vector_names("T", N_JOINTS)
-CONTACT_NAMES = vector_names("contact", N_FEET)
 
+def q_name_2d(i: int) -> str:
+    """FMI name of ``q`` element ``i`` (0-based) of the planar leg."""
+    return vector_names("q", N_Q)[i]
+
+
+#: the planar leg's contract: the quadruped's names with these lengths
+LEG2D = Contract("leg2d", COORDINATE_NAMES, N_JOINTS, N_FEET, height=q_name_2d(Z),
+                 tilts=(q_name_2d(PITCH),), forward=q_name_2d(X),
+                 grf_z=("grf[2]",))
+Q_NAMES = LEG2D.q_names
+DQ_NAMES = LEG2D.dq_names
+T_NAMES = LEG2D.t_names
+CONTACT_NAMES = LEG2D.contact_names
 #: what a 2D leg plant must offer: (name, FMI type, causality)
-PLANT_CONTRACT: tuple[tuple[str, str, str], ...] = (
-    tuple((n, "Real", "input") for n in T_NAMES)
-    + tuple((n, "Real", "output") for n in Q_NAMES + DQ_NAMES)
-    + tuple((n, "Boolean", "output") for n in CONTACT_NAMES)
-)
+PLANT_CONTRACT: tuple[tuple[str, str, str], ...] = LEG2D.plant
 #: what a 2D leg controller must offer
-CONTROLLER_CONTRACT: tuple[tuple[str, str, str], ...] = (
-    tuple((n, "Real", "input") for n in Q_NAMES + DQ_NAMES)
-    + tuple((n, "Boolean", "input") for n in CONTACT_NAMES)
-    + tuple((n, "Real", "output") for n in T_NAMES)
-)
+CONTROLLER_CONTRACT: tuple[tuple[str, str, str], ...] = LEG2D.controller

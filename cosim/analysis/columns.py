@@ -1,21 +1,23 @@
-"""Which unit contract a run's recorded columns follow.
+"""Which robot's contract a run's recorded columns follow (docs/contract.md).
 
-A run records its plant's outputs under the FMI names of the plant's contract: the quadruped's
-(:mod:`params.contract`, ``q[1..18]``) or the planar leg's (:mod:`params.contract_leg2d`,
-``q[1..5]``). Their names overlap, so the length of ``q`` tells them apart, as
-:mod:`cosim.fmi.contract_check` does for FMUs; metrics, figures and the fall monitor ask
-:func:`contract_of` instead of guessing from one column.
+A run records its plant's outputs under the FMI names of the plant's contract
+(:func:`params.contract.contracts`: the quadruped's ``q[1..18]``, the planar leg's ``q[1..5]``,
+any other robot's). The runner writes the contract the plant met into ``summary.json``
+(``units.<name>.contract``); :func:`run_contract` reads it, and for results without a summary
+:func:`contract_of` takes the contract whose whole ``q`` the columns hold and no element past
+it. Nothing here names a robot: metrics, figures and the fall monitor take the names they need
+from the :class:`params.contract.Contract`.
 """
 
 from __future__ import annotations
 
 from collections.abc import Iterable, Mapping
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from params import contract, contract_leg2d
+from params.contract import Contract, contracts, vector_names
 
-#: what :func:`contract_of` returns
-QUADRUPED, LEG2D = "quadruped", "leg2d"
+if TYPE_CHECKING:
+    from cosim.results.run_folder import RunData
 
 #: recorded columns by FMI name: a structured array (``RunData.results``) or a dict of arrays
 Columns = Mapping[str, Any]
@@ -27,13 +29,20 @@ def column_names(cols: Columns | Iterable[str]) -> tuple[str, ...]:
     return tuple(names) if names is not None else tuple(cols)
 
 
-def contract_of(cols: Columns | Iterable[str]) -> str | None:
-    """The contract whose whole ``q`` the columns hold: :data:`QUADRUPED`, :data:`LEG2D` (its
-    ``q`` and no element past it), or None."""
+def contract_of(cols: Columns | Iterable[str]) -> Contract | None:
+    """The robot contract whose whole ``q`` the columns hold and no element past it, or
+    None."""
     names = set(column_names(cols))
-    if names.issuperset(contract.Q_NAMES):
-        return QUADRUPED
-    if (names.issuperset(contract_leg2d.Q_NAMES)
-            and contract.q_name(contract_leg2d.N_Q) not in names):
-        return LEG2D
+    for robot in contracts().values():
+        if names.issuperset(robot.q_names) and vector_names("q", robot.n_q + 1)[-1] not in names:
+            return robot
     return None
+
+
+def run_contract(run: RunData) -> Contract | None:
+    """The contract of the run's plant: as its summary records it, else :func:`contract_of`
+    its columns."""
+    for unit in (run.summary.get("units") or {}).values():
+        if unit.get("role") == "plant" and unit.get("contract") in contracts():
+            return contracts()[unit["contract"]]
+    return contract_of(run.results)

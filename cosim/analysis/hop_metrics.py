@@ -20,10 +20,10 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from cosim.analysis.columns import LEG2D, contract_of
+from cosim.analysis.columns import run_contract
 from cosim.analysis.registry import register_metric
 from cosim.analysis.settle import HOP_SETTLE_TIME, settle_time_option
-from params.contract_leg2d import CONTACT_NAMES, Q_NAMES, X, Z
+from params.contract_leg2d import CONTACT_NAMES, LEG2D, Q_NAMES, X, Z
 
 if TYPE_CHECKING:
     from cosim.results.run_folder import RunData
@@ -74,7 +74,7 @@ def hop_height(run: RunData, options: Mapping[str, Any]) -> dict[str, Any]:
     Options: ``apex_des`` (m, if not recorded), ``skip_hops``, ``hops``, ``apex_tolerance``
     (relative), ``min_flight`` (s).
     """
-    if contract_of(run.results) != LEG2D or not run.has(CONTACT_COLUMN):
+    if run_contract(run) != LEG2D or not run.has(CONTACT_COLUMN):
         return {}
     t, z = run.column("time"), run.column(Z_COLUMN)
     fl = flights(t, run.column(CONTACT_COLUMN),
@@ -106,7 +106,7 @@ def hop_speed(run: RunData, options: Mapping[str, Any]) -> dict[str, Any]:
     Options: ``vx_des`` (m/s, if not recorded), ``settle_time`` (s), ``speed_tolerance`` (m/s),
     ``min_flight`` (s).
     """
-    if contract_of(run.results) != LEG2D or not run.has(CONTACT_COLUMN):
+    if run_contract(run) != LEG2D or not run.has(CONTACT_COLUMN):
         return {}
     t, x = run.column("time"), run.column(X_COLUMN)
     downs = [b for _, b in flights(t, run.column(CONTACT_COLUMN),

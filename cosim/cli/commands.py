@@ -308,7 +308,7 @@ def _contract_lines(md, role: str | None) -> tuple[list[str], bool]:
     """Lines saying which contract the FMU meets (or why none); whether one is met."""
     reports = {r: check_contract(md, r) for r in ([role] if role else CONTRACTS)}
     met = [r for r, rep in reports.items() if rep.ok]
-    lines = [f"meets the {r} contract ({reports[r].contract})" for r in met]
+    lines = [f"meets the {r} contract ({reports[r].contract}, docs/contract.md)" for r in met]
     if not met:
         fmu = md.coSimulation.modelIdentifier + ".fmu"
         lines += [rep.message(md.modelName, fmu) for rep in reports.values()]

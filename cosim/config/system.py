@@ -23,10 +23,12 @@ A system description is a TOML file (``params/systems/*.toml``)::
     from = "plant.q[3]"
     to = "controller.z_meas"
 
-    [fall]                      # fall detection on the plant's q (see cosim.analysis.metrics)
-    min_height = 0.15           # m, body CoG height q[3]
-    max_tilt = 1.2              # rad, |roll| = |q[4]| or |pitch| = |q[5]|
+    [fall]                      # fall detection on the plant's outputs
+    min_height = 0.15           # m, body CoG height (the contract's: q[3] for the quadruped)
+    max_tilt = 1.2              # rad, |roll| = |q[4]| or |pitch| = |q[5]| for the quadruped
     stop = true                 # stop the run at the fall
+    height = "q[3]"             # optional: the height output (default: the plant's contract's)
+    tilts = "q[4], q[5]"        # optional: the angles watched (default: the contract's)
 
     [output]
     interval = 1                # record every N-th communication point
@@ -133,6 +135,10 @@ class FallConfig:
     min_height: float = 0.15
     max_tilt: float = 1.2
     stop: bool = True
+    #: the body height output watched (default: the plant's contract's, docs/contract.md)
+    height: str = ""
+    #: the body angles watched, comma-separated FMI names (default: the contract's)
+    tilts: str = ""
 
 
 @dataclass

@@ -1,11 +1,11 @@
-"""Checking an FMU against the unit contract of SPEC §4 (``params.contract``).
+"""Checking an FMU against the unit contracts (docs/contract.md; ``params.contract``).
 
-A role unit may instead meet one of :data:`ALTERNATIVE_CONTRACTS`, the contracts of other
-plants and their controllers (the planar single leg of ``params.contract_leg2d``). Their names
-are a subset of SPEC §4's with shorter vectors, so that the master's checks by role (contract
-inputs driven, :data:`CONTRACTS`) hold for them unchanged; a unit meets an alternative only
-with exactly its vector lengths (a 2D unit has no ``q[6]``), so no unit meets two contracts
-and a quadruped unit is always judged by SPEC §4.
+A role unit meets the contract of one robot (:func:`params.contract.contracts`: the
+quadruped's, the planar leg's). The planar leg's names are the quadruped's with shorter vectors,
+so that the master's checks by role (contract inputs driven, :data:`CONTRACTS`) hold for every
+robot unchanged; a unit meets a shorter contract only with exactly its vector lengths (a 2D unit
+has no ``q[6]``), so no unit meets two contracts, and a unit that meets none is judged by the
+quadruped's (the first).
 """
 
 from __future__ import annotations
@@ -15,23 +15,19 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
-from params import contract_leg2d
-from params.contract import CONTROLLER_CONTRACT, PLANT_CONTRACT
+from params.contract import QUADRUPED, Contract, contracts
 
 if TYPE_CHECKING:
     from fmpy.model_description import ModelDescription
 
-#: role -> (name, FMI type, causality) of every variable the role needs
+#: role -> (name, FMI type, causality) of every variable the role needs (the quadruped's
+#: contract, whose names every robot's contract shares)
 CONTRACTS: dict[str, tuple[tuple[str, str, str], ...]] = {
-    "plant": PLANT_CONTRACT,
-    "controller": CONTROLLER_CONTRACT,
+    "plant": QUADRUPED.plant,
+    "controller": QUADRUPED.controller,
 }
-
-#: name -> role -> variables of the contracts a role unit may meet instead of SPEC §4's
-ALTERNATIVE_CONTRACTS: dict[str, dict[str, tuple[tuple[str, str, str], ...]]] = {
-    "leg2d": {"plant": contract_leg2d.PLANT_CONTRACT,
-              "controller": contract_leg2d.CONTROLLER_CONTRACT},
-}
+#: where users read the contracts
+CONTRACT_DOC = "docs/contract.md"
 
 _INDEXED = re.compile(r"^(.*)\[(\d+)\]$")
 
@@ -70,8 +66,9 @@ class ContractReport:
     wrong: list[str]  # "contact[1]: Real input, expected Boolean input"
     offered_inputs: list[str]
     offered_outputs: list[str]
-    contract: str = "SPEC §4"  # or the name of an alternative contract
+    contract: str = QUADRUPED.name  # the robot whose contract was checked
     matched: int = 0  # contract variables present with the right type and causality
+    robot: Contract = QUADRUPED
 
     @property
     def ok(self) -> bool:
@@ -79,7 +76,8 @@ class ContractReport:
 
     def message(self, unit: str, fmu: str) -> str:
         """One message listing what is missing and what the FMU offers."""
-        parts = [f"unit '{unit}' ({fmu}) does not meet the {self.role} contract ({self.contract})"]
+        parts = [f"unit '{unit}' ({fmu}) does not meet the {self.role} contract "
+                 f"({self.contract}, {CONTRACT_DOC})"]
         if self.missing:
             parts.append(f"missing: {_group_by_kind(self.missing)}")
         if self.wrong:
@@ -101,25 +99,33 @@ def _group_by_kind(entries: list[str]) -> str:
 def check_contract(md: ModelDescription, role: str) -> ContractReport:
     """Compare a model description with the contract of ``role`` (``plant``/``controller``).
 
-    The report is that of SPEC §4 unless the FMU has exactly the vector lengths of an
-    alternative contract and meets it, or fails it with fewer problems while sharing variables
-    with it (then the message names what the 2D unit lacks, not the whole quadruped contract).
+    The report is that of the quadruped unless the FMU has exactly the vector lengths of
+    another robot's contract and meets it, or fails it with fewer problems while sharing
+    variables with it (then the message names what the 2D unit lacks, not the whole quadruped
+    contract).
     """
-    report = _check(md, role, CONTRACTS[role], "SPEC §4")
+    robots = list(contracts().values())
+    report = _check(md, role, robots[0])
     if report.ok:
         return report
-    for name, contracts in ALTERNATIVE_CONTRACTS.items():
-        if _beyond_length(md, contracts[role]):
+    for robot in robots[1:]:
+        if _beyond_length(md, robot.role(role)):
             continue
-        alt = _check(md, role, contracts[role], name)
+        alt = _check(md, role, robot)
         if alt.ok or (alt.matched and len(alt.missing) + len(alt.wrong)
                       < len(report.missing) + len(report.wrong)):
             return alt
     return report
 
 
-def _check(md: ModelDescription, role: str, contract: tuple[tuple[str, str, str], ...],
-           label: str) -> ContractReport:
+def unit_contract(md: ModelDescription, role: str) -> Contract | None:
+    """The robot contract a unit of ``role`` meets, if any."""
+    report = check_contract(md, role)
+    return report.robot if report.ok else None
+
+
+def _check(md: ModelDescription, role: str, robot: Contract) -> ContractReport:
+    contract = robot.role(role)
     variables = {v.name: v for v in md.modelVariables}
     missing, wrong = [], []
     for name, kind, causality in contract:
@@ -132,7 +138,7 @@ def _check(md: ModelDescription, role: str, contract: tuple[tuple[str, str, str]
         role=role, missing=missing, wrong=wrong,
         offered_inputs=[v.name for v in md.modelVariables if v.causality == "input"],
         offered_outputs=[v.name for v in md.modelVariables if v.causality == "output"],
-        contract=label, matched=len(contract) - len(missing) - len(wrong),
+        contract=robot.name, matched=len(contract) - len(missing) - len(wrong), robot=robot,
     )
 
 

@@ -30,6 +30,7 @@ from cosim.analysis.metrics import compute_metrics
 from cosim.config.scenario import Scenario
 from cosim.config.system import SystemConfig
 from cosim.errors import CosimError, FmuCallError
+from cosim.fmi.contract_check import CONTRACTS, unit_contract
 from cosim.master.core import Master, RunOutcome
 from cosim.master.interrupts import install_stop_handler
 from cosim.master.monitors import FallMonitor
@@ -231,12 +232,19 @@ def _summary_head(request: RunRequest, master: Master, name: str) -> dict[str, A
         "stop_time": master.stop_time,
         "step": master.h,
         "units": {u.name: {"fmu": str(u.path), "sha256": u.sha256, "role": u.role,
-                           "model": u.model_identifier} for u in master.units.values()},
+                           "model": u.model_identifier, "contract": _contract(u)}
+                  for u in master.units.values()},
         "notes": list(master.notes),
         "host": _host(),
         "started": datetime.now().isoformat(timespec="seconds"),
         **request.extra_summary,
     }
+
+
+def _contract(unit) -> str | None:
+    """The robot contract (docs/contract.md) a role unit meets, by name."""
+    robot = unit_contract(unit.md, unit.role) if unit.role in CONTRACTS else None
+    return robot.name if robot else None
 
 
 def _host() -> dict[str, str]:

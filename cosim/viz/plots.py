@@ -13,7 +13,7 @@
 ``grf.png``        vertical ground reaction force per foot and their sum
 =================  ==============================================================
 
-The first three need a run of the quadruped's contract (:func:`cosim.analysis.columns.contract_of`)
+The first three need a run of the quadruped's contract (:func:`cosim.analysis.columns.run_contract`)
 with its ``dq``; the others the contract's ``contact``, ``T`` or ``grf`` columns. Runs are told
 apart by colour (single-curve panels) or line style (per-leg panels) and by the legend (the
 run's scenario or folder name).
@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cosim.analysis.columns import QUADRUPED, contract_of
+from cosim.analysis.columns import run_contract
 from cosim.analysis.frames import body_heading_velocity
 from cosim.results.run_folder import RunData
 from params.contract import (
@@ -39,6 +39,7 @@ from params.contract import (
     GRF_Z_NAMES,
     JOINTS,
     LEGS,
+    QUADRUPED,
     T_NAMES,
     YAW,
     contact_name,
@@ -91,7 +92,7 @@ def plot_runs(runs: Sequence[RunData], out_dir: Path) -> list[Path]:
     if len(set(labels)) < len(labels):  # same configuration twice: tell them apart by folder
         for r in runs:
             r.summary = {**r.summary, "label": f"{r.label} ({r.path.name})"}
-    with_q = [r for r in runs if contract_of(r.results) == QUADRUPED
+    with_q = [r for r in runs if run_contract(r) == QUADRUPED
               and all(r.has(n) for n in DQ_NAMES)]
     try:
         if with_q:

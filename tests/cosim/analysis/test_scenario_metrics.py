@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from cosim.analysis.columns import LEG2D, QUADRUPED, contract_of
+from cosim.analysis.columns import contract_of
 from cosim.analysis.scenario_metrics import (
     MIN_AIRBORNE,
     TARGETS,
@@ -32,6 +32,7 @@ from params.contract import (
     FR,
     GRF_Z_NAMES,
     Q_NAMES,
+    QUADRUPED,
     RR,
     YAW,
     Z,
@@ -42,6 +43,7 @@ from params.contract import (
     torque_name,
     vector_span,
 )
+from params.contract_leg2d import LEG2D
 
 H = 1e-3  # s, sample spacing of the constructed signals
 #: the trot's scenario files (the folder also holds the hopper's)

@@ -1,5 +1,5 @@
 """The planar-leg plant FMU (pythonfmu, run by FMPy through the master): validity, the 2D
-contract and how the master tells it from SPEC §4's, equivalence with the core, errors."""
+contract and how the master tells it from the quadruped's, equivalence with the core, errors."""
 
 from __future__ import annotations
 
@@ -54,7 +54,7 @@ def test_it_meets_the_2d_plant_contract_and_only_that(leg2d_fmu, plant_fmu):
     assert report.ok and report.contract == "leg2d"
     assert roles_met(md) == ["plant"]
     quad = check_contract(read_model_description(plant_fmu), "plant")
-    assert quad.ok and quad.contract == "SPEC §4"  # the quadruped: unchanged
+    assert quad.ok and quad.contract == "quadruped"  # the quadruped: unchanged
 
 
 def test_a_2d_unit_missing_a_variable_is_told_what_the_2d_contract_lacks(leg2d_fmu):
