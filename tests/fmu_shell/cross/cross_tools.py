@@ -22,6 +22,7 @@ from collections.abc import Iterable, Sequence
 from pathlib import Path
 
 import fmpy
+import numpy as np
 import pytest
 
 from cosim.export.toolchains import ALL_TARGETS, Target, target
@@ -196,3 +197,85 @@ def ulp_distance(a: float, b: float) -> int:
         return i if i >= 0 else -(1 << 63) - i
 
     return abs(ordered(a) - ordered(b))
+
+
+# ------------------------------------------------------------------ scripts of the C laws
+
+#: host type of an FMI type (fmpy's ModelVariable.type)
+_HOST_TYPES = {"2.0": {"Real": "R", "Integer": "I", "Boolean": "B", "String": "S",
+                       "Enumeration": "I"},
+               "3.0": {"Float64": "F64", "Int64": "I64", "Int32": "I32", "Boolean": "B",
+                       "String": "S"}}
+
+
+def _value(kind: str, v: object) -> str:
+    if kind in ("R", "F64"):
+        return f64(float(v))  # type: ignore[arg-type]
+    if kind == "B":
+        return str(int(bool(v)))
+    if kind == "S":
+        return text(str(v))
+    return str(int(v))  # type: ignore[call-overload]
+
+
+def law_script(version: str, md, case: dict, outputs: Sequence[str]) -> str:
+    """The host script of a contract unit (a C-law FMU): ``case`` has ``t0``, ``h``,
+    ``steps``, ``start`` (parameter name -> value), the input arrays ``q``, ``dq``,
+    ``contact`` and ``commands`` (rows: steps, the last may be beyond) and the command names
+    ``command_names``; ``outputs``: FMI 3.0 variable names (FMI 2.0: their elements, ``T`` ->
+    ``T[1]``...). Inputs at t0 are also set in initialization mode (as fmpy does)."""
+    var = {v.name: v for v in md.modelVariables}
+    kinds = _HOST_TYPES[version]
+
+    def scalars(name: str, n: int | None) -> list[str]:
+        return [name] if n is None else [f"{name}[{i + 1}]" for i in range(n)]
+
+    def group(name: str, n: int | None) -> tuple[str, list[str]]:
+        """(host type, variable tokens) of a block of ``n`` elements (None: a scalar)."""
+        if version == "2.0":
+            names = scalars(name, n)
+            return kinds[var[names[0]].type], [str(var[s].valueReference) for s in names]
+        v = var[name]
+        return kinds[v.type], [f"{v.valueReference}" + ("" if n is None else f":{n}")]
+
+    n_steps = case["steps"]
+    blocks = [("q", case["q"]), ("dq", case["dq"]), ("contact", case["contact"])]
+    blocks += [(c, case["commands"][:, [k]]) for k, c in enumerate(case["command_names"])]
+    inputs = [(name, group(name, None if name in case["command_names"] else a.shape[1]), a)
+              for name, a in blocks]
+    lines = [f"model {md.coSimulation.modelIdentifier}",
+             f"{'guid' if version == '2.0' else 'token'} {md.guid}", "instance law",
+             f"start {f64(case['t0'])}", f"step {f64(case['h'])}",
+             f"stop {f64(case['t0'] + n_steps * case['h'])}"]
+    for name, value in case["start"].items():
+        kind = kinds[var[name].type]
+        lines.append(f"param {kind} {var[name].valueReference} {_value(kind, value)}")
+
+    def row(k: int) -> list[str]:
+        return [_value(kind, x) for _name, (kind, _v), a in inputs for x in a[k]]
+
+    first = iter(row(0))
+    for _name, (kind, tokens), a in inputs:
+        per = a.shape[1] // len(tokens)
+        for tok in tokens:
+            vr = tok.split(":")[0]
+            lines.append(f"init {kind} {vr} " + " ".join(next(first) for _ in range(per)))
+    lines += [f"input {kind} " + " ".join(tokens) for _n, (kind, tokens), _a in inputs]
+    for name in outputs:
+        dims = None
+        if version == "2.0" and name not in var:
+            dims = sum(1 for v in var if v.startswith(name + "["))
+        elif version == "3.0" and var[name].dimensions:
+            dims = int(var[name].dimensions[0].start)
+        kind, tokens = group(name, dims)
+        lines.append(f"output {kind} " + " ".join(tokens))
+    lines += ["row " + " ".join(row(k)) for k in range(n_steps)]
+    return "\n".join(lines) + "\n"
+
+
+def output_values(path: Path) -> np.ndarray:
+    """A host's output as numbers (rows: communication points; the time column dropped):
+    ``x`` tokens as doubles, integers as floats."""
+    _, rows = read_output(path)
+    return np.array([[decode_f64(x) if x.startswith("x") else float(int(x)) for x in r[1:]]
+                     for r in rows])

@@ -17,22 +17,17 @@ headers (libc and libm only on Linux, KERNEL32 and msvcrt on Windows, FMI functi
 from __future__ import annotations
 
 import json
-import zipfile
 from pathlib import Path
 
-import fmpy
 import numpy as np
 import pytest
-from cross_tools import NATIVE, Runner, decode_f64, f64, need, need_target, read_output
+from cross_tools import NATIVE, Runner, law_script, need, need_target, output_values
 
 from cosim.export import toolchains
 from cosim.export.linkage import allowed_imports, read_binary
-from cosim.paths import ROOT
-from params.contract import N_JOINTS, N_LEGS, N_Q
+from params.contract import N_JOINTS
 
 DATA = Path(__file__).parent / "data" / "standpd_vectors.npz"
-#: where the multi-platform C StandPD FMUs are built (reused across sessions by c_unit's stamp)
-BUILD = ROOT / "build" / "test-fmu" / "cross"
 CASES = ("every-step", "held-limited")
 COMMANDS = ("vx_des", "vy_des", "yaw_des")
 #: (FMI version, target) of every cross run
@@ -48,62 +43,10 @@ def vectors() -> dict:
 
 
 @pytest.fixture(scope="module")
-def standpd(tmp_path_factory) -> dict[str, tuple[Path, object, list[str]]]:
+def standpd(law_fmu) -> dict[str, tuple[Path, object, list[str]]]:
     """FMI version -> (the unzipped C StandPD FMU with every binary this machine builds, its
     model description, the targets skipped)."""
-    from cosim.export.c_unit import build_c_unit_fmu
-
-    out = {}
-    for version in ("2.0", "3.0"):
-        targets, skipped = toolchains.unit_targets(version)
-        need(bool(targets) and targets[0].platform == toolchains.target(NATIVE).folder(version),
-             f"no native compiler ({toolchains.target(NATIVE).missing()})")
-        fmu = build_c_unit_fmu("StandPD", BUILD / f"standpd{version[0]}", version,
-                               targets=targets)
-        where = tmp_path_factory.mktemp(f"standpd{version[0]}")
-        with zipfile.ZipFile(fmu) as z:
-            z.extractall(where)
-        out[version] = (where, fmpy.read_model_description(str(where)), skipped)
-    return out
-
-
-def script(version: str, md, case: dict) -> str:
-    """The host script of one recorded case: its start values, inputs at t0 in
-    initialization mode, one row per step."""
-    vr = {v.name: v.valueReference for v in md.modelVariables}
-    n = case["steps"]
-    q, dq, contact, cmd = case["q"], case["dq"], case["contact"], case["commands"]
-    lines = ["model StandPD", f"{'guid' if version == '2.0' else 'token'} {md.guid}",
-             "instance standpd", f"start {f64(case['t0'])}", f"step {f64(case['h'])}",
-             f"stop {f64(case['t0'] + n * case['h'])}"]
-    if version == "2.0":
-        lines += [f"param R {vr[k]} {f64(v)}" for k, v in case["start"].items()]
-        q_vars = [vr[f"q[{i + 1}]"] for i in range(N_Q)]
-        dq_vars = [vr[f"dq[{i + 1}]"] for i in range(N_Q)]
-        c_vars = [vr[f"contact[{i + 1}]"] for i in range(N_LEGS)]
-        inputs = [("R", q_vars + dq_vars), ("B", c_vars), ("R", [vr[c] for c in COMMANDS])]
-        outputs = [("R", [vr[f"T[{j + 1}]"] for j in range(N_JOINTS)])]
-    else:
-        lines += [f"param F64 {vr[k]} {f64(v)}" for k, v in case["start"].items()]
-        inputs = [("F64", [f"{vr['q']}:{N_Q}", f"{vr['dq']}:{N_Q}"]),
-                  ("B", [f"{vr['contact']}:{N_LEGS}"]), ("F64", [vr[c] for c in COMMANDS])]
-        outputs = [("F64", [f"{vr['T']}:{N_JOINTS}"])]
-
-    def row(k: int) -> list[str]:
-        return ([f64(x) for x in q[k]] + [f64(x) for x in dq[k]]
-                + [str(int(b)) for b in contact[k]] + [f64(x) for x in cmd[k]])
-
-    # fmpy sets the inputs at t0 in initialization mode too
-    values = iter(row(0))
-    for kind, names in inputs:
-        for name in names:
-            count = int(str(name).split(":")[1]) if ":" in str(name) else 1
-            vref = str(name).split(":")[0]
-            lines.append(f"init {kind} {vref} " + " ".join(next(values) for _ in range(count)))
-    lines += [f"input {kind} " + " ".join(map(str, names)) for kind, names in inputs]
-    lines += [f"output {kind} " + " ".join(map(str, names)) for kind, names in outputs]
-    lines += ["row " + " ".join(row(k)) for k in range(n)]
-    return "\n".join(lines) + "\n"
+    return {version: law_fmu("StandPD", version) for version in ("2.0", "3.0")}
 
 
 def run(runner: Runner, host, standpd, version: str, target: str, case_name: str, vectors,
@@ -113,7 +56,8 @@ def run(runner: Runner, host, standpd, version: str, target: str, case_name: str
     folder = t.folder(version)
     need((where / "binaries" / folder).is_dir(), f"no {folder} binary: {skipped}")
     s = tmp_path / f"{case_name}-{version}-{target}.script"
-    s.write_text(script(version, md, vectors[case_name]))
+    s.write_text(law_script(version, md, {**vectors[case_name], "command_names": COMMANDS},
+                            ["T"]))
     out = s.with_suffix(".out")
     p = runner.run(t, host(target, version), [where, s, out], paths=(0, 1, 2))
     assert p.returncode == 0, p.stderr
@@ -121,8 +65,7 @@ def run(runner: Runner, host, standpd, version: str, target: str, case_name: str
 
 
 def torques(out: Path) -> np.ndarray:
-    _, rows = read_output(out)
-    return np.array([[decode_f64(x) for x in r[1:]] for r in rows])
+    return output_values(out)
 
 
 @pytest.mark.parametrize("version", ["2.0", "3.0"])
