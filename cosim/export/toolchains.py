@@ -1,16 +1,14 @@
 """The C toolchains that build FMU binaries (and test hosts) for each platform we ship.
 
-Three targets, each a :class:`Target`:
+Three targets, each a :class:`Target` (name = its FMI 3.0 platform tuple):
 
-========================  ==============  =================  ==================================
-target (FMI 3.0 folder)   FMI 2.0 folder  compiler            Debian packages
-========================  ==============  =================  ==================================
-``x86_64-linux``          ``linux64``     native ``gcc``      ``gcc``
-``aarch64-linux``         (none)          aarch64-linux-gnu-  ``gcc-aarch64-linux-gnu``,
-                                          gcc                 ``libc6-dev-arm64-cross``
-``x86_64-windows``        ``win64``       x86_64-w64-mingw32  ``gcc-mingw-w64-x86-64``
-                                          -gcc
-========================  ==============  =================  ==================================
+* ``x86_64-linux`` (FMI 2.0 folder ``linux64``): the native ``gcc`` (Debian ``gcc``);
+* ``aarch64-linux`` (no FMI 2.0 folder): ``aarch64-linux-gnu-gcc`` (Debian
+  ``gcc-aarch64-linux-gnu`` and ``libc6-dev-arm64-cross``), run here under
+  ``qemu-aarch64 -L /usr/aarch64-linux-gnu`` (Debian ``qemu-user``);
+* ``x86_64-windows`` (FMI 2.0 folder ``win64``): ``x86_64-w64-mingw32-gcc`` (Debian
+  ``gcc-mingw-w64-x86-64``), libraries ``.dll``, programs ``.exe``, run here under ``wine``
+  (Debian ``wine`` and ``wine64``).
 
 FMI 2.0 names no ARM folder, so ``aarch64-linux`` is a target of FMI 3.0 FMUs only.
 
@@ -25,7 +23,11 @@ libraries export only the FMI functions:
   ``-static-libgcc`` leaves KERNEL32 and msvcrt as the only imports.
 
 ``exports=`` names the exported functions explicitly instead (a linker version script on Linux,
-a ``.def`` file on Windows) for sources that do not use the export macros.
+where ``-fvisibility=hidden`` is then left out, a ``.def`` file on Windows) for sources that do
+not use the export macros.
+
+:func:`unit_targets` gives the same targets in the form ``cosim.export.c_unit`` takes
+(``build_c_unit_fmu(..., targets=unit_targets(version)[0])``), the native one first.
 
 When a compiler is missing, :func:`targets` leaves its target out and :func:`skipped` says which
 Debian package brings it; :func:`build_binaries` builds what it can and reports the rest::
@@ -172,7 +174,10 @@ class Target:
             raise CompileError(self.missing())
         out = Path(out_path)
         out.parent.mkdir(parents=True, exist_ok=True)
-        cmd = [cc, *self.flags(kind), *extra_flags]
+        flags = self.flags(kind)
+        if exports is not None:  # the version script decides, not the symbols' visibility
+            flags = [f for f in flags if f != "-fvisibility=hidden"]
+        cmd = [cc, *flags, *extra_flags]
         cmd += [f"-I{Path(d)}" for d in include_dirs]
         cmd += _define_flags(defines)
         with tempfile.TemporaryDirectory(prefix="qc-toolchain-") as tmp:

@@ -234,6 +234,18 @@ def test_missing_tool_fails_in_ci_and_skips_elsewhere(monkeypatch):
     need(True, "never said")
 
 
+@pytest.mark.parametrize("target", ALL)
+def test_exports_list_decides_what_a_library_exports(tmp_path, target):
+    t = need_target(target, run=False)
+    src = tmp_path / "two.c"
+    src.write_text("int qc_a(void);\nint qc_b(void);\nint qc_a(void) { return 1; }\n"
+                   "int qc_b(void) { return qc_a() + 1; }\n")
+    lib = t.compile([src], [], {}, tmp_path / f"two{t.shared_suffix}", exports=["qc_a"])
+    assert read_binary(lib).exports == ["qc_a"]
+    every = t.compile([src], [], {}, tmp_path / f"every{t.shared_suffix}")
+    assert read_binary(every).exports == []  # no export macro: nothing (hidden / excluded)
+
+
 # ------------------------------------------------------------------ bit identity
 
 
