@@ -31,7 +31,7 @@ from fmpy.fmi2 import FMU2Slave, fmi2Boolean, fmi2Real
 
 from cosim.cache import Extraction
 from cosim.errors import ConfigError, FmuCallError
-from cosim.fmi.binary_check import check_binary
+from cosim.fmi.binary_check import binary_path, check_binary
 from cosim.fmi.binding import C_TYPES, Binding
 from cosim.fmi.fmu_file import CALL_KIND, feedthrough_outputs, load_description, open_extraction
 from cosim.fmi.fmu_log import FmuLog, make_callbacks
@@ -97,6 +97,8 @@ class Unit:
         self.fmu_log = FmuLog(name)
         #: the FMU's folder in the extraction cache (cosim.cache), held while instantiated
         self.extraction: Extraction | None = None
+        #: the binary loaded (set by check_binary or instantiate)
+        self.library: Path | None = None
         self._callbacks = None  # kept alive as long as the instance
 
     # ---------------------------------------------------------------- description queries
@@ -188,8 +190,8 @@ class Unit:
         :class:`ConfigError` in one line otherwise, before any FMI call."""
         if self.extraction is None or not self.extraction.held:
             self.extraction = open_extraction(self.path, self.sha256)
-        check_binary(self.extraction.path, self.model_identifier, self.fmi_version, self.name,
-                     self.path)
+        self.library = check_binary(self.extraction.path, self.model_identifier,
+                                    self.fmi_version, self.name, self.path)
 
     def instantiate(self) -> None:
         """Load the binary and create the instance (:meth:`_create`, logging on)."""
@@ -205,7 +207,9 @@ class Unit:
             raise FmuCallError(self.name, self.INSTANTIATE, None, -1,
                                f"{exc} {self.last_error()}".strip()) from None
         self.component = self.fmu.component
-        self.binding = Binding(self.fmu)
+        if self.library is None:
+            self.library = binary_path(unzip, self.model_identifier, self.fmi_version)
+        self.binding = Binding(self.fmu, self.library)
         self._do_step = self.binding.function(self.DO_STEP, convert=True)
         self.state = "instantiated"
 
