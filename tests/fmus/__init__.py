@@ -21,8 +21,8 @@ from cosim.paths import ROOT
 SOURCES = Path(__file__).parent
 #: where the test FMUs are built (reused across sessions, like build/fmu)
 BUILD_DIR = ROOT / "build" / "test-fmu"
-#: FMI headers shipped with FMPy
-FMI_HEADERS = Path(fmpy.__file__).parent / "c-code"
+#: the FMI declarations the project's C compiles against (written from the standards' text)
+FMI_HEADERS = ROOT / "fmu_shell" / "include"
 
 
 class NoCompilerError(RuntimeError):
