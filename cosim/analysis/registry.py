@@ -24,12 +24,20 @@ def registrar(table: dict[str, Any]) -> Callable[[str], Callable[[Any], Any]]:
 
     def register(name: str) -> Callable[[Any], Any]:
         def deco(fn: Any) -> Any:
+            old = table.get(name)
+            if old is not None and _where(old) != _where(fn):  # the same module imported
+                raise ValueError(f"{name!r} is registered twice: by {_where(old)} and by "
+                                 f"{_where(fn)}")
             table[name] = fn
             return fn
 
         return deco
 
     return register
+
+
+def _where(fn: Any) -> str:
+    return f"{getattr(fn, '__module__', '?')}.{getattr(fn, '__qualname__', repr(fn))}"
 
 
 #: decorator: register a metric function under a name
