@@ -382,7 +382,7 @@ static PyObject *k_foot_jacobians(PyObject *self, PyObject *const *args, Py_ssiz
         COORDS_IN(qt, 0, "qt", PK_Q_N_COORDS);
         F64_IN(geom, 1, "geom", PK_Q_GEOM_SIZE);
         F64_OUT(pos, 2, "pos", 3 * PK_Q_N_LEGS);
-        F64_OUT(jac, 3, "jac", 27 * PK_Q_N_LEGS);
+        F64_OUT(jac, 3, "jac", 3 * (PK_Q_N_BASE + PK_Q_LEG_JOINTS) * PK_Q_N_LEGS);
         pkq_foot_jacobians(qt, geom, pos, jac);
     }
     return done(&c, Py_NewRef(Py_None));

@@ -12,9 +12,9 @@
 #define PAR_CONTACT PK_Q_GEOM_SIZE
 #define PAR_DAMPING (PK_Q_GEOM_SIZE + 4)
 /* offsets in inp: joint torques, body wrench */
-#define INP_WRENCH 12
+#define INP_WRENCH PK_Q_N_JOINTS
 /* Jacobian columns per foot, entries per foot */
-#define JAC_COLS 9
+#define JAC_COLS (PK_Q_N_BASE + PK_Q_LEG_JOINTS)
 #define JAC_FOOT (3 * JAC_COLS)
 
 /* R = Rz(yaw) Ry(pitch) Rx(roll), row-major (body to world). */
@@ -63,14 +63,15 @@ void pkq_foot_jacobians(const double qt[18], const double geom[15], double pos[1
     sy = sin(yaw);
     cp = cos(pitch);
     sp = sin(pitch);
-    l_hip = geom[12];
-    l_thigh = geom[13];
-    l_shank = geom[14];
+    l_hip = geom[PK_Q_GEOM_LENGTHS];
+    l_thigh = geom[PK_Q_GEOM_LENGTHS + 1];
+    l_shank = geom[PK_Q_GEOM_LENGTHS + 2];
     bx = qt[PK_Q_TX];
     by = qt[PK_Q_TY];
     bz = qt[PK_Q_TZ];
     for (i = 0; i < PK_Q_N_LEGS; ++i) {
-        double haa = qt[6 + 3 * i], hfe = qt[7 + 3 * i], kfe = qt[8 + 3 * i];
+        const double *joints = qt + PK_Q_N_BASE + PK_Q_LEG_JOINTS * i;  /* HAA, HFE, KFE */
+        double haa = joints[0], hfe = joints[1], kfe = joints[2];
         double ca = cos(haa), sa = sin(haa);
         double c1 = cos(hfe), s1 = sin(hfe);
         double c12 = cos(hfe + kfe), s12 = sin(hfe + kfe);
@@ -310,7 +311,8 @@ static void packed_forces(const double qt[18], const double qt_t[18], const doub
     for (i = 0; i < PK_Q_N_LEGS; ++i) {
         const double *jf = jac + JAC_FOOT * i;
         /* the tree columns of this foot's Jacobian: the base, then its leg's joints */
-        const int cols[JAC_COLS] = {0, 1, 2, 3, 4, 5, 6 + 3 * i, 7 + 3 * i, 8 + 3 * i};
+        const int leg = PK_Q_N_BASE + PK_Q_LEG_JOINTS * i;
+        const int cols[JAC_COLS] = {0, 1, 2, 3, 4, 5, leg, leg + 1, leg + 2};
         double g, fx, fy, fz;
         int slipping;
         for (k = 0; k < 3; ++k) {
@@ -331,8 +333,8 @@ static void packed_forces(const double qt[18], const double qt_t[18], const doub
             out_q[cols[j]] += jf[j] * fx + jf[JAC_COLS + j] * fy + jf[2 * JAC_COLS + j] * fz;
         }
     }
-    for (j = 0; j < 12; ++j) {
-        out_q[6 + j] += torques[j] - joint_damping * qt_t[6 + j];
+    for (j = 0; j < PK_Q_N_JOINTS; ++j) {
+        out_q[PK_Q_N_BASE + j] += torques[j] - joint_damping * qt_t[PK_Q_N_BASE + j];
     }
     /* body wrench: force on the translational joints, torque projected on the Euler joint
      * axes */

@@ -26,11 +26,16 @@
 
 #define PK_Q_N_COORDS 18
 #define PK_Q_N_LEGS 4
+/* base coordinates (x, y, z, yaw, pitch, roll), joints per leg, joints */
+#define PK_Q_N_BASE 6
+#define PK_Q_LEG_JOINTS 3
+#define PK_Q_N_JOINTS (PK_Q_LEG_JOINTS * PK_Q_N_LEGS)
 /* tree-order indices of the base coordinates */
 enum { PK_Q_TX = 0, PK_Q_TY, PK_Q_TZ, PK_Q_TYAW, PK_Q_TPITCH, PK_Q_TROLL };
 /* sizes and offsets of the packed arrays */
 enum {
-    PK_Q_GEOM_SIZE = 4 * 3 + 3,
+    PK_Q_GEOM_LENGTHS = 4 * 3,  /* geom: the hip offsets, then hip, thigh, shank lengths */
+    PK_Q_GEOM_SIZE = PK_Q_GEOM_LENGTHS + 3,
     PK_Q_PAR_SIZE = PK_Q_GEOM_SIZE + 4 + 1,  /* then the packed ground */
     PK_Q_INP_SIZE = 12 + 6,
     PK_Q_O_POS = 18, PK_Q_O_VEL = 30, PK_Q_O_GRF = 42, PK_Q_O_GAP = 54, PK_Q_O_SLIP = 58,
