@@ -315,15 +315,32 @@ def _contract_lines(md, role: str | None) -> tuple[list[str], bool]:
     return lines, bool(met)
 
 
+def _setup_validate(p: argparse.ArgumentParser) -> None:
+    _setup_fmu_arg(p)
+    p.add_argument("--fix", action="store_true",
+                   help="repair the tolerated departures in place first (as fix-description "
+                        "does), then validate")
+
+
 @command("validate", "check an FMU: FMPy's validation (and with --role the unit contract)",
-         _setup_fmu_arg)
+         _setup_validate)
 def cmd_validate(args: argparse.Namespace) -> int:
+    from cosim.fmi.repair import classify, repair_fmu
+
+    if args.fix:
+        repair_fmu(args.fmu, args.fmu)
+        print(f"{args.fmu}: model description repaired")
     md = load_description(args.fmu, args.fmu.stem)
-    problems = validate_fmu(str(args.fmu))
+    tolerated, problems = classify(validate_fmu(str(args.fmu)))
+    for p, meaning in tolerated:
+        print(f"warning: FMPy: {p}\n  tolerated: {meaning}; fix: quadcosim fix-description "
+              f"{args.fmu}")
     for p in problems:
         print(f"FMPy: {p}")
     print(f"{args.fmu}: FMPy validation: "
-          + ("no problems" if not problems else f"{len(problems)} problem(s)"))
+          + ("no problems" if not problems else f"{len(problems)} problem(s)")
+          + (f", {len(tolerated)} tolerated departure(s) from the standard (warnings above)"
+             if tolerated else ""))
     lines, contract_ok = _contract_lines(md, args.role)
     for line in lines:
         print(line)
@@ -331,6 +348,22 @@ def cmd_validate(args: argparse.Namespace) -> int:
         print("robot contract not checked (no --role): a valid FMU passes whatever its "
               "variables; use --role plant|controller for a robot unit")
     return 0 if not problems and (contract_ok or args.role is None) else 1
+
+
+def _setup_fix(p: argparse.ArgumentParser) -> None:
+    p.add_argument("fmu", type=Path, metavar="FMU", help="an FMI 2.0 co-simulation FMU")
+    p.add_argument("--out", type=Path, metavar="FILE.fmu",
+                   help="write the repaired FMU here (default: repair the FMU in place)")
+
+
+@command("fix-description", "repair the departures from FMI 2.0 that validate tolerates "
+         "(e.g. pythonfmu's missing InitialUnknowns)", _setup_fix)
+def cmd_fix_description(args: argparse.Namespace) -> int:
+    from cosim.fmi.repair import repair_fmu
+
+    out = repair_fmu(args.fmu, args.out or args.fmu)
+    print(f"{out}: model description repaired")
+    return 0
 
 
 def _setup_info_args(p: argparse.ArgumentParser) -> None:

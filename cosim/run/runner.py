@@ -140,6 +140,9 @@ def run(request: RunRequest, progress: Callable[[float], None] | None = None) ->
                     inputs=request.inputs)
     with master:
         master.check()
+        for note in step_notes(master):  # said once, in the log and the summary's notes
+            log.warning("%s", note)
+            master.notes.append(note)
         name = sc.name if sc else system.name
         run_dir = Path(request.out_dir) if request.out_dir else default_run_dir(name)
         run_dir.mkdir(parents=True, exist_ok=True)
@@ -239,6 +242,19 @@ def _summary_head(request: RunRequest, master: Master, name: str) -> dict[str, A
         "started": datetime.now().isoformat(timespec="seconds"),
         **request.extra_summary,
     }
+
+
+def step_notes(master: Master) -> list[str]:
+    """One note per unit whose ``DefaultExperiment`` step differs from the communication step
+    the run uses."""
+    out = []
+    for u in master.units.values():
+        h = u.default_step
+        if h is not None and abs(h - master.h) > 1e-12 * max(h, master.h):
+            out.append(f"unit '{u.name}' ({u.path.name}): its DefaultExperiment stepSize "
+                       f"{h!r} s differs from the communication step {master.h!r} s of this "
+                       "run (the system's, the scenario's or --step)")
+    return out
 
 
 def _contract(unit) -> str | None:
