@@ -75,17 +75,31 @@ class BlockSlave(Fmi2Slave):
         n = 1 if block.n is None else block.n
         if buffer is None:
             arr = np.zeros(n, dtype=dtype)
-        elif buffer.shape != (n,) or buffer.dtype != dtype:
-            raise ValueError(f"block {block.name!r}: buffer of shape {buffer.shape} and type "
-                             f"{buffer.dtype}, expected ({n},) {np.dtype(dtype)}")
+        elif not isinstance(buffer, np.ndarray) or buffer.shape != (n,) \
+                or buffer.dtype != dtype:
+            raise ValueError(f"block {block.name!r}: buffer of shape "
+                             f"{getattr(buffer, 'shape', None)} and type "
+                             f"{getattr(buffer, 'dtype', type(buffer).__name__)}, expected "
+                             f"({n},) {np.dtype(dtype)}")
+        elif not buffer.flags.c_contiguous or not buffer.flags.writeable:
+            # the FMU binary reads and writes the elements in place: a strided view would
+            # have it touch the wrong elements, a read-only one must not be written
+            raise ValueError(f"block {block.name!r}: buffer of strides {buffer.strides} "
+                             f"({'read-only' if not buffer.flags.writeable else 'not contiguous'}"
+                             f"); pass a contiguous writable array (e.g. a slice a[i:j] of a "
+                             f"1-D array), or none")
         else:
             arr = buffer
         arr[:] = start
         # get/set plans work on the root array, so blocks that share one merge into one slice
         root, offset = arr, 0
         base = arr.base
-        if isinstance(base, np.ndarray) and base.ndim == 1 and base.dtype == arr.dtype:
-            root, offset = base, (arr.ctypes.data - base.ctypes.data) // arr.itemsize
+        if isinstance(base, np.ndarray) and base.ndim == 1 and base.dtype == arr.dtype \
+                and base.flags.c_contiguous:
+            start_byte = arr.ctypes.data - base.ctypes.data
+            if 0 <= start_byte and start_byte % arr.itemsize == 0 \
+                    and start_byte // arr.itemsize + n <= base.shape[0]:
+                root, offset = base, start_byte // arr.itemsize
         self.values[block.name] = arr
         causality = _CAUSALITY[block.causality]
         extra = {}

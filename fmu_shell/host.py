@@ -12,11 +12,17 @@ Discard, an :class:`~pythonfmu.enums.Fmi2Status` or ``int`` as is) and what the 
 during the call with status Warning, Error or Fatal. An exception is Error, with its type and
 message (and the line it came from) logged, never a crash of the host.
 
-Value tables (:meth:`SlaveHost.tables`): per value reference its type, causality, variability,
-initial and, for variables kept in a numpy array (:class:`fmu_shell.blocks.BlockSlave` blocks),
-the address of its element, so the binary gets and sets those without calling Python; other
-variables (String parameters, plain pythonfmu variables with getters) go through
-``get``/``set`` here.
+Value tables (:meth:`SlaveHost.tables`): per value reference a record (``QciScalar`` of
+``fmu_shell/binary/qc_interface.h``) of its type, causality, variability, initial and, for
+variables kept in a numpy array (:class:`fmu_shell.blocks.BlockSlave` blocks), the address of
+its element, so the binary gets and sets those without calling Python; other variables (String
+parameters, plain pythonfmu variables with getters) go through ``get``/``set`` here. An address
+is handed out only for an element of a C-contiguous one-dimensional array of float64, int64,
+int32 or bool in native byte order (anything else is refused, naming the variable), and the
+host keeps every such array alive until the next :meth:`SlaveHost.tables`.
+
+The codes and layouts are those of :mod:`fmu_shell.bridge_interface`, generated from the
+header; :func:`check_interface` holds the binary's to them when an instance is made.
 
 Only the standard library here at import time: the unit's own imports happen in its module.
 """
@@ -24,22 +30,109 @@ Only the standard library here at import time: the unit's own imports happen in 
 from __future__ import annotations
 
 import importlib
+import struct
 import sys
 import traceback
 from typing import Any
 
-#: status codes (fmi2Status)
-OK, WARNING, DISCARD, ERROR, FATAL = range(5)
-#: type codes shared with the binary (``fmu_shell/binary/bridge.h``)
-TYPE_CODES = {"Real": 0, "Integer": 1, "Boolean": 2, "String": 3}
-#: element type codes of the arrays behind direct addresses
-ELEMENT_CODES = {"float64": 1, "int64": 2, "bool": 3, "int32": 4}
-#: element flag: the binary reads the array but sets through the unit's setter
-SET_BY_PYTHON = 0x80
-CAUSALITY_CODES = {"parameter": 0, "calculatedParameter": 1, "input": 2, "output": 3,
-                   "local": 4, "independent": 5}
-VARIABILITY_CODES = {"constant": 0, "fixed": 1, "tunable": 2, "discrete": 3, "continuous": 4}
-INITIAL_CODES = {None: 0, "exact": 1, "approx": 2, "calculated": 3}
+from fmu_shell import bridge_interface as qci
+
+#: the Python/C interface version this side speaks (``QCI_VERSION``)
+INTERFACE_VERSION = qci.VERSION
+#: status codes (fmi2Status, fmi3Status)
+OK, WARNING, DISCARD, ERROR, FATAL = (qci.STATUS_OK, qci.STATUS_WARNING, qci.STATUS_DISCARD,
+                                      qci.STATUS_ERROR, qci.STATUS_FATAL)
+#: type codes shared with the binary
+TYPE_CODES = {"Real": qci.TYPE_REAL, "Integer": qci.TYPE_INTEGER, "Boolean": qci.TYPE_BOOLEAN,
+              "String": qci.TYPE_STRING}
+#: element type codes of the arrays behind direct addresses, by numpy dtype name
+ELEMENT_CODES = {"float64": qci.ELEM_F64, "int64": qci.ELEM_I64, "bool": qci.ELEM_BOOL,
+                 "int32": qci.ELEM_I32}
+#: the element types each variable type may be kept in
+ELEMENTS_OF = {"Real": ("float64",), "Integer": ("int64", "int32"), "Boolean": ("bool",)}
+#: record flag: the binary reads the array but sets through the unit's setter
+SET_BY_PYTHON = qci.FLAG_SET_BY_PYTHON
+CAUSALITY_CODES = {"parameter": qci.CAUSALITY_PARAMETER,
+                   "calculatedParameter": qci.CAUSALITY_CALCULATED_PARAMETER,
+                   "input": qci.CAUSALITY_INPUT, "output": qci.CAUSALITY_OUTPUT,
+                   "local": qci.CAUSALITY_LOCAL, "independent": qci.CAUSALITY_INDEPENDENT}
+VARIABILITY_CODES = {"constant": qci.VARIABILITY_CONSTANT, "fixed": qci.VARIABILITY_FIXED,
+                     "tunable": qci.VARIABILITY_TUNABLE, "discrete": qci.VARIABILITY_DISCRETE,
+                     "continuous": qci.VARIABILITY_CONTINUOUS}
+INITIAL_CODES = {None: qci.INITIAL_NONE, "exact": qci.INITIAL_EXACT,
+                 "approx": qci.INITIAL_APPROX, "calculated": qci.INITIAL_CALCULATED}
+
+
+class InterfaceError(ImportError):
+    """The binary and this ``fmu_shell`` speak different Python/C interfaces."""
+
+
+def check_interface(version: int, layouts: dict) -> None:
+    """Hold the interface the bridge was compiled with (its version, and per record its size
+    and ``(field, offset, bytes)``) to this side's; :class:`InterfaceError` names both."""
+    if version != qci.VERSION:
+        raise InterfaceError(f"this FMU's binary (MODEL_python.so) speaks Python/C interface "
+                             f"version {version}; its fmu_shell (fmu_shell/bridge_interface.py) "
+                             f"version {qci.VERSION}: rebuild the FMU")
+    for name, (size, fields) in qci.RECORDS.items():
+        got = layouts.get(name)
+        got = None if got is None else (got[0], tuple(tuple(f) for f in got[1]))
+        if got != (size, fields):
+            raise InterfaceError(f"record {name} of Python/C interface version {version}: the "
+                                 f"binary's is {got}, fmu_shell's {(size, fields)}")
+
+
+def _record(name: str) -> struct.Struct:
+    """A native-order struct of the record ``name`` (fields at the header's offsets)."""
+    size, fields = qci.RECORDS[name]
+    fmt, pos = "=", 0
+    for _, offset, nbytes in fields:
+        fmt += "x" * (offset - pos) + {1: "B", 2: "H", 4: "I", 8: "Q"}[nbytes]
+        pos = offset + nbytes
+    st = struct.Struct(fmt + "x" * (size - pos))
+    if st.size != size:
+        raise InterfaceError(f"record {name}: {st.size} bytes, the header says {size}")
+    return st
+
+
+SCALAR = _record("QciScalar")
+GROUP = _record("QciGroup")
+#: the unit's operations: code -> (SlaveHost method, number of arguments)
+OPS = {qci.OP_SETUP_EXPERIMENT: ("setup_experiment", 5),
+       qci.OP_ENTER_INITIALIZATION_MODE: ("enter_initialization_mode", 0),
+       qci.OP_EXIT_INITIALIZATION_MODE: ("exit_initialization_mode", 0),
+       qci.OP_TERMINATE: ("terminate", 0), qci.OP_RESET: ("reset", 0)}
+
+
+def element_code(arr: Any, index: int, kind: str, name: str) -> int:
+    """The element code of ``arr[index]`` (the binary then reads and writes it in place), or
+    :class:`ValueError` naming the variable: only C-contiguous one-dimensional numpy arrays of
+    the variable type's element types in native byte order, ``index`` inside."""
+    dtype = getattr(arr, "dtype", None)
+    why = None
+    if dtype is None or not hasattr(arr, "ctypes"):
+        why = f"a {type(arr).__name__}, not a numpy array"
+    elif arr.ndim != 1 or not arr.flags.c_contiguous:
+        why = f"a {arr.ndim}-dimensional array of strides {arr.strides} (a strided view?)"
+    elif not dtype.isnative or dtype.name not in ELEMENTS_OF.get(kind, ()):
+        why = f"an array of {dtype.str}, not of {' or '.join(ELEMENTS_OF.get(kind, ('-',)))}"
+    elif not 0 <= index < arr.shape[0]:
+        why = f"element {index} of an array of {arr.shape[0]}"
+    if why:
+        raise ValueError(f"variable {name!r}: its value is {why}; the binary reads and writes "
+                         "only elements of C-contiguous 1-D numpy arrays of float64, int64, "
+                         "int32 or bool in native byte order")
+    return ELEMENT_CODES[dtype.name]
+
+
+def _nul_joined(items: list[str], what: str) -> bytes:
+    out = bytearray()
+    for item in items:
+        data = item.encode("utf-8")
+        if b"\0" in data:
+            raise ValueError(f"{what} {item!r} holds a NUL character")
+        out += data + b"\0"
+    return bytes(out)
 
 
 def default_initial(causality: str, variability: str) -> str | None:
@@ -117,15 +210,16 @@ class SlaveHost:
                         "visible": bool(visible)}
         self.slave = cls(**self._kwargs)
         self.terminated = False
+        self._pinned: list = []  # the arrays whose addresses the binary holds
 
     # -------------------------------------------------------------------- value tables
-    def tables(self) -> tuple:
-        """``(types, causalities, variabilities, initials, elements, addresses, names,
-        categories, groups)``: bytes of one code per value reference (``addresses``: 8 bytes
-        each, 0 where the binary must call :meth:`get`/:meth:`set`), names and log categories
-        joined by NUL bytes, and the FMI 3.0 variables (:func:`array_groups`) as pairs of
-        uint32 (first scalar, count). Value references must be 0..n-1 (pythonfmu numbers them
-        so)."""
+    def tables(self) -> tuple[int, bytes, bytes, bytes, bytes]:
+        """``(INTERFACE_VERSION, scalars, names, categories, groups)``: one ``QciScalar``
+        record per value reference (``address`` 0 where the binary must call :meth:`get` /
+        :meth:`set`), the names and the log categories each ended by a NUL byte, and the FMI
+        3.0 variables (:func:`array_groups`) as ``QciGroup`` records. Value references must be
+        0..n-1 (pythonfmu numbers them so). The arrays behind the addresses are kept alive
+        until the next call."""
         variables = self.slave.vars
         n = len(variables)
         if sorted(variables) != list(range(n)):
@@ -133,9 +227,8 @@ class SlaveHost:
         slots = getattr(self.slave, "_slots", {})
         kinds_of = getattr(self.slave, "_kinds", {})
         direct = self._direct_access()
-        types, caus, var, init, elem = (bytearray(n) for _ in range(5))
-        addresses = bytearray(8 * n)
-        names = []
+        scalars = bytearray(n * SCALAR.size)
+        names, keys, pinned = [], [], {}
         for vr in range(n):
             v = variables[vr]
             kind = type(v).__name__
@@ -144,27 +237,27 @@ class SlaveHost:
             causality = _name(v.causality) or "local"
             variability = _name(v.variability) or "continuous"
             initial = _name(v.initial) or default_initial(causality, variability)
-            types[vr] = TYPE_CODES[kind]
-            caus[vr] = CAUSALITY_CODES[causality]
-            var[vr] = VARIABILITY_CODES[variability]
-            init[vr] = INITIAL_CODES[initial]
+            code = (TYPE_CODES[kind], CAUSALITY_CODES[causality],
+                    VARIABILITY_CODES[variability], INITIAL_CODES[initial])
+            address = element = flags = 0
             slot = slots.get(vr)
             if slot is not None and kinds_of.get(vr) == kind and direct[kind][0]:
                 arr, i = slot
-                dtype = arr.dtype.name
-                if dtype in ELEMENT_CODES:
-                    elem[vr] = ELEMENT_CODES[dtype] | (0 if direct[kind][1] else SET_BY_PYTHON)
-                    addresses[8 * vr:8 * vr + 8] = (arr.ctypes.data + i * arr.itemsize).to_bytes(
-                        8, sys.byteorder)
+                element = element_code(arr, i, kind, v.name)
+                address = arr.ctypes.data + i * arr.itemsize
+                if not (direct[kind][1] and arr.flags.writeable):
+                    flags = SET_BY_PYTHON
+                pinned[id(arr)] = arr
+            SCALAR.pack_into(scalars, vr * SCALAR.size, address, *code, element, flags, 0)
             names.append(v.name)
-        categories = "\0".join(getattr(self.slave, "log_categories", {}))
-        keys = list(zip(types, caus, var, init, strict=True))
-        groups = bytearray()
-        for _, first, count, _ in array_groups(names, keys):
-            groups += first.to_bytes(4, sys.byteorder) + count.to_bytes(4, sys.byteorder)
-        return (bytes(types), bytes(caus), bytes(var), bytes(init), bytes(elem),
-                bytes(addresses), "\0".join(names).encode(), categories.encode(),
-                bytes(groups))
+            keys.append(code)
+        groups = b"".join(GROUP.pack(first, count)
+                          for _, first, count, _ in array_groups(names, keys))
+        tables = (qci.VERSION, bytes(scalars), _nul_joined(names, "variable name"),
+                  _nul_joined(list(getattr(self.slave, "log_categories", {})), "log category"),
+                  groups)
+        self._pinned = list(pinned.values())
+        return tables
 
     def _direct_access(self) -> dict[str, tuple[bool, bool]]:
         """Per type: whether the binary may read (get) and write (set) the arrays of the
@@ -209,6 +302,15 @@ class SlaveHost:
         logs.append((ERROR, "logStatusError", f"{what}: {_describe(exc)}"))
         return ERROR, logs
 
+    def op(self, code: int, *args: float) -> int | tuple[int, list]:
+        """The binary's operation ``code`` (:data:`OPS`) with its arguments."""
+        method, nargs = OPS.get(code, (None, -1))
+        if method is None or len(args) != nargs:
+            return ERROR, [(ERROR, "logStatusError",
+                            f"operation {code} with {len(args)} arguments is none of the "
+                            f"Python/C interface's (version {qci.VERSION})")]
+        return getattr(self, method)(*args)
+
     def call(self, method: str, *args) -> int | tuple[int, list]:
         """Run the unit's ``method(*args)`` (an FMI call) and return its status (and logs)."""
         try:
@@ -216,8 +318,8 @@ class SlaveHost:
         except Exception as exc:  # an FMI call reports, it never raises into the host
             return self._failed(exc, method)
 
-    def setup_experiment(self, start: float, stop: float, has_stop: int, tolerance: float,
-                         has_tolerance: int) -> int | tuple[int, list]:
+    def setup_experiment(self, start: float, stop: float, has_stop: float, tolerance: float,
+                         has_tolerance: float) -> int | tuple[int, list]:
         return self.call("setup_experiment", start, stop if has_stop else None,
                          tolerance if has_tolerance else None)
 

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import os
 import platform
+import re
 import shutil
 import site
 import subprocess
@@ -30,20 +31,25 @@ import sys
 import sysconfig
 from pathlib import Path
 
-import fmpy
-
 from cosim.paths import ROOT
 
 #: the C sources of the binary
 SOURCES = ROOT / "fmu_shell" / "binary"
-#: FMI 2.0 headers (shipped with FMPy)
-FMI_HEADERS = Path(fmpy.__file__).parent / "c-code"
+#: FMI 2.0 and 3.0 headers: the project's own (written from the standards)
+FMI_HEADERS = ROOT / "fmu_shell" / "include"
+#: the one definition of the Python/C interface, and the Python module generated from it
+INTERFACE_HEADER = SOURCES / "qc_interface.h"
+INTERFACE_MODULE = ROOT / "fmu_shell" / "bridge_interface.py"
 #: the platform folder of the binaries we build, per FMI version (FMI 3.0 names platform tuples)
 PLATFORMS = {"2.0": "linux64", "3.0": "x86_64-linux"}
 #: compiled into every FMI entry-point library (the instance core, finding Python)
-COMMON = (SOURCES / "instance.c", SOURCES / "python_start.c")
-CFLAGS = ("-O2", "-fPIC", "-shared", "-fvisibility=hidden", "-Wall", "-Wextra",
+COMMON = (SOURCES / "instance.c", SOURCES / "python_start.c", SOURCES / "qc_alloc.c")
+CFLAGS = ("-std=c99", "-O2", "-fPIC", "-shared", "-fvisibility=hidden", "-Wall", "-Wextra",
           "-Wno-unused-parameter")
+#: flags of a sanitized test build (:func:`build_binaries` ``extra_flags``), with the
+#: allocation-failure hook of ``qc_alloc.h``
+SANITIZE_FLAGS = ("-O1", "-g", "-fno-omit-frame-pointer", "-fsanitize=address,undefined",
+                  "-fno-sanitize-recover=undefined", "-DQC_ALLOC_FAIL_TEST")
 
 
 class BinaryError(RuntimeError):
@@ -94,11 +100,12 @@ def python_record() -> str:
 
 def sources_digest_files() -> list[Path]:
     """The files a build's digest must cover."""
-    return [*sorted(SOURCES.glob("*.[ch]")), Path(__file__)]
+    return [*sorted(SOURCES.glob("*.[ch]")), *sorted(FMI_HEADERS.glob("*.h")), Path(__file__)]
 
 
-def _compile(out: Path, sources: list[Path], flags: list[str], libs: tuple[str, ...] = ()) -> None:
-    cmd = [c_compiler(), *CFLAGS, "-I", str(FMI_HEADERS), "-I", str(SOURCES), *flags,
+def _compile(out: Path, sources: list[Path], flags: list[str], libs: tuple[str, ...] = (),
+             source_dir: Path = SOURCES) -> None:
+    cmd = [c_compiler(), *CFLAGS, "-I", str(FMI_HEADERS), "-I", str(source_dir), *flags,
            "-o", str(out), *map(str, sources), *libs]
     proc = subprocess.run(cmd, capture_output=True, text=True)
     if proc.returncode != 0:
@@ -110,11 +117,13 @@ def _compile(out: Path, sources: list[Path], flags: list[str], libs: tuple[str, 
 ENTRY_POINTS = {"2.0": SOURCES / "fmi2.c", "3.0": SOURCES / "fmi3.c"}
 
 
-def build_binaries(model_identifier: str, guid: str, dest: Path,
-                   fmi_version: str = "2.0") -> list[Path]:
+def build_binaries(model_identifier: str, guid: str, dest: Path, fmi_version: str = "2.0",
+                   extra_flags: tuple[str, ...] = (), source_dir: Path = SOURCES) -> list[Path]:
     """Compile ``MODEL.so`` (FMI ``fmi_version``'s API) and ``MODEL_python.so`` into
-    ``dest``; returns both paths."""
+    ``dest``; returns both paths. ``extra_flags`` go after ours (tests: :data:`SANITIZE_FLAGS`);
+    ``source_dir``: another copy of ``fmu_shell/binary`` (tests of a changed interface)."""
     check_platform()
+    check_interface_module()
     include = sysconfig.get_paths()["include"]
     if not (Path(include) / "Python.h").is_file():
         raise BinaryError(f"no Python.h in {include}: the interpreter's development headers "
@@ -123,8 +132,83 @@ def build_binaries(model_identifier: str, guid: str, dest: Path,
     fmu_lib = dest / f"{model_identifier}.so"
     bridge = dest / f"{model_identifier}_python.so"
     quoted = guid.replace("\\", "\\\\").replace('"', '\\"')
-    _compile(fmu_lib, [ENTRY_POINTS[fmi_version], *COMMON],
-             [f'-DMODEL_IDENTIFIER="{model_identifier}"', f'-DFMU_GUID="{quoted}"'],
-             ("-ldl", "-lpthread", "-lm"))
-    _compile(bridge, [SOURCES / "bridge.c"], ["-I", include])
+    entry = [source_dir / ENTRY_POINTS[fmi_version].name, *(source_dir / p.name for p in COMMON)]
+    _compile(fmu_lib, entry,
+             [f'-DMODEL_IDENTIFIER="{model_identifier}"', f'-DFMU_GUID="{quoted}"',
+              *extra_flags], ("-ldl", "-lpthread", "-lm"), source_dir)
+    _compile(bridge, [source_dir / "bridge.c"], ["-I", include, *extra_flags], (), source_dir)
     return [fmu_lib, bridge]
+
+
+# ------------------------------------------------------------------ the Python/C interface
+_DEFINE = re.compile(r"^#define QCI_([A-Z0-9_]+) (0x[0-9A-Fa-f]+|[0-9]+)\b", re.M)
+_STRUCT = re.compile(r"^typedef struct \{(.*?)^\} (Qci[A-Za-z0-9]+);", re.S | re.M)
+_MEMBER = re.compile(r"^\s*(u?int(8|16|32|64))_t (\w+)(?:\[(\d+)\])?;")
+
+
+def interface_records(header: str) -> dict[str, tuple[int, tuple[tuple[str, int, int], ...]]]:
+    """The ``typedef struct {...} QciName;`` records of the interface header: name ->
+    ``(size, ((field, offset, bytes), ...))`` with C's alignment of fixed-width integers
+    (members of ``uintN_t`` / ``intN_t``, arrays of them, one per line)."""
+    records = {}
+    for body, name in _STRUCT.findall(header):
+        fields, offset, align = [], 0, 1
+        for line in body.splitlines():
+            line = line.split("/*")[0]
+            if not line.strip():
+                continue
+            m = _MEMBER.match(line)
+            if not m:
+                raise BinaryError(f"{INTERFACE_HEADER.name}: {name}: member {line.strip()!r} "
+                                  "is no fixed-width integer (uintN_t name; or name[k];)")
+            width = int(m.group(2)) // 8
+            offset = -(-offset // width) * width
+            size = width * int(m.group(4) or 1)
+            fields.append((m.group(3), offset, size))
+            offset += size
+            align = max(align, width)
+        records[name] = (-(-offset // align) * align, tuple(fields))
+    return records
+
+
+def interface_module_text(header: str) -> str:
+    """``fmu_shell/bridge_interface.py`` as generated from the header's text."""
+    defines = [(k, int(v, 0)) for k, v in _DEFINE.findall(header)]
+    records = interface_records(header)
+    for name, (size, _) in records.items():
+        declared = dict(defines).get(re.sub(r"(?<!^)(?=[A-Z])", "_", name[3:]).upper() + "_SIZE")
+        if declared != size:
+            raise BinaryError(f"{INTERFACE_HEADER.name}: {name} is {size} bytes but its _SIZE "
+                              f"says {declared}")
+    lines = ['"""The Python/C interface of our FMU binary: generated from',
+             "``fmu_shell/binary/qc_interface.h`` by ``python -m cosim.export.binary``; do not "
+             "edit.", "", "Every ``#define QCI_<NAME>`` of the header is ``<NAME>`` here; "
+             ":data:`RECORDS` holds its", "records: name -> ``(size, ((field, offset, bytes), "
+             "...))``.", '"""', ""]
+    lines += [f"{k} = {v}" for k, v in defines]
+    lines += ["", "RECORDS: dict[str, tuple[int, tuple[tuple[str, int, int], ...]]] = {"]
+    for name, (size, fields) in records.items():
+        lines.append(f"    {name!r}: ({size}, (")
+        lines += [f"        {f!r}," for f in fields]
+        lines.append("    )),")
+    lines.append("}")
+    return "\n".join(lines) + "\n"
+
+
+def check_interface_module() -> None:
+    """Refuse to build when ``fmu_shell/bridge_interface.py`` is not what the header makes."""
+    want = interface_module_text(INTERFACE_HEADER.read_text())
+    have = INTERFACE_MODULE.read_text() if INTERFACE_MODULE.is_file() else ""
+    if have != want:
+        raise BinaryError(f"{INTERFACE_MODULE} is not generated from the current "
+                          f"{INTERFACE_HEADER}: run `python -m cosim.export.binary`")
+
+
+def write_interface_module() -> Path:
+    """(Re)generate ``fmu_shell/bridge_interface.py`` from the header."""
+    INTERFACE_MODULE.write_text(interface_module_text(INTERFACE_HEADER.read_text()))
+    return INTERFACE_MODULE
+
+
+if __name__ == "__main__":
+    print(write_interface_module())

@@ -20,6 +20,7 @@
 #include "fmi2Functions.h"
 #include "instance.h"
 #include "python_start.h"
+#include "qc_alloc.h"
 
 #ifndef MODEL_IDENTIFIER
 #error "compile with -DMODEL_IDENTIFIER=\"Name\""
@@ -43,22 +44,24 @@ typedef struct {
     fmi2CallbackLogger logger;
 } Instance;
 
-/* the logger's message is a printf format: every '%' goes as "%%" */
+/* the logger's message is a printf format: every '%' goes as "%%" (into a buffer on the
+ * stack: logging allocates nothing; a message too long for it is cut, and says so) */
 static void sink(Inst *base, int status, const char *category, const char *msg) {
     Instance *in = (Instance *)base;
-    size_t n = strlen(msg), extra = 0;
-    for (size_t i = 0; i < n; i++) extra += msg[i] == '%';
-    char stack[1024];
-    char *buf = n + extra + 1 <= sizeof stack ? stack : malloc(n + extra + 1);
-    if (!buf) return;
-    char *o = buf;
-    for (size_t i = 0; i < n; i++) {
-        *o++ = msg[i];
-        if (msg[i] == '%') *o++ = '%';
+    static const char CUT[] = " ... (cut)";
+    char buf[8192];
+    size_t o = 0, room = sizeof buf - sizeof CUT - 1;
+    const char *p = msg;
+    for (; *p && o + 2 <= room; p++) {
+        buf[o++] = *p;
+        if (*p == '%') buf[o++] = '%';
     }
-    *o = '\0';
+    if (*p) {
+        memcpy(buf + o, CUT, sizeof CUT);
+        o += sizeof CUT - 1;
+    }
+    buf[o] = '\0';
     in->logger(base->env, base->name, (fmi2Status)status, category, buf);
-    if (buf != stack) free(buf);
 }
 
 EXPORT const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
@@ -68,10 +71,16 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType,
                                      fmi2String fmuGUID, fmi2String fmuResourceLocation,
                                      const fmi2CallbackFunctions *functions,
                                      fmi2Boolean visible, fmi2Boolean loggingOn) {
-    Instance *self = calloc(1, sizeof *self);
-    if (!self) return NULL;
+    Instance *self = qc_calloc(1, sizeof *self);
+    const char *name = instanceName ? instanceName : "";
+    if (!self) { /* no instance to log through: the host's logger directly */
+        if (functions && functions->logger)
+            functions->logger(functions->componentEnvironment, name, fmi2Error,
+                              "logStatusError", "fmi2Instantiate: out of memory (%zu bytes "
+                              "for the instance)", sizeof(Instance));
+        return NULL;
+    }
     Inst *in = &self->in;
-    in->name = strdup(instanceName ? instanceName : "");
     in->standard = "FMI 2.0 section 4.2.4";
     in->state_names = STATE_NAME;
     in->sink = sink;
@@ -85,6 +94,17 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType,
     in->stop_time = INFINITY;
     char err[2048], resources[4096];
     if (!functions || !functions->logger) goto fail; /* nobody to tell: FMI 2.0 requires one */
+    if (!(in->name = qc_strdup(name))) {
+        in->name = (char *)"";
+        inst_logf(in, fmi2Error, "fmi2Instantiate: out of memory (%zu bytes for the instance "
+                  "name)", strlen(name) + 1);
+        in->name = NULL;
+        goto fail;
+    }
+    if (utf8_problem(name, err, sizeof err)) {
+        inst_logf(in, fmi2Error, "fmi2Instantiate: instanceName is not UTF-8 (%s)", err);
+        goto fail;
+    }
     if (!instanceName || !*instanceName) {
         inst_logf(in, fmi2Error, "fmi2Instantiate: instanceName is empty");
         goto fail;
@@ -101,8 +121,12 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType,
         goto fail;
     }
     if (resources_dir(fmuResourceLocation, resources, sizeof resources) != 0) {
-        inst_logf(in, fmi2Error, "fmi2Instantiate: fmuResourceLocation %s is no local file URI",
-                  fmuResourceLocation ? fmuResourceLocation : "NULL");
+        if (fmuResourceLocation && *fmuResourceLocation)
+            inst_logf(in, fmi2Error, "fmi2Instantiate: fmuResourceLocation %.1000s is no local "
+                      "file URI of a folder (or too long)", fmuResourceLocation);
+        else
+            inst_logf(in, fmi2Error, "fmi2Instantiate: no fmuResourceLocation, and no "
+                      "resources folder beside the binary");
         goto fail;
     }
     if (inst_create(in, resources, MODEL_IDENTIFIER, visible != fmi2False, err, sizeof err) != 0) {
@@ -145,8 +169,7 @@ EXPORT fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefi
     in->last_time = startTime;
     in->stop_time = stopTimeDefined ? stopTime : INFINITY;
     in->set_up = 1;
-    return (fmi2Status)inst_status(in, api->call(in->handle, "setup_experiment", 5, args,
-                                                 bridge_log, in));
+    return (fmi2Status)inst_op(in, fn_, QCI_OP_SETUP_EXPERIMENT, 5, args);
 }
 
 EXPORT fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
@@ -155,19 +178,18 @@ EXPORT fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
         return inst_illegal(in, fn_, "fmi2SetupExperiment must be called before (FMI 2.0 "
                             "section 4.2.4)");
     return (fmi2Status)inst_simple_call(in, fn_, BIT(ST_INSTANTIATED),
-                                        "enter_initialization_mode", ST_INIT);
+                                        QCI_OP_ENTER_INITIALIZATION_MODE, ST_INIT);
 }
 
 EXPORT fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
     INSTANCE("fmi2ExitInitializationMode");
-    return (fmi2Status)inst_simple_call(in, fn_, BIT(ST_INIT), "exit_initialization_mode",
-                                        ST_STEP);
+    return (fmi2Status)inst_simple_call(in, fn_, BIT(ST_INIT), QCI_OP_EXIT_INITIALIZATION_MODE, ST_STEP);
 }
 
 EXPORT fmi2Status fmi2Terminate(fmi2Component c) {
     INSTANCE("fmi2Terminate");
     return (fmi2Status)inst_simple_call(in, fn_, BIT(ST_STEP) | BIT(ST_STEP_FAILED),
-                                        "terminate", ST_TERMINATED);
+                                        QCI_OP_TERMINATE, ST_TERMINATED);
 }
 
 EXPORT fmi2Status fmi2Reset(fmi2Component c) {
@@ -189,10 +211,10 @@ EXPORT fmi2Status fmi2Reset(fmi2Component c) {
         return (fmi2Status)inst_set(in, fn_, T, CT, vr, nvr, (const void *)value);           \
     }
 
-ACCESSORS(Real, QCB_REAL, CT_F64, fmi2Real)
-ACCESSORS(Integer, QCB_INTEGER, CT_I32, fmi2Integer)
-ACCESSORS(Boolean, QCB_BOOLEAN, CT_BOOL_INT, fmi2Boolean)
-ACCESSORS(String, QCB_STRING, CT_STRING, fmi2String)
+ACCESSORS(Real, QCI_TYPE_REAL, CT_F64, fmi2Real)
+ACCESSORS(Integer, QCI_TYPE_INTEGER, CT_I32, fmi2Integer)
+ACCESSORS(Boolean, QCI_TYPE_BOOLEAN, CT_BOOL_INT, fmi2Boolean)
+ACCESSORS(String, QCI_TYPE_STRING, CT_STRING, fmi2String)
 
 /* ---------------------------------------------------------------- stepping */
 

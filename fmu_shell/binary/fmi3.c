@@ -13,6 +13,7 @@
  * - Configuration Mode (no structural parameters), Event Mode, clocks, Model Exchange and
  *   Scheduled Execution are not supported: those calls are illegal and say so.
  */
+#include <limits.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -21,6 +22,7 @@
 #include "fmi3Functions.h"
 #include "instance.h"
 #include "python_start.h"
+#include "qc_alloc.h"
 
 #ifndef MODEL_IDENTIFIER
 #error "compile with -DMODEL_IDENTIFIER=\"Name\""
@@ -67,10 +69,15 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
                                          fmi3IntermediateUpdateCallback intermediateUpdate) {
     (void)eventModeUsed, (void)earlyReturnAllowed, (void)requiredIntermediateVariables,
         (void)intermediateUpdate;
-    Instance *self = calloc(1, sizeof *self);
-    if (!self) return NULL;
+    Instance *self = qc_calloc(1, sizeof *self);
+    const char *name = instanceName ? instanceName : "";
+    if (!self) { /* no instance to log through: the host's logger directly */
+        if (logMessage)
+            logMessage(instanceEnvironment, fmi3Error, "logStatusError",
+                       "fmi3InstantiateCoSimulation: out of memory for the instance");
+        return NULL;
+    }
     Inst *in = &self->in;
-    in->name = strdup(instanceName ? instanceName : "");
     in->standard = "FMI 3.0 section 4.2";
     in->state_names = STATE_NAME;
     in->inputs_when_instantiated = 1; /* FMI 3.0 (and FMPy) set inputs' start values there */
@@ -82,13 +89,23 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
     in->state = ST_INSTANTIATED;
     in->stop_time = INFINITY;
     char err[2048], resources[4096];
-    if (!instanceName || !*instanceName) {
+    if (!(in->name = qc_strdup(name))) {
+        inst_logf(in, fmi3Error, "fmi3InstantiateCoSimulation: out of memory (%zu bytes for the "
+                  "instance name)", strlen(name) + 1);
+        goto fail;
+    }
+    if (utf8_problem(name, err, sizeof err)) {
+        inst_logf(in, fmi3Error, "fmi3InstantiateCoSimulation: instanceName is not UTF-8 (%s)",
+                  err);
+        goto fail;
+    }
+    if (!*name) {
         inst_logf(in, fmi3Error, "fmi3InstantiateCoSimulation: instanceName is empty");
         goto fail;
     }
     if (!instantiationToken || strcmp(instantiationToken, FMU_GUID) != 0) {
-        inst_logf(in, fmi3Error, "fmi3InstantiateCoSimulation: instantiationToken %s does not "
-                  "match this binary's %s (a modelDescription.xml of another build?)",
+        inst_logf(in, fmi3Error, "fmi3InstantiateCoSimulation: instantiationToken %.200s does "
+                  "not match this binary's %s (a modelDescription.xml of another build?)",
                   instantiationToken ? instantiationToken : "NULL", FMU_GUID);
         goto fail;
     }
@@ -99,8 +116,12 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
         goto fail;
     }
     if (resources_path(resourcePath, resources, sizeof resources) != 0) {
-        inst_logf(in, fmi3Error, "fmi3InstantiateCoSimulation: resourcePath %s is too long",
-                  resourcePath);
+        if (resourcePath && *resourcePath)
+            inst_logf(in, fmi3Error, "fmi3InstantiateCoSimulation: resourcePath %.1000s is too "
+                      "long", resourcePath);
+        else
+            inst_logf(in, fmi3Error, "fmi3InstantiateCoSimulation: no resourcePath, and no "
+                      "resources folder beside the binary");
         goto fail;
     }
     if (inst_create(in, resources, MODEL_IDENTIFIER, visible, err, sizeof err) != 0) {
@@ -139,25 +160,24 @@ fmi3Status fmi3EnterInitializationMode(fmi3Instance instance, fmi3Boolean tolera
         return inst_illegal(in, fn_, "stopTime %g before startTime %g", stopTime, startTime);
     double args[5] = {startTime, stopTime, stopTimeDefined ? 1 : 0, tolerance,
                       toleranceDefined ? 1 : 0};
-    int s = api->call(in->handle, "setup_experiment", 5, args, bridge_log, in);
+    int s = in->api->call(in->handle, QCI_OP_SETUP_EXPERIMENT, 5, args, fn_, bridge_log, in);
     if (s > fmi3Warning) return (fmi3Status)inst_status(in, s == fmi3Discard ? fmi3Error : s);
     in->last_time = startTime;
     in->stop_time = stopTimeDefined ? stopTime : INFINITY;
     in->set_up = 1;
     return (fmi3Status)inst_simple_call(in, fn_, BIT(ST_INSTANTIATED),
-                                        "enter_initialization_mode", ST_INIT);
+                                        QCI_OP_ENTER_INITIALIZATION_MODE, ST_INIT);
 }
 
 fmi3Status fmi3ExitInitializationMode(fmi3Instance instance) {
     INSTANCE("fmi3ExitInitializationMode");
-    return (fmi3Status)inst_simple_call(in, fn_, BIT(ST_INIT), "exit_initialization_mode",
-                                        ST_STEP);
+    return (fmi3Status)inst_simple_call(in, fn_, BIT(ST_INIT), QCI_OP_EXIT_INITIALIZATION_MODE, ST_STEP);
 }
 
 fmi3Status fmi3Terminate(fmi3Instance instance) {
     INSTANCE("fmi3Terminate");
     return (fmi3Status)inst_simple_call(in, fn_, BIT(ST_STEP) | BIT(ST_STEP_FAILED),
-                                        "terminate", ST_TERMINATED);
+                                        QCI_OP_TERMINATE, ST_TERMINATED);
 }
 
 fmi3Status fmi3Reset(fmi3Instance instance) {
@@ -177,10 +197,11 @@ static size_t elem_size(CType ct) {
     }
 }
 
-/* the scalars of value references vr (in order) into idx (malloc'd); time_at: positions of the
- * independent variable; returns the number of values, or -1 after an illegal call */
+/* the scalars of value references vr (in order) into *idx (the instance's buffer, grown when
+ * a call needs more); UINT32_MAX where the independent variable time is; *ntime: how often;
+ * returns the number of scalars, or -1 after an illegal call or a lack of memory */
 static long scalars(Inst *in, const char *fn, const fmi3ValueReference vr[], size_t nvr,
-                    uint32_t **idx, size_t *ntime) {
+                    size_t nValues, uint32_t **idx, size_t *ntime) {
     const QcbTables *t = &in->t;
     size_t total = 0;
     *ntime = 0;
@@ -191,22 +212,33 @@ static long scalars(Inst *in, const char *fn, const fmi3ValueReference vr[], siz
             total++;
             (*ntime)++;
         } else if (vr[i] < t->ngroup) {
-            total += t->group[2 * vr[i] + 1];
+            total += t->group[vr[i]].count;
         } else {
             inst_illegal(in, fn, "value reference %u is none of this FMU's (0..%zu)",
                          (unsigned)vr[i], t->ngroup);
             return -1;
         }
     }
-    *idx = malloc((total ? total : 1) * sizeof(uint32_t));
+    if (total != nValues) { /* before any buffer: a wrong nValues costs nothing */
+        inst_illegal(in, fn, "nValues=%zu, but the %zu value references have %zu values",
+                     nValues, nvr, total);
+        return -1;
+    }
+    if (total > (size_t)LONG_MAX / sizeof(uint32_t)) {
+        inst_illegal(in, fn, "%zu values are more than this FMU can take", total);
+        return -1;
+    }
+    if (!(*idx = inst_buffer(in, fn, (void **)&in->index, &in->index_size,
+                             (total ? total : 1) * sizeof(uint32_t))))
+        return -1;
     size_t k = 0;
     for (size_t i = 0; i < nvr; i++) {
         if (vr[i] == t->ngroup) {
             (*idx)[k++] = UINT32_MAX;
             continue;
         }
-        uint32_t first = t->group[2 * vr[i]], count = t->group[2 * vr[i] + 1];
-        for (uint32_t j = 0; j < count; j++) (*idx)[k++] = first + j;
+        QciGroup g = t->group[vr[i]];
+        for (uint32_t j = 0; j < g.count; j++) (*idx)[k++] = g.first + j;
     }
     return (long)total;
 }
@@ -215,30 +247,27 @@ static fmi3Status access3(Inst *in, const char *fn, int type, CType ct,
                           const fmi3ValueReference vr[], size_t nvr, void *values,
                           size_t nValues, int setting) {
     if (!inst_state_ok(in, fn, setting ? MASK_SET : MASK_GET)) return fmi3Error;
+    if (nValues && !values)
+        return inst_illegal(in, fn, "nValues=%zu but values is NULL", nValues);
     uint32_t *idx = NULL;
     size_t ntime;
-    long total = scalars(in, fn, vr, nvr, &idx, &ntime);
+    long total = scalars(in, fn, vr, nvr, nValues, &idx, &ntime);
     if (total < 0) return fmi3Error;
+    if (ntime && (setting || type != QCI_TYPE_REAL))
+        return inst_illegal(in, fn, "the independent variable time (vr %zu) is a Float64 that "
+                            "can only be read", in->t.ngroup);
+    if (!ntime)
+        return setting ? inst_set(in, fn, type, ct, idx, (size_t)total, values)
+                       : inst_get(in, fn, type, ct, idx, (size_t)total, values);
+    /* Float64 reads with time among them: in runs between the time entries */
     fmi3Status r = fmi3OK;
-    if ((size_t)total != nValues) {
-        r = inst_illegal(in, fn, "nValues=%zu, but the %zu value references have %ld values",
-                         nValues, nvr, total);
-    } else if (ntime && (setting || type != QCB_REAL)) {
-        r = inst_illegal(in, fn, "the independent variable time (vr %zu) is a Float64 that "
-                         "can only be read", in->t.ngroup);
-    } else if (!ntime) {
-        r = setting ? inst_set(in, fn, type, ct, idx, (size_t)total, values)
-                    : inst_get(in, fn, type, ct, idx, (size_t)total, values);
-    } else { /* Float64 reads with time among them: in runs between the time entries */
-        size_t a = 0, es = elem_size(ct);
-        for (size_t k = 0; k <= (size_t)total && r == fmi3OK; k++) {
-            if (k < (size_t)total && idx[k] != UINT32_MAX) continue;
-            if (k > a) r = inst_get(in, fn, type, ct, idx + a, k - a, (char *)values + a * es);
-            if (k < (size_t)total) ((double *)values)[k] = in->last_time;
-            a = k + 1;
-        }
+    size_t a = 0, es = elem_size(ct);
+    for (size_t k = 0; k <= (size_t)total && r == fmi3OK; k++) {
+        if (k < (size_t)total && idx[k] != UINT32_MAX) continue;
+        if (k > a) r = inst_get(in, fn, type, ct, idx + a, k - a, (char *)values + a * es);
+        if (k < (size_t)total) ((double *)values)[k] = in->last_time;
+        a = k + 1;
     }
-    free(idx);
     return r;
 }
 
@@ -254,10 +283,10 @@ static fmi3Status access3(Inst *in, const char *fn, int type, CType ct,
         return access3(in, fn_, T, CT, vr, nvr, (void *)values, nValues, 1);                \
     }
 
-ACCESSORS(Float64, QCB_REAL, CT_F64, fmi3Float64)
-ACCESSORS(Int64, QCB_INTEGER, CT_I64, fmi3Int64)
-ACCESSORS(Boolean, QCB_BOOLEAN, CT_BOOL_BYTE, fmi3Boolean)
-ACCESSORS(String, QCB_STRING, CT_STRING, fmi3String)
+ACCESSORS(Float64, QCI_TYPE_REAL, CT_F64, fmi3Float64)
+ACCESSORS(Int64, QCI_TYPE_INTEGER, CT_I64, fmi3Int64)
+ACCESSORS(Boolean, QCI_TYPE_BOOLEAN, CT_BOOL_BYTE, fmi3Boolean)
+ACCESSORS(String, QCI_TYPE_STRING, CT_STRING, fmi3String)
 
 /* types the unit has no variables of: legal only with no value reference */
 static fmi3Status no_such_type(Inst *in, const char *fn, const char *type, size_t nvr,

@@ -12,15 +12,9 @@
 #error "compile with -DFMU_GUID=\"{...}\""
 #endif
 
-/* causality, variability, initial codes (fmu_shell/host.py) */
-enum { CA_PARAMETER, CA_CALCULATED_PARAMETER, CA_INPUT, CA_OUTPUT, CA_LOCAL, CA_INDEPENDENT };
-enum { VA_CONSTANT, VA_FIXED, VA_TUNABLE, VA_DISCRETE, VA_CONTINUOUS };
-enum { IN_NONE, IN_EXACT, IN_APPROX, IN_CALCULATED };
-static const char *const CAUSALITY_NAME[] = {"parameter", "calculatedParameter", "input",
-                                             "output", "local", "independent"};
-static const char *const TYPE_NAME[] = {"Real", "Integer", "Boolean", "String"};
-#define SET_ONLY_BY_PYTHON 0x80 /* element flag: the unit's setter has side effects */
-#define SNAPSHOT_MAGIC 0x51434653u /* "QCFS" */
+static const char *const CAUSALITY_NAME[QCI_CAUSALITY_COUNT] = {
+    "parameter", "calculatedParameter", "input", "output", "local", "independent"};
+static const char *const TYPE_NAME[QCI_TYPE_COUNT] = {"Real", "Integer", "Boolean", "String"};
 
 /* ---------------------------------------------------------------- logging */
 
@@ -50,7 +44,7 @@ void inst_emit(Inst *in, int status, const char *category, const char *message) 
 }
 
 void bridge_log(void *ctx, int status, const char *category, const char *message) {
-    inst_emit((Inst *)ctx, status, category, message);
+    inst_emit((Inst *)ctx, status, category ? category : "logAll", message ? message : "");
 }
 
 void inst_logf(Inst *in, int status, const char *fmt, ...) {
@@ -74,6 +68,11 @@ int inst_illegal(Inst *in, const char *fn, const char *fmt, ...) {
     return ST_ERROR_STATUS;
 }
 
+int inst_no_memory(Inst *in, const char *fn, const char *what, size_t bytes) {
+    inst_logf(in, ST_ERROR_STATUS, "%s: out of memory (%zu bytes for %s)", fn, bytes, what);
+    return inst_status(in, ST_ERROR_STATUS);
+}
+
 int inst_state_ok(Inst *in, const char *fn, unsigned mask) {
     if (mask & BIT(in->state)) return 1;
     char allowed[320];
@@ -92,69 +91,104 @@ int inst_state_ok(Inst *in, const char *fn, unsigned mask) {
 int inst_set_logging(Inst *in, const char *fn, int on, size_t n, const char *const names[]) {
     if (!inst_state_ok(in, fn, MASK_ALL_BUT_FATAL)) return ST_ERROR_STATUS;
     if (n && !names) return inst_illegal(in, fn, "nCategories=%zu but categories is NULL", n);
-    unsigned char *flags = calloc(in->t.ncategory ? in->t.ncategory : 1, 1);
     for (size_t i = 0; i < n; i++) {
         size_t k = 0;
         while (k < in->t.ncategory && (!names[i] || strcmp(names[i], in->t.category[k]))) k++;
         if (k == in->t.ncategory) {
-            free(flags);
-            return inst_illegal(in, fn, "unknown log category %s (see LogCategories in "
+            char why[64];
+            if (names[i] && utf8_problem(names[i], why, sizeof why))
+                return inst_illegal(in, fn, "log category %zu is not UTF-8 (%s)", i, why);
+            return inst_illegal(in, fn, "unknown log category %.200s (see LogCategories in "
                                 "modelDescription.xml)", names[i] ? names[i] : "NULL");
         }
-        flags[k] = 1;
     }
-    free(in->category_on);
-    in->category_on = flags;
+    /* every name known: nothing can fail from here on */
+    memset(in->category_on, 0, in->t.ncategory);
+    for (size_t i = 0; i < n; i++)
+        for (size_t k = 0; k < in->t.ncategory; k++)
+            if (!strcmp(names[i], in->t.category[k])) in->category_on[k] = 1;
     in->logging_on = on;
     in->categories_named = n > 0;
     return ST_OK;
 }
 
+const char *utf8_problem(const char *s, char *buf, size_t n) {
+    const unsigned char *p = (const unsigned char *)s;
+    for (size_t i = 0; p[i];) {
+        unsigned c = p[i];
+        size_t len = c < 0x80 ? 1 : (c & 0xe0) == 0xc0 ? 2 : (c & 0xf0) == 0xe0 ? 3
+                   : (c & 0xf8) == 0xf0 ? 4 : 0;
+        unsigned long cp = len == 1 ? c : len == 2 ? (c & 0x1f) : len == 3 ? (c & 0x0f) : (c & 7);
+        size_t k = 1;
+        for (; len && k < len && (p[i + k] & 0xc0) == 0x80; k++) cp = (cp << 6) | (p[i + k] & 0x3f);
+        static const unsigned long LEAST[5] = {0, 0, 0x80, 0x800, 0x10000};
+        if (!len || k < len || cp < LEAST[len] || cp > 0x10ffff || (cp >= 0xd800 && cp <= 0xdfff)) {
+            snprintf(buf, n, "byte 0x%02x at offset %zu", c, i);
+            return buf;
+        }
+        i += len;
+    }
+    return NULL;
+}
+
 /* ---------------------------------------------------------------- life cycle */
 
 static void free_tables(QcbTables *t) {
-    free(t->type);
-    free(t->causality);
-    free(t->variability);
-    free(t->initial);
-    free(t->element);
-    free(t->address);
-    free(t->group);
-    if (t->name) free(t->name[0]);
-    free(t->name);
-    if (t->category && t->ncategory) free(t->category[0]);
-    free(t->category);
+    qc_free(t->scalar);
+    qc_free(t->name);
+    qc_free(t->name_block);
+    qc_free(t->category);
+    qc_free(t->category_block);
+    qc_free(t->group);
     memset(t, 0, sizeof *t);
 }
 
 static void free_strings(Inst *in) {
-    for (size_t i = 0; i < in->nstrings; i++) free(in->strings[i]);
-    free(in->strings);
+    for (size_t i = 0; i < in->nstrings; i++) qc_free(in->strings[i]);
+    qc_free(in->strings);
     in->strings = NULL;
     in->nstrings = 0;
+}
+
+static void free_snapshot(Inst *in, Snapshot *s) {
+    in->api->state_free(s->py);
+    qc_free(s->image);
+    qc_free(s);
 }
 
 int inst_create(Inst *in, const char *resources, const char *model_identifier, int visible,
                 char *err, size_t errlen) {
     PythonCfg cfg;
     char module[256];
-    if (read_cfg(resources, &cfg, err, errlen) != 0 || python_ready(&cfg, err, errlen) != 0
+    if (read_cfg(resources, &cfg, err, errlen) != 0
+        || python_ready(&cfg, &in->api, err, errlen) != 0
         || read_module(resources, module, sizeof module, err, errlen) != 0)
         return -1;
-    in->handle = api->create(resources, module, model_identifier, in->name, visible, cfg.site,
-                             &in->t, bridge_log, in, err, errlen);
+    in->handle = in->api->create(resources, module, model_identifier, in->name, visible,
+                                 cfg.site, &in->t, err, errlen);
     if (!in->handle) return -1;
-    in->category_on = calloc(in->t.ncategory ? in->t.ncategory : 1, 1);
+    if (!(in->category_on = qc_calloc(in->t.ncategory, 1))) {
+        snprintf(err, errlen, "out of memory (%zu bytes for the log categories)",
+                 in->t.ncategory);
+        return -1;
+    }
     return 0;
 }
 
 void inst_free(Inst *in) {
-    if (in->handle && api) api->destroy(in->handle);
+    while (in->snapshots) { /* FMU states the host did not free: they go with the instance */
+        Snapshot *s = in->snapshots;
+        in->snapshots = s->next;
+        free_snapshot(in, s);
+    }
+    if (in->handle) in->api->destroy(in->handle);
     free_tables(&in->t);
     free_strings(in);
-    free(in->category_on);
-    free(in->name);
-    free(in);
+    qc_free(in->scratch);
+    qc_free(in->index);
+    qc_free(in->category_on);
+    qc_free(in->name);
+    qc_free(in);
 }
 
 int inst_status(Inst *in, int status) {
@@ -163,24 +197,50 @@ int inst_status(Inst *in, int status) {
     return status;
 }
 
-int inst_simple_call(Inst *in, const char *fn, unsigned mask, const char *method, State next) {
+int inst_op(Inst *in, const char *fn, int op, int nargs, const double *args) {
+    return inst_status(in, in->api->call(in->handle, op, nargs, args, fn, bridge_log, in));
+}
+
+int inst_simple_call(Inst *in, const char *fn, unsigned mask, int op, State next) {
     if (!inst_state_ok(in, fn, mask)) return ST_ERROR_STATUS;
-    int s = api->call(in->handle, method, 0, NULL, bridge_log, in);
+    int s = in->api->call(in->handle, op, 0, NULL, fn, bridge_log, in);
     if (s <= ST_WARNING) in->state = next;
     return inst_status(in, s == ST_DISCARD ? ST_ERROR_STATUS : s);
 }
 
+/* no direct access to the unit's arrays any more: after a failed reset the tables may point
+ * into arrays of the unit that is gone; values then go through Python */
+static void drop_addresses(QcbTables *t) {
+    for (size_t k = 0; k < t->n; k++) {
+        t->scalar[k].address = 0;
+        t->scalar[k].element = QCI_ELEM_NONE;
+        t->scalar[k].flags = 0;
+    }
+}
+
 int inst_reset(Inst *in, const char *fn) {
     if (!inst_state_ok(in, fn, MASK_ALL_BUT_FATAL)) return ST_ERROR_STATUS;
-    int s = api->call(in->handle, "reset", 0, NULL, bridge_log, in);
-    if (s > ST_WARNING) return inst_status(in, s == ST_DISCARD ? ST_ERROR_STATUS : s);
+    int s = in->api->call(in->handle, QCI_OP_RESET, 0, NULL, fn, bridge_log, in);
+    if (s > ST_WARNING) {
+        drop_addresses(&in->t);
+        return inst_status(in, s == ST_DISCARD ? ST_ERROR_STATUS : s);
+    }
     QcbTables t;
     memset(&t, 0, sizeof t);
-    if (api->tables(in->handle, &t, bridge_log, in) != 0) return inst_status(in, ST_ERROR_STATUS);
+    if (in->api->tables(in->handle, &t, fn, bridge_log, in) != ST_OK) {
+        drop_addresses(&in->t);
+        return inst_status(in, ST_ERROR_STATUS);
+    }
+    unsigned char *flags = qc_calloc(t.ncategory, 1);
+    if (!flags) {
+        free_tables(&t);
+        drop_addresses(&in->t);
+        return inst_no_memory(in, fn, "the log categories", t.ncategory);
+    }
     free_tables(&in->t);
     in->t = t;
-    free(in->category_on);
-    in->category_on = calloc(t.ncategory ? t.ncategory : 1, 1);
+    qc_free(in->category_on);
+    in->category_on = flags;
     in->categories_named = 0;
     in->state = ST_INSTANTIATED;
     in->terminated = 0;
@@ -192,7 +252,7 @@ int inst_reset(Inst *in, const char *fn) {
 
 int inst_do_step(Inst *in, const char *fn, double t, double h) {
     if (!inst_state_ok(in, fn, BIT(ST_STEP))) return ST_ERROR_STATUS;
-    if (!isfinite(t) || !(h > 0) || !isfinite(h))
+    if (!isfinite(t) || !(h > 0) || !isfinite(h) || !isfinite(t + h))
         return inst_illegal(in, fn, "currentCommunicationPoint %g, communicationStepSize %g: "
                             "the step must be finite and > 0", t, h);
     /* the same tolerance as the units' own check: hosts that count time in integers
@@ -205,7 +265,8 @@ int inst_do_step(Inst *in, const char *fn, double t, double h) {
     if (t + h > in->stop_time + tol)
         return inst_illegal(in, fn, "a step to %.17g goes beyond the stopTime %.17g of the "
                             "experiment", t + h, in->stop_time);
-    int s = api->do_step(in->handle, t, h, bridge_log, in);
+    int terminated = 0;
+    int s = in->api->do_step(in->handle, t, h, &terminated, fn, bridge_log, in);
     switch (s) {
     case ST_OK:
     case ST_WARNING:
@@ -215,7 +276,7 @@ int inst_do_step(Inst *in, const char *fn, double t, double h) {
         break;
     case ST_DISCARD:
         in->last_time = t;
-        in->terminated = api->terminated(in->handle);
+        in->terminated = terminated;
         in->state = ST_STEP_FAILED;
         break;
     default: break;
@@ -225,26 +286,42 @@ int inst_do_step(Inst *in, const char *fn, double t, double h) {
 
 /* ---------------------------------------------------------------- values */
 
+void *inst_buffer(Inst *in, const char *fn, void **buf, size_t *have, size_t size) {
+    if (size <= *have) return *buf;
+    void *bigger = qc_malloc(size);
+    if (!bigger) {
+        inst_no_memory(in, fn, "a buffer of values", size);
+        return NULL;
+    }
+    qc_free(*buf);
+    *buf = bigger;
+    *have = size;
+    return bigger;
+}
+
 /* NULL if variable k may be set in state st, else the rule */
-static const char *set_violation(const Inst *in, State st, const QcbTables *t, size_t k) {
-    int causality = t->causality[k], variability = t->variability[k], initial = t->initial[k];
+static const char *set_violation(const Inst *in, State st, const QciScalar *v) {
+    int causality = v->causality, variability = v->variability, initial = v->initial;
     switch (st) {
     case ST_INSTANTIATED:
-        if (variability != VA_CONSTANT && (initial == IN_EXACT || initial == IN_APPROX))
+        if (variability != QCI_VARIABILITY_CONSTANT
+            && (initial == QCI_INITIAL_EXACT || initial == QCI_INITIAL_APPROX))
             return NULL;
-        if (causality == CA_INPUT && in->inputs_when_instantiated) return NULL;
+        if (causality == QCI_CAUSALITY_INPUT && in->inputs_when_instantiated) return NULL;
         if (in->inputs_when_instantiated)
             return "in Instantiated only inputs and variables with variability != constant "
                    "and initial = exact or approx may be set";
         return "in instantiated only variables with variability != constant and initial = "
                "exact or approx may be set (inputs from initializationMode on)";
     case ST_INIT:
-        if ((variability != VA_CONSTANT && initial == IN_EXACT) || causality == CA_INPUT)
+        if ((variability != QCI_VARIABILITY_CONSTANT && initial == QCI_INITIAL_EXACT)
+            || causality == QCI_CAUSALITY_INPUT)
             return NULL;
         return "in initializationMode only variables with variability != constant and "
                "initial = exact, or with causality = input, may be set";
     case ST_STEP:
-        if (causality == CA_INPUT || (causality == CA_PARAMETER && variability == VA_TUNABLE))
+        if (causality == QCI_CAUSALITY_INPUT
+            || (causality == QCI_CAUSALITY_PARAMETER && variability == QCI_VARIABILITY_TUNABLE))
             return NULL;
         return "in step mode only variables with causality = input, or causality = "
                "parameter and variability = tunable, may be set";
@@ -271,50 +348,85 @@ static int check_refs(Inst *in, const char *fn, int type, const uint32_t idx[], 
                                 (unsigned)idx[i]);
             return 0;
         }
-        if (t->type[k] != type) {
+        const QciScalar *v = &t->scalar[k];
+        if (v->type != type) {
             *bad = inst_illegal(in, fn, "%s is of type %s, not %s", t->name[k],
-                                TYPE_NAME[t->type[k]], TYPE_NAME[type]);
+                                TYPE_NAME[v->type], TYPE_NAME[type]);
             return 0;
         }
         if (setting) {
-            const char *why = set_violation(in, in->state, t, k);
+            const char *why = set_violation(in, in->state, v);
             if (why) {
                 *bad = inst_illegal(in, fn, "%s (causality %s): %s", t->name[k],
-                                    CAUSALITY_NAME[t->causality[k]], why);
+                                    CAUSALITY_NAME[v->causality], why);
                 return 0;
             }
-            if (!t->address[k] || (t->element[k] & SET_ONLY_BY_PYTHON)) direct = 0;
-        } else if (!t->address[k]) { /* reads: any variable in every state of MASK_GET, as
-                                       * the FMI project's Reference-FMUs answer them */
+            if (v->element == QCI_ELEM_NONE || (v->flags & QCI_FLAG_SET_BY_PYTHON)) direct = 0;
+        } else if (v->element == QCI_ELEM_NONE) { /* reads: any variable in every state of
+                                                   * MASK_GET, as the FMI project's
+                                                   * Reference-FMUs answer them */
             direct = 0;
         }
     }
     return direct;
 }
 
-/* the bridge passes doubles, int32 (Integer and Boolean) and char* */
+/* the C type the bridge passes values of `type` in (qc_interface.h) */
 static size_t bridge_size(int type) {
-    return type == QCB_REAL ? sizeof(double) : type == QCB_STRING ? sizeof(char *) : sizeof(int);
+    switch (type) {
+    case QCI_TYPE_REAL: return sizeof(double);
+    case QCI_TYPE_INTEGER: return sizeof(int64_t);
+    case QCI_TYPE_BOOLEAN: return sizeof(int32_t);
+    default: return sizeof(char *);
+    }
 }
 
-static void to_bridge(CType ct, const void *src, void *dst, size_t n) {
-    for (size_t i = 0; i < n; i++) switch (ct) {
-        case CT_I64: ((int *)dst)[i] = (int)((const int64_t *)src)[i]; break;
-        case CT_BOOL_BYTE: ((int *)dst)[i] = ((const uint8_t *)src)[i] != 0; break;
-        default: break;
+/* the host's C type differs from the bridge's: FMI 2.0 Integer (int32), FMI 3.0 Boolean */
+static int converted(int type, CType ct) {
+    return (type == QCI_TYPE_INTEGER && ct == CT_I32) || (type == QCI_TYPE_BOOLEAN && ct == CT_BOOL_BYTE);
+}
+
+static int no_fit(Inst *in, const char *fn, uint32_t k, long long v) {
+    inst_logf(in, ST_ERROR_STATUS, "%s: %s = %lld does not fit the 32 bits of an fmi2Integer",
+              fn, in->t.name[k], v);
+    return inst_status(in, ST_ERROR_STATUS);
+}
+
+static int get_via_python(Inst *in, const char *fn, int type, CType ct, const uint32_t idx[],
+                          size_t n, void *values) {
+    if (type == QCI_TYPE_STRING) {
+        free_strings(in);
+        char **keep = qc_calloc(n, sizeof(char *));
+        if (!keep) return inst_no_memory(in, fn, "the strings", n * sizeof(char *));
+        int s = in->api->get(in->handle, type, idx, n, values, fn, bridge_log, in);
+        if (s != ST_OK) {
+            qc_free(keep);
+            return inst_status(in, s);
         }
+        memcpy(keep, values, n * sizeof(char *)); /* kept until the next string get */
+        in->strings = keep;
+        in->nstrings = n;
+        return ST_OK;
+    }
+    void *buf = values;
+    if (converted(type, ct)) {
+        if (n > SIZE_MAX / 8) return inst_no_memory(in, fn, "a buffer of values", SIZE_MAX);
+        if (!(buf = inst_buffer(in, fn, &in->scratch, &in->scratch_size, n * bridge_size(type))))
+            return ST_ERROR_STATUS;
+    }
+    int s = in->api->get(in->handle, type, idx, n, buf, fn, bridge_log, in);
+    if (s != ST_OK) return inst_status(in, s);
+    if (buf == values) return ST_OK;
+    if (ct == CT_I32) {
+        const int64_t *v = buf;
+        for (size_t i = 0; i < n; i++)
+            if (v[i] < INT32_MIN || v[i] > INT32_MAX) return no_fit(in, fn, idx[i], (long long)v[i]);
+        for (size_t i = 0; i < n; i++) ((int32_t *)values)[i] = (int32_t)v[i];
+    } else {
+        for (size_t i = 0; i < n; i++) ((uint8_t *)values)[i] = ((const int32_t *)buf)[i] != 0;
+    }
+    return ST_OK;
 }
-
-static void from_bridge(CType ct, const void *src, void *dst, size_t n) {
-    for (size_t i = 0; i < n; i++) switch (ct) {
-        case CT_I64: ((int64_t *)dst)[i] = ((const int *)src)[i]; break;
-        case CT_BOOL_BYTE: ((uint8_t *)dst)[i] = ((const int *)src)[i] != 0; break;
-        default: break;
-        }
-}
-
-/* the host's C type differs from the bridge's (FMI 3.0 Int64 and bool) */
-static int converted(CType ct) { return ct == CT_I64 || ct == CT_BOOL_BYTE; }
 
 int inst_get(Inst *in, const char *fn, int type, CType ct, const uint32_t idx[], size_t n,
              void *values) {
@@ -322,32 +434,26 @@ int inst_get(Inst *in, const char *fn, int type, CType ct, const uint32_t idx[],
     int bad;
     int direct = check_refs(in, fn, type, idx, n, values, 0, &bad);
     if (bad != ST_OK) return bad;
-    if (!direct) {
-        if (type == QCB_STRING) free_strings(in);
-        void *buf = converted(ct) ? calloc(n ? n : 1, bridge_size(type)) : values;
-        int s = api->get(in->handle, type, idx, n, buf, bridge_log, in);
-        if (buf != values) {
-            from_bridge(ct, buf, values, n);
-            free(buf);
-        }
-        if (type == QCB_STRING && s == ST_OK) { /* kept until the next string get */
-            in->strings = calloc(n ? n : 1, sizeof(char *));
-            in->nstrings = n;
-            for (size_t i = 0; i < n; i++) in->strings[i] = ((char **)values)[i];
-        }
-        return inst_status(in, s);
-    }
-    void *const *addr = in->t.address;
-    const uint8_t *elem = in->t.element;
+    if (n == 0) return ST_OK;
+    if (!direct) return get_via_python(in, fn, type, ct, idx, n, values);
+    const QciScalar *sc = in->t.scalar;
+    if (ct == CT_I32) /* every value fits, or none is written */
+        for (size_t i = 0; i < n; i++)
+            if (sc[idx[i]].element == QCI_ELEM_I64) {
+                int64_t v;
+                memcpy(&v, (const void *)(uintptr_t)sc[idx[i]].address, sizeof v);
+                if (v < INT32_MIN || v > INT32_MAX) return no_fit(in, fn, idx[i], (long long)v);
+            }
     for (size_t i = 0; i < n; i++) {
-        const void *p = addr[idx[i]];
+        const QciScalar *v = &sc[idx[i]];
+        const void *p = (const void *)(uintptr_t)v->address;
         int64_t iv = 0;
         double dv = 0.0;
-        switch (elem[idx[i]] & 0x7f) {
-        case QCB_ELEM_F64: dv = *(const double *)p; break;
-        case QCB_ELEM_I64: iv = *(const int64_t *)p; break;
-        case QCB_ELEM_I32: iv = *(const int32_t *)p; break;
-        case QCB_ELEM_BOOL: iv = *(const uint8_t *)p != 0; break;
+        switch (v->element) {
+        case QCI_ELEM_F64: dv = *(const double *)p; break;
+        case QCI_ELEM_I64: iv = *(const int64_t *)p; break;
+        case QCI_ELEM_I32: iv = *(const int32_t *)p; break;
+        case QCI_ELEM_BOOL: iv = *(const uint8_t *)p != 0; break;
         }
         switch (ct) {
         case CT_F64: ((double *)values)[i] = dv; break;
@@ -361,31 +467,64 @@ int inst_get(Inst *in, const char *fn, int type, CType ct, const uint32_t idx[],
     return ST_OK;
 }
 
+/* the values a set may not take: NaN, an infinity but for a parameter, a NULL or non-UTF-8
+ * string, an integer that does not fit the unit's 32-bit element */
+static int check_values(Inst *in, const char *fn, CType ct, const uint32_t idx[], size_t n,
+                        const void *values, int direct) {
+    const QcbTables *t = &in->t;
+    for (size_t i = 0; i < n; i++) {
+        const QciScalar *sc = &t->scalar[idx[i]];
+        const char *name = t->name[idx[i]];
+        if (ct == CT_F64) { /* NaN never; an infinity only for a parameter (ground.mu = inf) */
+            double v = ((const double *)values)[i];
+            if (isnan(v) || (isinf(v) && sc->causality != QCI_CAUSALITY_PARAMETER))
+                return inst_illegal(in, fn, "%s = %g: not a finite number%s", name, v,
+                                    isnan(v) ? "" : " (only a parameter may be infinite)");
+        } else if (ct == CT_STRING) {
+            const char *s = ((const char *const *)values)[i];
+            char why[64];
+            if (!s) return inst_illegal(in, fn, "%s: the value is NULL", name);
+            if (utf8_problem(s, why, sizeof why))
+                return inst_illegal(in, fn, "%s: the value is not UTF-8 (%s)", name, why);
+        } else if (ct == CT_I64 && direct && sc->element == QCI_ELEM_I32) {
+            int64_t v = ((const int64_t *)values)[i];
+            if (v < INT32_MIN || v > INT32_MAX)
+                return inst_illegal(in, fn, "%s = %lld does not fit the 32-bit integer the "
+                                    "unit keeps it in", name, (long long)v);
+        }
+    }
+    return ST_OK;
+}
+
+static int set_via_python(Inst *in, const char *fn, int type, CType ct, const uint32_t idx[],
+                          size_t n, const void *values) {
+    const void *buf = values;
+    if (converted(type, ct)) {
+        if (n > SIZE_MAX / 8) return inst_no_memory(in, fn, "a buffer of values", SIZE_MAX);
+        void *b = inst_buffer(in, fn, &in->scratch, &in->scratch_size, n * bridge_size(type));
+        if (!b) return ST_ERROR_STATUS;
+        for (size_t i = 0; i < n; i++) {
+            if (ct == CT_I32) ((int64_t *)b)[i] = ((const int32_t *)values)[i];
+            else ((int32_t *)b)[i] = ((const uint8_t *)values)[i] != 0;
+        }
+        buf = b;
+    }
+    return inst_status(in, in->api->set(in->handle, type, idx, n, buf, fn, bridge_log, in));
+}
+
 int inst_set(Inst *in, const char *fn, int type, CType ct, const uint32_t idx[], size_t n,
              const void *values) {
     if (!inst_state_ok(in, fn, MASK_SET)) return ST_ERROR_STATUS;
     int bad;
     int direct = check_refs(in, fn, type, idx, n, values, 1, &bad);
     if (bad != ST_OK) return bad;
-    if (ct == CT_F64)  /* NaN never; an infinity only for a parameter (ground.mu = inf) */
-        for (size_t i = 0; i < n; i++) {
-            double v = ((const double *)values)[i];
-            if (isnan(v) || (isinf(v) && in->t.causality[idx[i]] != CA_PARAMETER))
-                return inst_illegal(in, fn, "%s = %g: not a finite number%s",
-                                    in->t.name[idx[i]], v,
-                                    isnan(v) ? "" : " (only a parameter may be infinite)");
-        }
-    if (!direct) {
-        void *buf = converted(ct) ? calloc(n ? n : 1, bridge_size(type)) : NULL;
-        if (buf) to_bridge(ct, values, buf, n);
-        int s = api->set(in->handle, type, idx, n, buf ? buf : values, bridge_log, in);
-        free(buf);
-        return inst_status(in, s);
-    }
-    void *const *addr = in->t.address;
-    const uint8_t *elem = in->t.element;
+    if (check_values(in, fn, ct, idx, n, values, direct) != ST_OK) return ST_ERROR_STATUS;
+    if (n == 0) return ST_OK;
+    if (!direct) return set_via_python(in, fn, type, ct, idx, n, values);
+    const QciScalar *sc = in->t.scalar;
     for (size_t i = 0; i < n; i++) {
-        void *p = addr[idx[i]];
+        const QciScalar *v = &sc[idx[i]];
+        void *p = (void *)(uintptr_t)v->address;
         int64_t iv = 0;
         double dv = 0.0;
         switch (ct) {
@@ -396,11 +535,11 @@ int inst_set(Inst *in, const char *fn, int type, CType ct, const uint32_t idx[],
         case CT_BOOL_BYTE: iv = ((const uint8_t *)values)[i] != 0; break;
         case CT_STRING: break;
         }
-        switch (elem[idx[i]] & 0x7f) {
-        case QCB_ELEM_F64: *(double *)p = dv; break;
-        case QCB_ELEM_I64: *(int64_t *)p = iv; break;
-        case QCB_ELEM_I32: *(int32_t *)p = (int32_t)iv; break;
-        case QCB_ELEM_BOOL: *(uint8_t *)p = iv != 0; break;
+        switch (v->element) {
+        case QCI_ELEM_F64: *(double *)p = dv; break;
+        case QCI_ELEM_I64: *(int64_t *)p = iv; break;
+        case QCI_ELEM_I32: *(int32_t *)p = (int32_t)iv; break;
+        case QCI_ELEM_BOOL: *(uint8_t *)p = iv != 0; break;
         }
     }
     return ST_OK;
@@ -408,35 +547,69 @@ int inst_set(Inst *in, const char *fn, int type, CType ct, const uint32_t idx[],
 
 /* ---------------------------------------------------------------- FMU state */
 
+/* the instance's own FMU state `state` (never reads through a pointer it did not make) */
+static Snapshot *find(Inst *in, const void *state) {
+    for (Snapshot *s = in->snapshots; s; s = s->next)
+        if (s == state) return s;
+    return NULL;
+}
+
 static Snapshot *checked(Inst *in, const char *fn, void *state) {
-    Snapshot *s = state;
-    if (!s) {
+    if (!state) {
         inst_illegal(in, fn, "the FMU state is NULL");
         return NULL;
     }
-    if (s->magic != SNAPSHOT_MAGIC) {
-        inst_illegal(in, fn, "the FMU state was not made by this FMU's get or deserialize");
+    Snapshot *s = find(in, state);
+    if (!s)
+        inst_illegal(in, fn, "the FMU state was not made by this instance's get or deserialize "
+                     "(or is freed)");
+    return s;
+}
+
+/* a new FMU state on the instance's list, or the host's one to reuse (*state not NULL) */
+static Snapshot *take_snapshot(Inst *in, const char *fn, void **state) {
+    if (*state) return checked(in, fn, *state);
+    Snapshot *s = qc_calloc(1, sizeof *s);
+    if (!s) {
+        inst_no_memory(in, fn, "an FMU state", sizeof *s);
         return NULL;
     }
+    s->next = in->snapshots;
+    in->snapshots = s;
     return s;
+}
+
+static void unlink_snapshot(Inst *in, Snapshot *s) {
+    for (Snapshot **p = &in->snapshots; *p; p = &(*p)->next)
+        if (*p == s) {
+            *p = s->next;
+            return;
+        }
+}
+
+static void fill(Inst *in, Snapshot *s, void *py, State st, int terminated, double last_time) {
+    if (s->py) in->api->state_free(s->py);
+    qc_free(s->image);
+    s->image = NULL;
+    s->image_size = 0;
+    s->py = py;
+    s->state = st;
+    s->terminated = terminated;
+    s->last_time = last_time;
 }
 
 int inst_state_get(Inst *in, const char *fn, void **state) {
     if (!inst_state_ok(in, fn, MASK_ALL_BUT_FATAL)) return ST_ERROR_STATUS;
     if (!state) return inst_illegal(in, fn, "the FMU state pointer is NULL");
-    Snapshot *s = NULL;
-    if (*state) { /* "returned by a previous call": overwritten */
-        if (!(s = checked(in, fn, *state))) return ST_ERROR_STATUS;
-    }
-    void *py = api->state_get(in->handle, bridge_log, in);
+    if (*state && !checked(in, fn, *state)) return ST_ERROR_STATUS; /* "a previous call's" */
+    void *py = in->api->state_get(in->handle, fn, bridge_log, in);
     if (!py) return inst_status(in, ST_ERROR_STATUS);
-    if (!s) s = calloc(1, sizeof *s);
-    else api->state_free(s->py);
-    s->magic = SNAPSHOT_MAGIC;
-    s->py = py;
-    s->state = in->state;
-    s->terminated = in->terminated;
-    s->last_time = in->last_time;
+    Snapshot *s = take_snapshot(in, fn, state);
+    if (!s) {
+        in->api->state_free(py);
+        return ST_ERROR_STATUS;
+    }
+    fill(in, s, py, in->state, in->terminated, in->last_time);
     *state = s;
     return ST_OK;
 }
@@ -445,7 +618,7 @@ int inst_state_set(Inst *in, const char *fn, void *state) {
     if (!inst_state_ok(in, fn, MASK_ALL_BUT_FATAL)) return ST_ERROR_STATUS;
     Snapshot *s = checked(in, fn, state);
     if (!s) return ST_ERROR_STATUS;
-    int r = api->state_set(in->handle, s->py, bridge_log, in);
+    int r = in->api->state_set(in->handle, s->py, fn, bridge_log, in);
     if (r > ST_WARNING) return inst_status(in, r == ST_DISCARD ? ST_ERROR_STATUS : r);
     in->state = s->state;
     in->terminated = s->terminated;
@@ -459,9 +632,8 @@ int inst_state_free(Inst *in, const char *fn, void **state) {
     if (!*state) return ST_OK; /* "If *FMUstate is NULL, the call is ignored" */
     Snapshot *s = checked(in, fn, *state);
     if (!s) return ST_ERROR_STATUS;
-    api->state_free(s->py);
-    s->magic = 0;
-    free(s);
+    unlink_snapshot(in, s);
+    free_snapshot(in, s);
     *state = NULL;
     return ST_OK;
 }
@@ -479,51 +651,50 @@ typedef struct {
     uint64_t payload;
 } Header;
 
-static int serialize(Inst *in, const char *fn, void *state, unsigned char **out, size_t *size) {
-    if (!inst_state_ok(in, fn, MASK_ALL_BUT_FATAL)) return ST_ERROR_STATUS;
-    Snapshot *s = checked(in, fn, state);
-    if (!s) return ST_ERROR_STATUS;
+/* the state's image, made once (a size query and the serialization then agree) */
+static int image_of(Inst *in, const char *fn, Snapshot *s) {
+    if (s->image) return ST_OK;
     size_t n = 0;
-    unsigned char *payload = api->state_serialize(in->handle, s->py, &n, bridge_log, in);
-    if (!payload) return inst_status(in, ST_ERROR_STATUS);
+    unsigned char *bytes = in->api->state_serialize(in->handle, s->py, sizeof(Header), &n, fn,
+                                                    bridge_log, in);
+    if (!bytes) return inst_status(in, ST_ERROR_STATUS);
     Header h;
     memset(&h, 0, sizeof h);
     memcpy(h.magic, "QCFS", 4);
     h.version = STATE_FORMAT_VERSION;
     snprintf(h.guid, sizeof h.guid, "%s", FMU_GUID);
-    h.payload = (uint64_t)n;
+    h.payload = (uint64_t)(n - sizeof h);
     h.state = (int32_t)s->state;
     h.terminated = s->terminated;
     h.last_time = s->last_time;
-    *size = sizeof h + n;
-    *out = malloc(*size);
-    memcpy(*out, &h, sizeof h);
-    memcpy(*out + sizeof h, payload, n);
-    free(payload);
+    memcpy(bytes, &h, sizeof h);
+    s->image = bytes;
+    s->image_size = n;
     return ST_OK;
 }
 
 int inst_serialized_size(Inst *in, const char *fn, void *state, size_t *size) {
+    if (!inst_state_ok(in, fn, MASK_ALL_BUT_FATAL)) return ST_ERROR_STATUS;
     if (!size) return inst_illegal(in, fn, "size is NULL");
-    unsigned char *bytes = NULL;
-    int r = serialize(in, fn, state, &bytes, size);
-    free(bytes);
+    Snapshot *s = checked(in, fn, state);
+    if (!s) return ST_ERROR_STATUS;
+    int r = image_of(in, fn, s);
+    if (r == ST_OK) *size = s->image_size;
     return r;
 }
 
 int inst_serialize_into(Inst *in, const char *fn, const char *size_fn, void *state,
                         unsigned char *data, size_t size) {
+    if (!inst_state_ok(in, fn, MASK_ALL_BUT_FATAL)) return ST_ERROR_STATUS;
     if (!data) return inst_illegal(in, fn, "serializedState is NULL");
-    unsigned char *bytes = NULL;
-    size_t n = 0;
-    int r = serialize(in, fn, state, &bytes, &n);
+    Snapshot *s = checked(in, fn, state);
+    if (!s) return ST_ERROR_STATUS;
+    int r = image_of(in, fn, s);
     if (r != ST_OK) return r;
-    if (size < n) {
-        free(bytes);
-        return inst_illegal(in, fn, "size %zu is less than %s's %zu", size, size_fn, n);
-    }
-    memcpy(data, bytes, n);
-    free(bytes);
+    if (size < s->image_size)
+        return inst_illegal(in, fn, "size %zu is less than %s's %zu", size, size_fn,
+                            s->image_size);
+    memcpy(data, s->image, s->image_size);
     return ST_OK;
 }
 
@@ -532,6 +703,7 @@ int inst_deserialize(Inst *in, const char *fn, const unsigned char *data, size_t
     if (!inst_state_ok(in, fn, MASK_ALL_BUT_FATAL)) return ST_ERROR_STATUS;
     if (!data || !state) return inst_illegal(in, fn, "the serialized state or the FMU state "
                                              "pointer is NULL");
+    if (*state && !checked(in, fn, *state)) return ST_ERROR_STATUS;
     Header h;
     if (size < sizeof h) return inst_illegal(in, fn, "%zu bytes: too short for an FMU state",
                                              size);
@@ -552,17 +724,20 @@ int inst_deserialize(Inst *in, const char *fn, const unsigned char *data, size_t
         return inst_illegal(in, fn, "the FMU state declares %llu bytes of unit state but "
                             "%zu follow its header", (unsigned long long)h.payload,
                             size - sizeof h);
-    if (h.state < 0 || h.state >= ST_COUNT || h.state == ST_FATAL)
+    if (h.state < 0 || h.state >= ST_COUNT || h.state == ST_FATAL || !in->state_names[h.state])
         return inst_illegal(in, fn, "serialized machine state %d is not valid", (int)h.state);
-    void *py = api->state_deserialize(in->handle, data + sizeof h, size - sizeof h, bridge_log,
-                                      in);
+    if ((h.terminated != 0 && h.terminated != 1) || !isfinite(h.last_time))
+        return inst_illegal(in, fn, "serialized terminated flag %d or time %g is not valid",
+                            (int)h.terminated, h.last_time);
+    void *py = in->api->state_deserialize(in->handle, data + sizeof h, size - sizeof h, fn,
+                                          bridge_log, in);
     if (!py) return inst_status(in, ST_ERROR_STATUS);
-    Snapshot *s = calloc(1, sizeof *s);
-    s->magic = SNAPSHOT_MAGIC;
-    s->py = py;
-    s->state = (State)h.state;
-    s->terminated = h.terminated;
-    s->last_time = h.last_time;
+    Snapshot *s = take_snapshot(in, fn, state);
+    if (!s) {
+        in->api->state_free(py);
+        return ST_ERROR_STATUS;
+    }
+    fill(in, s, py, (State)h.state, h.terminated, h.last_time);
     *state = s;
     return ST_OK;
 }

@@ -8,14 +8,24 @@
 #include <unistd.h>
 
 #include "python_start.h"
+#include "qc_alloc.h"
 
 #ifndef MODEL_IDENTIFIER
 #error "compile with -DMODEL_IDENTIFIER=\"Name\""
 #endif
 
+/* guards `loaded`: the bridge, once loaded, checked and lent the allocator */
 static pthread_mutex_t python_lock = PTHREAD_MUTEX_INITIALIZER;
-const QcbApi *api;
+static const QcbApi *loaded;
 
+static const QcbHost HOST = {
+    QCI_VERSION, sizeof(QcbHost), qc_malloc, qc_free,
+#ifdef QC_ALLOC_FAIL_TEST
+    qc_fail_point,
+#else
+    NULL,
+#endif
+};
 
 static void own_dir(char *out, size_t n) {
     Dl_info info;
@@ -40,7 +50,7 @@ int resources_dir(const char *uri, char *out, size_t n) {
     if (!uri || !*uri) {
         char dir[4096];
         own_dir(dir, sizeof dir);
-        snprintf(out, n, "%s/../../resources", dir);
+        if (snprintf(out, n, "%s/../../resources", dir) >= (int)n) return -1;
         return access(out, R_OK) == 0 ? 0 : -1;
     }
     const char *p = uri;
@@ -49,9 +59,12 @@ int resources_dir(const char *uri, char *out, size_t n) {
     else if (!strncmp(p, "file:/", 6)) p += 5;
     else if (strstr(p, "://")) return -1;
     size_t k = 0;
-    for (; *p && k + 1 < n; p++) {
+    for (; *p; p++) {
+        if (k + 1 >= n) return -1; /* too long: never cut a path */
         if (*p == '%' && hexval(p[1]) >= 0 && hexval(p[2]) >= 0) {
-            out[k++] = (char)(16 * hexval(p[1]) + hexval(p[2]));
+            char c = (char)(16 * hexval(p[1]) + hexval(p[2]));
+            if (c == '\0') return -1;
+            out[k++] = c;
             p += 2;
         } else {
             out[k++] = *p;
@@ -60,6 +73,11 @@ int resources_dir(const char *uri, char *out, size_t n) {
     while (k > 1 && out[k - 1] == '/') k--;
     out[k] = '\0';
     return 0;
+}
+
+/* value into field (n bytes): 0, or -1 when it does not fit */
+static int field(char *dst, size_t n, const char *v) {
+    return snprintf(dst, n, "%s", v) < (int)n ? 0 : -1;
 }
 
 int read_cfg(const char *resources, PythonCfg *cfg, char *err, size_t errlen) {
@@ -72,19 +90,29 @@ int read_cfg(const char *resources, PythonCfg *cfg, char *err, size_t errlen) {
     }
     memset(cfg, 0, sizeof *cfg);
     char line[4200];
-    while (fgets(line, sizeof line, f)) {
-        line[strcspn(line, "\r\n")] = '\0';
+    int rc = 0;
+    while (rc == 0 && fgets(line, sizeof line, f)) {
+        size_t len = strcspn(line, "\r\n");
+        if (line[len] == '\0' && !feof(f)) { /* no end of line within the buffer */
+            snprintf(err, errlen, "%s: a line longer than %zu bytes", path, sizeof line - 2);
+            rc = -1;
+            break;
+        }
+        line[len] = '\0';
         char *eq = strchr(line, '=');
         if (line[0] == '#' || !eq) continue;
         *eq = '\0';
         const char *v = eq + 1;
-        if (!strcmp(line, "version")) snprintf(cfg->version, sizeof cfg->version, "%s", v);
-        else if (!strcmp(line, "libpython")) snprintf(cfg->libpython, sizeof cfg->libpython, "%s", v);
-        else if (!strcmp(line, "home")) snprintf(cfg->home, sizeof cfg->home, "%s", v);
-        else if (!strcmp(line, "executable")) snprintf(cfg->executable, sizeof cfg->executable, "%s", v);
-        else if (!strcmp(line, "site")) snprintf(cfg->site, sizeof cfg->site, "%s", v);
+        if (!strcmp(line, "version")) rc = field(cfg->version, sizeof cfg->version, v);
+        else if (!strcmp(line, "libpython")) rc = field(cfg->libpython, sizeof cfg->libpython, v);
+        else if (!strcmp(line, "home")) rc = field(cfg->home, sizeof cfg->home, v);
+        else if (!strcmp(line, "executable"))
+            rc = field(cfg->executable, sizeof cfg->executable, v);
+        else if (!strcmp(line, "site")) rc = field(cfg->site, sizeof cfg->site, v);
+        if (rc != 0) snprintf(err, errlen, "%s: %s is too long", path, line);
     }
     fclose(f);
+    if (rc != 0) return -1;
     if (!cfg->version[0] || !cfg->libpython[0] || !cfg->home[0]) {
         snprintf(err, errlen, "%s lacks version, libpython or home", path);
         return -1;
@@ -92,11 +120,42 @@ int read_cfg(const char *resources, PythonCfg *cfg, char *err, size_t errlen) {
     return 0;
 }
 
+/* the bridge's functions held to this binary's interface and lent the allocator */
+static int adopt(const QcbApi *a, const char *where, char *err, size_t errlen) {
+    if (!a || a->version != QCI_VERSION || a->size != sizeof(QcbApi)
+        || a->tables_size != sizeof(QcbTables) || a->host_size != sizeof(QcbHost)) {
+        snprintf(err, errlen, "%s speaks Python/C interface version %u (tables of %u bytes); "
+                 "this FMU's " MODEL_IDENTIFIER ".so speaks version %d (tables of %zu bytes): "
+                 "the two libraries are of different builds", where, a ? a->version : 0u,
+                 a ? a->tables_size : 0u, QCI_VERSION, sizeof(QcbTables));
+        return -1;
+    }
+    return a->init(&HOST, err, errlen);
+}
+
+#ifdef QC_LINKED_BRIDGE
+extern const QcbApi *qcb_api(void);
+
+int python_ready(const PythonCfg *cfg, const QcbApi **api, char *err, size_t errlen) {
+    (void)cfg;
+    pthread_mutex_lock(&python_lock);
+    int rc = 0;
+    if (!loaded) {
+        const QcbApi *a = qcb_api();
+        rc = adopt(a, "the linked bridge", err, errlen);
+        if (rc == 0) loaded = a;
+    }
+    *api = loaded;
+    pthread_mutex_unlock(&python_lock);
+    return rc;
+}
+#else
 /* Python ready in this process (started if need be) and the bridge loaded: 0, else -1 */
-int python_ready(const PythonCfg *cfg, char *err, size_t errlen) {
+int python_ready(const PythonCfg *cfg, const QcbApi **api, char *err, size_t errlen) {
     pthread_mutex_lock(&python_lock);
     int rc = -1;
-    if (api) {
+    void *lib = NULL;
+    if (loaded) {
         rc = 0;
         goto done;
     }
@@ -114,6 +173,7 @@ int python_ready(const PythonCfg *cfg, char *err, size_t errlen) {
                      "(resources/python.cfg)", cfg->version, stdlib);
             goto done;
         }
+        /* libpython stays loaded: the interpreter outlives every instance */
         if (!dlopen(cfg->libpython, RTLD_NOW | RTLD_GLOBAL)) {
             snprintf(err, errlen, "cannot start Python %s: %s", cfg->version, dlerror());
             goto done;
@@ -135,27 +195,32 @@ int python_ready(const PythonCfg *cfg, char *err, size_t errlen) {
     char dir[4096], bridge[4300];
     own_dir(dir, sizeof dir);
     snprintf(bridge, sizeof bridge, "%s/%s_python.so", dir, MODEL_IDENTIFIER);
-    void *lib = dlopen(bridge, RTLD_NOW | RTLD_LOCAL);
+    lib = dlopen(bridge, RTLD_NOW | RTLD_LOCAL);
     if (!lib) {
         snprintf(err, errlen, "cannot load %s: %s", bridge, dlerror());
         goto done;
     }
     QcbEntry entry = (QcbEntry)dlsym(lib, QCB_ENTRY);
-    const QcbApi *a = entry ? entry() : NULL;
-    if (!a || a->abi != QCB_ABI) {
-        snprintf(err, errlen, "%s is not this FMU's bridge (ABI)", bridge);
+    if (!entry) {
+        snprintf(err, errlen, "%s exports no %s: it is no bridge of ours", bridge, QCB_ENTRY);
         goto done;
     }
+    const QcbApi *a = entry();
+    if (adopt(a, bridge, err, errlen) != 0) goto done;
     if (!a->running()) {
         QcbPython py = {cfg->home, cfg->executable, cfg->site};
         if (a->start(&py, err, errlen) != 0) goto done;
     }
-    api = a; /* the bridge stays loaded: Python objects outlive any one instance */
+    loaded = a; /* the bridge stays loaded: Python objects outlive any one instance */
+    lib = NULL;
     rc = 0;
 done:
+    if (lib) dlclose(lib);
+    *api = loaded;
     pthread_mutex_unlock(&python_lock);
     return rc;
 }
+#endif
 
 int read_module(const char *resources, char *module, size_t n, char *err, size_t errlen) {
     char path[4200];
@@ -169,5 +234,9 @@ int read_module(const char *resources, char *module, size_t n, char *err, size_t
     }
     fclose(f);
     module[strcspn(module, "\r\n \t")] = '\0';
+    if (!module[0]) {
+        snprintf(err, errlen, "%s names no module", path);
+        return -1;
+    }
     return 0;
 }

@@ -5,7 +5,11 @@
  * without Python gets the interpreter the FMU was built with: its libpython is loaded globally
  * and started with the recorded home and site directories (isolated: no PYTHON* environment
  * variables are read, the host's signal handlers stay). Then the bridge library
- * (MODEL_python.so, bridge.h) is loaded and `api` points at its functions.
+ * (MODEL_python.so, bridge.h) is loaded, held to this binary's interface version and sizes,
+ * and lent the allocator (qc_alloc.h).
+ *
+ * Built with -DQC_LINKED_BRIDGE (tests only), the bridge is the one linked into the program
+ * (a stub without Python, tests/fmu_shell/sanitize/stub_bridge.c) and no Python is looked for.
  */
 #ifndef QC_PYTHON_START_H
 #define QC_PYTHON_START_H
@@ -18,15 +22,12 @@ typedef struct {
     char version[32], libpython[1024], home[1024], executable[1024], site[4096];
 } PythonCfg;
 
-/* the bridge's functions once python_ready succeeded (NULL before) */
-extern const QcbApi *api;
-
 /* the FMU's resources folder: from a file URI (FMI 2.0), or NULL: beside binaries/linux64 */
 int resources_dir(const char *uri, char *out, size_t n);
 /* resources/python.cfg: 0, or -1 with err filled */
 int read_cfg(const char *resources, PythonCfg *cfg, char *err, size_t errlen);
-/* Python running in the process and the bridge loaded: 0, or -1 with err filled */
-int python_ready(const PythonCfg *cfg, char *err, size_t errlen);
+/* Python running in the process and the bridge loaded (*api): 0, or -1 with err filled */
+int python_ready(const PythonCfg *cfg, const QcbApi **api, char *err, size_t errlen);
 /* the unit's module name from resources/slavemodule.txt: 0, or -1 with err filled */
 int read_module(const char *resources, char *module, size_t n, char *err, size_t errlen);
 
