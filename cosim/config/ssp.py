@@ -32,16 +32,7 @@ import fmpy
 from lxml import etree
 
 from cosim.cache import extract
-from cosim.config.files import integer, number
-from cosim.config.system import (
-    OUTPUT_FORMATS,
-    ROLES,
-    Connection,
-    FallConfig,
-    SystemConfig,
-    UnitConfig,
-    check_order,
-)
+from cosim.config.system import SystemConfig, system_from_dict
 from cosim.errors import ConfigError
 from cosim.paths import file_sha256
 
@@ -193,7 +184,9 @@ def load_ssp(path: Path) -> SystemConfig:
                    f"{{{QC_NS}}}System", NS)
     roles = {u.get("name"): u.get("role", "")
              for u in (qc.findall(f"{{{QC_NS}}}Unit") if qc is not None else [])}
-    units: dict[str, UnitConfig] = {}
+    # the SSP's structure is checked here; the system it describes goes through the one
+    # validator of system descriptions (cosim.config.system.system_from_dict) as a TOML would
+    units: dict[str, dict[str, Any]] = {}
     for comp in sys_el.findall("ssd:Elements/ssd:Component", NS):
         name = comp.get("name")
         where = f"{src}: Component {name!r}"
@@ -204,14 +197,10 @@ def load_ssp(path: Path) -> SystemConfig:
         if not fmu.is_relative_to(folder.resolve()) or not fmu.is_file():
             raise ConfigError(f"{where}: source {comp.get('source')!r} is not a file in the "
                               "archive")
-        role = roles.get(name, "")
-        if role not in ROLES:
-            raise ConfigError(f"{src}: {QC_ANNOTATION} gives unit {name!r} the unknown role "
-                              f"{role!r}")
-        unit = UnitConfig(name=name, fmu=fmu, role=role)
+        start: dict[str, Any] = {}
         for binding in comp.findall("ssd:ParameterBindings/ssd:ParameterBinding", NS):
-            unit.start.update(_binding_values(binding, folder, f"{where} ParameterBinding"))
-        units[name] = unit
+            start.update(_binding_values(binding, folder, f"{where} ParameterBinding"))
+        units[name] = {"fmu": str(fmu), "role": roles.get(name, ""), "start": start}
     if not units:
         raise ConfigError(f"{src}: the system has no components")
 
@@ -225,26 +214,49 @@ def load_ssp(path: Path) -> SystemConfig:
                               "supported")
         if c.find("ssc:LinearTransformation", NS) is not None or len(c.findall("ssc:*", NS)):
             raise ConfigError(f"{where}: transformations are not supported")
-        for u in (ends[0], ends[2]):
-            if u not in units:
-                raise ConfigError(f"{where}: no component {u!r}")
-        connections.append(Connection(*ends))
+        connections.append({"from": f"{ends[0]}.{ends[1]}", "to": f"{ends[2]}.{ends[3]}"})
 
+    data: dict[str, Any] = {"units": units, "connections": connections,
+                            "auto_connect": False,
+                            "description": sys_el.get("description", "")}
     exp = root.find("ssd:DefaultExperiment", NS)
-    start_time = float(exp.get("startTime", 0.0)) if exp is not None else 0.0
-    stop_time = float(exp.get("stopTime")) if exp is not None and exp.get("stopTime") else None
-    step = None
+    if exp is not None:
+        data["start_time"] = _typed("Real", exp.get("startTime", "0"), f"{src}: startTime")
+        if exp.get("stopTime"):
+            data["stop_time"] = _typed("Real", exp.get("stopTime"), f"{src}: stopTime")
     osp = root.find(f"ssd:DefaultExperiment/ssd:Annotations/ssc:Annotation[@type="
                     f"'{OSP_ANNOTATION}']/osp:Algorithm/osp:FixedStepAlgorithm", NS)
     if osp is not None:
-        step = _typed("Real", osp.get("baseStepSize"), f"{src}: osp:FixedStepAlgorithm "
-                                                        "baseStepSize")
-    system = SystemConfig(units=units, connections=connections, auto_connect=False,
-                          start_time=start_time, stop_time=stop_time, step=step,
-                          description=sys_el.get("description", ""), source=path)
+        data["step"] = _typed("Real", osp.get("baseStepSize"), f"{src}: osp:FixedStepAlgorithm "
+                                                                "baseStepSize")
     if qc is not None:
-        _apply_qc(system, qc, f"{src}: {QC_ANNOTATION}")
-    return system
+        data.update(_qc_settings(qc, f"{src}: {QC_ANNOTATION}"))
+    return system_from_dict(data, path)
+
+
+def _qc_settings(qc: ET.Element, where: str) -> dict[str, Any]:
+    """The settings of the quadcosim annotation in the layout of a system file."""
+    out: dict[str, Any] = {}
+    if qc.get("step"):
+        out["step"] = _typed("Real", qc.get("step"), f"{where} step")
+    if qc.get("scheme"):
+        out["scheme"] = qc.get("scheme")
+    out["output"] = {"interval": _typed("Integer", qc.get("outputInterval", "1"),
+                                        f"{where} outputInterval"),
+                     "format": qc.get("outputFormat", "csv")}
+    if qc.get("order"):
+        out["order"] = qc.get("order").split()
+    f = qc.find(f"{{{QC_NS}}}Fall")
+    if f is not None:
+        fall = {"enabled": _typed("Boolean", f.get("enabled", "true"), f"{where} Fall enabled"),
+                "stop": _typed("Boolean", f.get("stop", "true"), f"{where} Fall stop")}
+        if f.get("unit"):
+            fall["unit"] = f.get("unit")
+        for attr, key in (("minHeight", "min_height"), ("maxTilt", "max_tilt")):
+            if f.get(attr) is not None:
+                fall[key] = _typed("Real", f.get(attr), f"{where} Fall {attr}")
+        out["fall"] = fall
+    return out
 
 
 def _binding_values(binding: ET.Element, folder: Path, where: str) -> dict[str, Any]:
@@ -280,31 +292,3 @@ def _binding_values(binding: ET.Element, folder: Path, where: str) -> dict[str, 
     return out
 
 
-def _apply_qc(system: SystemConfig, qc: ET.Element, where: str) -> None:
-    if qc.get("step"):
-        system.step = _typed("Real", qc.get("step"), f"{where} step")
-    system.scheme = qc.get("scheme", system.scheme)
-    system.output_interval = integer(
-        _typed("Integer", qc.get("outputInterval", "1"), f"{where} outputInterval"),
-        f"{where} outputInterval", 1)
-    fmt = qc.get("outputFormat", "csv")
-    if fmt not in OUTPUT_FORMATS:
-        raise ConfigError(f"{where} outputFormat = {fmt!r}: expected one of "
-                          f"{', '.join(map(repr, OUTPUT_FORMATS))}")
-    system.output_format = fmt
-    system.order = (qc.get("order") or "").split()
-    check_order(system.order, system.units, f"{where} order")
-    f = qc.find(f"{{{QC_NS}}}Fall")
-    if f is not None:
-        system.fall = FallConfig(
-            enabled=_typed("Boolean", f.get("enabled", "true"), f"{where} Fall enabled"),
-            unit=f.get("unit", ""),
-            min_height=_finite(f, "minHeight", FallConfig.min_height, f"{where} Fall"),
-            max_tilt=_finite(f, "maxTilt", FallConfig.max_tilt, f"{where} Fall"),
-            stop=_typed("Boolean", f.get("stop", "true"), f"{where} Fall stop"))
-
-
-def _finite(el: ET.Element, attr: str, default: float, where: str) -> float:
-    """A Real attribute that must be finite (as the same setting in a system file)."""
-    label = f"{where} {attr}"
-    return number(_typed("Real", el.get(attr, default), label), label)

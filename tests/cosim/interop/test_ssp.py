@@ -175,8 +175,10 @@ def test_reader_errors_name_the_problem(trot_ssp, tmp_path):
         load_ssp(missing)
     nan_fall = _rezip(trot_ssp, tmp_path / "nan-fall.ssp", replace=lambda d: d.replace(
         b'minHeight="0.15"', b'minHeight="NaN"', 1))
-    with pytest.raises(ConfigError, match=r"org\.quadcosim\.system Fall minHeight = nan: "
-                                          r"expected a finite number$"):
+    # the system an SSP describes goes through the one validator of system files: the same
+    # setting refused with the same words as in a TOML
+    with pytest.raises(ConfigError, match=r"nan-fall\.ssp: fall\.min_height = nan: expected a "
+                                          r"finite number$"):
         load_ssp(nan_fall)
     interval = _rezip(trot_ssp, tmp_path / "interval.ssp", replace=lambda d: d.replace(
         b'outputInterval="1"', b'outputInterval="0"', 1))
