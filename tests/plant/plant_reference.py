@@ -3,8 +3,8 @@
 The plants' kernels were numba-compiled Python until they became C (``plant/c/``); the C
 kernels evaluate every expression in the numba code's order, so the plants must give the same
 bits. ``tests/plant/data/numba_reference.json`` holds what the numba kernels gave (recorded
-by this script at the last commit with numba kernels), as digests of float64 bytes at three
-levels:
+by this script with the numba kernels, commit a3361e7; they were replaced in 5f2302e), as
+digests of float64 bytes at three levels:
 
 * ``kernels``: every kernel of :mod:`plant.quadruped.contact` and :mod:`plant.leg2d.contact`
   at random states (Python's ``random.Random`` with fixed seeds: its stream is stable across
@@ -468,14 +468,15 @@ RUN_CASES: dict[str, tuple[str, str, list[str]]] = {
 
 
 def run_digest(results: Path) -> dict:
-    """Short sha256 of each column of a ``results.npy``, its row count, the last row's q."""
+    """Short sha256 of each column of a ``results.npy`` (its values as float64, whatever the
+    column's type in the file), its row count, the last row's q."""
     data = np.load(results)
     names = list(data.dtype.names)
     q_names = sorted((n for n in names if n.startswith("q[")), key=lambda n: int(n[2:-1]))
     cols = {}
-    for n in names:
+    for n in names:  # as float64 values (Booleans and Integers are int64 in newer files)
         h = hashlib.sha256()
-        h.update(np.ascontiguousarray(data[n]).tobytes())
+        h.update(np.ascontiguousarray(data[n], dtype=np.float64).tobytes())
         cols[n] = _short(h)
     return {"rows": len(data), "columns": cols,
             "last_q": [float(data[n][-1]).hex() for n in q_names]}
@@ -493,13 +494,16 @@ def run_case(name: str, fmus: dict[str, Path], folder: Path) -> dict:
     return run_digest(out / "results.npy")
 
 
-def build_run_fmus(dest: Path | None = None) -> dict[str, Path]:
-    """The FMUs the runs use, built from this tree (``build/fmu`` unless ``dest``)."""
+def build_run_fmus(dest: Path | None = None, given: dict[str, Path] | None = None
+                   ) -> dict[str, Path]:
+    """The FMUs the runs use: ``given`` ones, the others built from this tree (into
+    ``build/fmu`` unless ``dest``)."""
     from cosim.export.builder import FMU_SPECS, build_fmu
 
-    names = {name for case in RUN_CASES.values() for name in case[:2]}
+    given = dict(given or {})
+    names = {name for case in RUN_CASES.values() for name in case[:2]} - set(given)
     kw = {} if dest is None else {"dest_dir": dest}
-    return {name: build_fmu(FMU_SPECS[name], **kw) for name in sorted(names)}
+    return {**{name: build_fmu(FMU_SPECS[name], **kw) for name in sorted(names)}, **given}
 
 
 def run_digests(fmus: dict[str, Path]) -> dict[str, dict]:
@@ -557,7 +561,7 @@ def _fmus(options: list[str]) -> dict[str, Path] | None:
             given[name] = Path(path)
         else:
             raise SystemExit(f"unknown option {opt!r}")
-    return {**build_run_fmus(dest), **given}
+    return build_run_fmus(dest, given)
 
 
 def main(argv: list[str]) -> int:
