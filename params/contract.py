@@ -140,6 +140,19 @@ CONTROLLER_CONTRACT: tuple[tuple[str, str, str], ...] = (
 
 
 @dataclass(frozen=True)
+class Described:
+    """How a controller's model description states one contract vector or command input."""
+
+    #: FMI name (of a vector: its base name, ``"q"``; elements ``q[1]``.. in FMI 2.0)
+    name: str
+    #: SI unit, "" when none is stated (a vector of mixed units such as ``q``, a flag)
+    unit: str
+    description: str
+    #: the input's start value (commands)
+    start: float = 0.0
+
+
+@dataclass(frozen=True)
 class Contract:
     """The unit contract of one robot (docs/contract.md): which variables a plant and a
     controller of it offer, and what the master and the analysis read from them.
@@ -160,6 +173,11 @@ class Contract:
         FMI name of the body's forward position (world x, m).
     grf_z : tuple of str
         FMI names of the vertical ground reaction force on each foot (N; figures).
+    controller_io : tuple of Described
+        How a controller FMU of this robot describes ``q``, ``dq``, ``contact`` and ``T``.
+    commands : tuple of Described
+        The command inputs a controller of this robot takes beyond the contract, in order,
+        with units and start values (docs/contract.md).
     """
 
     name: str
@@ -170,6 +188,8 @@ class Contract:
     tilts: tuple[str, ...]
     forward: str
     grf_z: tuple[str, ...] = field(default=())
+    controller_io: tuple[Described, ...] = field(default=())
+    commands: tuple[Described, ...] = field(default=())
 
     @property
     def n_q(self) -> int:
@@ -216,11 +236,27 @@ class Contract:
         return {"plant": self.plant, "controller": self.controller}[role]
 
 
+#: how our controller FMUs describe the quadruped's contract vectors (cosim/export/c_unit.py)
+CONTROLLER_IO: tuple[Described, ...] = (
+    Described("q", "", "plant generalized coordinates (thesis §2.5 layout)"),
+    Described("dq", "", "plant generalized velocities (thesis §2.5 layout)"),
+    Described("contact", "", "foot contact flags FL, FR, RL, RR"),
+    Described("T", "N.m", "joint torques, held between samples"),
+)
+#: the quadruped controller's commands, in this order, starting at rest
+COMMANDS: tuple[Described, ...] = (
+    Described("vx_des", "m/s", "desired forward velocity of the CoM, heading frame (world "
+              "rotated by the yaw)"),
+    Described("vy_des", "m/s", "desired sideways velocity of the CoM, heading frame"),
+    Described("yaw_des", "rad", "desired yaw angle, world frame"),
+)
+
 #: the quadruped's contract (this module's layout)
 QUADRUPED = Contract("quadruped", COORDINATE_NAMES, N_JOINTS, N_LEGS,
                      height=BASE_Q_NAMES["z"],
                      tilts=(BASE_Q_NAMES["roll"], BASE_Q_NAMES["pitch"]),
-                     forward=BASE_Q_NAMES["x"], grf_z=GRF_Z_NAMES)
+                     forward=BASE_Q_NAMES["x"], grf_z=GRF_Z_NAMES,
+                     controller_io=CONTROLLER_IO, commands=COMMANDS)
 assert QUADRUPED.plant == PLANT_CONTRACT and QUADRUPED.controller == CONTROLLER_CONTRACT
 
 

@@ -1,8 +1,8 @@
 """The unit contract of the planar single leg (thesis §2.5.1), named once.
 
-The 2D leg plant (:mod:`plant.leg2d.model`) and the hopper controller
-(:mod:`controller.hopper.core`) both
-import this module; like :mod:`params.contract` it has no dependencies, so an FMU can ship it.
+The 2D leg plant (:mod:`plant.leg2d.model`) and the hopper controller's build
+(``controller/c/hopper.c`` through :mod:`cosim.export.c_unit`) both import this module; like
+:mod:`params.contract` it has no dependencies, so an FMU can ship it.
 
 The model lives in the world x-z plane (x forward, z up, ground z = 0; y points left, so a
 positive rotation about y turns x towards -z). ``q`` in R^5:
@@ -28,7 +28,7 @@ The names are the quadruped's (docs/contract.md) with shorter vectors (``q[1..5]
 
 from __future__ import annotations
 
-from params.contract import Contract, vector_names
+from params.contract import Contract, Described, vector_names
 
 COORDINATE_NAMES: tuple[str, ...] = ("x", "z", "pitch", "hip", "knee")
 X, Z, PITCH, HIP, KNEE = range(len(COORDINATE_NAMES))
@@ -45,10 +45,24 @@ def q_name_2d(i: int) -> str:
     return vector_names("q", N_Q)[i]
 
 
+#: how our controller FMUs describe the planar leg's contract vectors
+CONTROLLER_IO: tuple[Described, ...] = (
+    Described("q", "", "plant coordinates (x, z, pitch, hip, knee), params/contract_leg2d.py"),
+    Described("dq", "", "plant velocities (x, z, pitch, hip, knee)"),
+    Described("contact", "", "foot contact flag"),
+    Described("T", "N.m", "joint torques (hip, knee), held between samples"),
+)
+#: the planar leg controller's commands: a standing start, the apex 5 cm above the body CoG's
+#: touchdown height of params/hopper.toml [placement]
+COMMANDS: tuple[Described, ...] = (
+    Described("vx_des", "m/s", "desired forward speed of the CoM, world x"),
+    Described("apex_des", "m", "desired apex height of the body CoG above the ground", 0.45),
+)
+
 #: the planar leg's contract: the quadruped's names with these lengths
 LEG2D = Contract("leg2d", COORDINATE_NAMES, N_JOINTS, N_FEET, height=q_name_2d(Z),
                  tilts=(q_name_2d(PITCH),), forward=q_name_2d(X),
-                 grf_z=("grf[2]",))
+                 grf_z=("grf[2]",), controller_io=CONTROLLER_IO, commands=COMMANDS)
 Q_NAMES = LEG2D.q_names
 DQ_NAMES = LEG2D.dq_names
 T_NAMES = LEG2D.t_names

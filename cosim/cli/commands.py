@@ -22,7 +22,7 @@ from cosim.config.files import parse_set
 from cosim.config.load import load_system
 from cosim.config.scenario import load_scenario
 from cosim.config.system import DEFAULT_SYSTEM, OUTPUT_FORMATS, SystemConfig
-from cosim.export.builder import build_all
+from cosim.export.builder import FMU_SPECS, CUnitSpec, build_fmu, skipped_platforms
 from cosim.fmi.contract_check import CONTRACTS, check_contract, compact
 from cosim.fmi.fmu_file import feedthrough_outputs, fmu_platforms, load_description
 from cosim.interop.libcosim import run_libcosim, write_results
@@ -65,20 +65,45 @@ def _setup_build(p: argparse.ArgumentParser) -> None:
     p.add_argument("--force", action="store_true", help="rebuild even if up to date")
 
 
+def _fmu_info(path: Path, kind: str) -> str:
+    """``SIZE  PLATFORMS (KIND)`` of a built FMU."""
+    platforms, _ = fmu_platforms(path)
+    return f"{path.stat().st_size / 1000:.1f} kB  {', '.join(platforms)} ({kind})"
+
+
+def _skipped_lines(version: str, skipped: list[str]) -> list[str]:
+    return [f"FMI {version}: no binary for {line}" for line in skipped]
+
+
 @command("build", "build all FMUs (plant, controllers) into build/fmu/ (FMI 2.0) and "
          "build/fmu3/ (FMI 3.0)", _setup_build)
 def cmd_build(args: argparse.Namespace) -> int:
+    """Every FMU of the project, one line each: name, FMI version, path, size, the platforms
+    of its binaries and its kind (Python: a Python FMU with our binary; C: a control law in
+    C, no Python in the FMU); then each platform the C laws lack here and the Debian package
+    that brings its compiler."""
     for version, out in (("2.0", args.out), ("3.0", args.out3)):
-        if args.fmi in (version, "both"):
-            for name, path in build_all(out, force=args.force, fmi_version=version).items():
-                print(f"{name:10s} FMI {version}  {path}")
+        if args.fmi not in (version, "both"):
+            continue
+        skipped: list[str] = []
+        for name, spec in FMU_SPECS.items():
+            path = build_fmu(spec, out, force=args.force, fmi_version=version)
+            kind = "C" if isinstance(spec, CUnitSpec) else "Python"
+            print(f"{name:10s} FMI {version}  {path}  {_fmu_info(path, kind)}")
+            skipped += [s for s in skipped_platforms(spec, version) if s not in skipped]
+        for line in _skipped_lines(version, skipped):
+            print(line)
     return 0
 
 
 def _setup_build_unit(p: argparse.ArgumentParser) -> None:
-    p.add_argument("source", type=Path, metavar="MODULE.py",
+    p.add_argument("source", type=Path, metavar="MODULE.py|LAW.c",
                    help="a Python module holding one FMU class (e.g. on fmu_shell.BlockSlave; "
-                        "see examples/python_controller/)")
+                        "see examples/python_controller/) or a control law in C implementing "
+                        "controller/c/qc_law.h (see examples/c_controller/, "
+                        "docs/controllers-in-c.md)")
+    p.add_argument("--params", type=Path, metavar="FILE.toml",
+                   help="the C law's parameter file (default: LAW.toml beside LAW.c)")
     p.add_argument("--out", type=Path, default=Path("build") / "units",
                    help="folder for the FMU (default: build/units)")
     p.add_argument("--fmi", choices=("2.0", "3.0"), default="2.0",
@@ -86,16 +111,23 @@ def _setup_build_unit(p: argparse.ArgumentParser) -> None:
     p.add_argument("--force", action="store_true", help="rebuild even if up to date")
 
 
-@command("build-unit", "build your own unit (a Python FMU class) into an FMU with our binary",
-         _setup_build_unit)
+@command("build-unit", "build your own unit (a Python FMU class, or a control law in C) into "
+         "an FMU", _setup_build_unit)
 def cmd_build_unit(args: argparse.Namespace) -> int:
+    """One line ``FMI VERSION  PATH``, then size, platforms and kind; for a C law each
+    platform this machine cannot build and the Debian package that brings its compiler."""
     from cosim.export.builder import BuildError, build_unit
 
     try:
-        path = build_unit(args.source, args.out, args.fmi, args.force)
+        path = build_unit(args.source, args.out, args.fmi, args.force, args.params)
     except BuildError as exc:
         raise UserError(str(exc)) from None
+    c_law = args.source.suffix == ".c"
     print(f"FMI {args.fmi}  {path}")
+    print(f"  {_fmu_info(path, 'C' if c_law else 'Python')}")
+    if c_law:
+        for line in _skipped_lines(args.fmi, skipped_platforms(CUnitSpec(""), args.fmi)):
+            print(line)
     return 0
 
 

@@ -1,10 +1,22 @@
-"""Build the project's FMUs: pythonfmu writes the model description, our binary runs them.
+"""Build the project's FMUs: the plants as Python FMUs with our binary, the controllers in C.
 
-pythonfmu 0.7 is used at build time only: it instantiates the FMU class once to write
-``modelDescription.xml`` and zips the script and its project files. Its binary is not shipped:
-every FMU gets ours instead (:mod:`cosim.export.binary`, sources in ``fmu_shell/binary/``),
-which loads in any FMI host, starts the Python the FMU was built with when the host has none
-(``resources/python.cfg``), and copies values without Python objects.
+Two kinds of FMU, one :data:`FMU_SPECS` table (``plant/fmus.py`` and ``controller/fmus.py``
+list them) and one entry point, :func:`build_fmu`:
+
+* :class:`FmuSpec` -- a Python FMU class (the plants; your own unit through
+  :func:`build_unit`), described below;
+* :class:`CUnitSpec` -- a control law in C (``controller/c/``, the table
+  ``controller/fmus.py``) in the C-law FMU shell, built by :mod:`cosim.export.c_unit` without
+  Python in the FMU, with a binary for every platform this machine has a compiler for
+  (:func:`cosim.export.toolchains.unit_targets`: FMI 2.0 ``linux64``, ``win64``; FMI 3.0
+  ``x86_64-linux``, ``aarch64-linux``, ``x86_64-windows``); a missing cross compiler leaves its
+  platform out with a warning naming the Debian package (:func:`skipped_platforms`).
+
+For a Python FMU, pythonfmu 0.7 is used at build time only: it instantiates the FMU class
+once to write ``modelDescription.xml`` and zips the script and its project files. Its binary
+is not shipped: every Python FMU gets ours instead (:mod:`cosim.export.binary`, sources in
+``fmu_shell/binary/``), which loads in any FMI host, starts the Python the FMU was built with
+when the host has none (``resources/python.cfg``), and copies values without Python objects.
 
 pythonfmu writes ``ModelStructure/Outputs`` without dependencies and no
 ``ModelStructure/InitialUnknowns`` at all, which FMI 2.0 requires for every output with
@@ -14,12 +26,13 @@ output lists the inputs it depends on directly (taken from the FMU module's
 is an initial unknown, and the ``CoSimulation`` capabilities say what our binary does
 (FMU state get/set and serialization where the unit supports it).
 
-Each FMU ships in ``resources/`` its script module, the packages it imports (``plant`` or
-``controller``, always ``params``) and the FMU-side runtime ``fmu_shell``. The host needs
+Each Python FMU ships in ``resources/`` its script module, the packages it imports
+(``plant``, always ``params``) and the FMU-side runtime ``fmu_shell``. The host needs
 nothing prepared: see README "Running our FMUs elsewhere".
 
 A build is skipped when the FMU exists and the SHA-256 of everything that goes into it is the
-one recorded beside it (``NAME.fmu.sha256``), so ``make run`` is fast when nothing changed.
+one recorded beside it (``.SCRIPT.sha256``; C laws: ``.MODEL.cunit.sha256``), so ``make run``
+is fast when nothing changed.
 """
 
 from __future__ import annotations
@@ -27,15 +40,11 @@ from __future__ import annotations
 import hashlib
 import importlib.util
 import logging
-import os
 import shutil
-import subprocess
-import sys
 import sysconfig
 import tempfile
 import zipfile
 from dataclasses import dataclass
-from importlib.metadata import version
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
@@ -66,14 +75,10 @@ class FmuSpec:
         identifier and the FMU file name).
     packages : tuple of Path
         Package folders shipped in ``resources/``.
-    compiled : tuple of str
-        Modules of those packages (``"controller/raibert/core.py"``) compiled with mypyc into
-        extension modules shipped beside their sources (see :func:`compile_modules`).
     """
 
     script: Path
     packages: tuple[Path, ...]
-    compiled: tuple[str, ...] = ()
 
     @property
     def inputs(self) -> list[Path]:
@@ -94,89 +99,35 @@ def _shipped(p: Path) -> bool:
                                              or p.name.endswith(EXT_SUFFIX))
 
 
+@dataclass(frozen=True)
+class CUnitSpec:
+    """An FMU built from a control law in C: the law's model name, a key of
+    :data:`cosim.export.c_unit.LAWS` (``controller/fmus.py``), or ``law`` for one of your own
+    (:func:`cosim.export.c_unit.law_from_source`)."""
+
+    model: str
+    law: object = None
+
+
 #: every FMU the project builds, by short name (filled from plant/fmus.py, controller/fmus.py)
-FMU_SPECS: dict[str, FmuSpec] = {}
-#: the unit packages that declare FMUs in their ``fmus.py`` (``FMU_SCRIPTS = {name: file}``)
+FMU_SPECS: dict[str, FmuSpec | CUnitSpec] = {}
+#: the unit packages that declare FMUs in their ``fmus.py`` (``FMU_SCRIPTS = {name: file}``,
+#: ``FMU_C_LAWS = {name: {"model": ..., ...}}``)
 UNIT_PACKAGES = ("plant", "controller")
 
 
-def register(name: str, spec: FmuSpec) -> None:
-    """Add an FMU to :data:`FMU_SPECS` (used by the controller package and by tests)."""
+def register(name: str, spec: FmuSpec | CUnitSpec) -> None:
+    """Add an FMU to :data:`FMU_SPECS` (used by the unit packages' tables and by tests)."""
     FMU_SPECS[name] = spec
-
-
-#: environment variable: "0" builds every FMU without compiled modules
-COMPILE_ENV = "QUADCOSIM_COMPILE"
-
-
-def compile_enabled() -> bool:
-    """Whether FMU builds compile their ``compiled`` modules (:data:`COMPILE_ENV` != "0")."""
-    return os.environ.get(COMPILE_ENV, "1").strip() != "0"
-
-
-def cannot_compile() -> str | None:
-    """Why FMU builds here ship plain sources instead of compiled modules, or None."""
-    if not compile_enabled():
-        return f"{COMPILE_ENV}=0"
-    if importlib.util.find_spec("mypyc") is None:
-        return "mypyc is not installed (pip install mypy)"
-    if not (shutil.which("cc") or shutil.which("gcc")):
-        return "no C compiler (cc/gcc) on PATH"
-    if not (Path(sysconfig.get_paths()["include"]) / "Python.h").is_file():
-        return "no Python.h (the interpreter's development headers)"
-    return None
-
-
-def compile_modules(src: Path, modules: tuple[str, ...]) -> list[Path]:
-    """Compile ``modules`` (paths relative to ``src``) with mypyc, in place.
-
-    mypyc turns type-annotated plain Python into C extension modules with the same behaviour
-    (the controller's torques are bit-identical,
-    ``tests/controller/test_compiled_controller.py``); each
-    ``NAME.cpython-311-*.so`` lies beside its ``NAME.py``, so an interpreter of another version
-    (or one that cannot load it) imports the source instead. Returns the extension files
-    created at the top of ``src`` (mypyc's shared runtime), which must ship at the top of
-    ``resources/``.
-
-    Raises
-    ------
-    BuildError
-        If mypyc is not installed or the compilation fails (with its output).
-    """
-    reason = cannot_compile()
-    if reason:
-        raise BuildError(reason)
-    before = set(src.glob("*.so"))
-    env = dict(os.environ, MYPY_CACHE_DIR=str(src.parent / "mypy_cache"))
-    proc = subprocess.run([sys.executable, "-m", "mypyc", *modules], cwd=src, env=env,
-                          capture_output=True, text=True)
-    if proc.returncode != 0:
-        tail = "\n".join((proc.stdout + proc.stderr).strip().splitlines()[-15:])
-        raise BuildError(f"mypyc failed on {', '.join(modules)}:\n{tail}")
-    shutil.rmtree(src / "build", ignore_errors=True)
-    for m in modules:
-        stem = Path(m).with_suffix("")
-        if not list(src.glob(f"{stem}.*.so")):
-            raise BuildError(f"mypyc produced no extension module for {m}")
-    return sorted(set(src.glob("*.so")) - before)
 
 
 def _digest(spec: FmuSpec) -> str:
     h = hashlib.sha256()
     h.update(binary.python_record().encode())  # another interpreter: another FMU
-    if spec.compiled and cannot_compile() is None:
-        h.update(("compiled:" + ",".join(spec.compiled) + ":" + _mypyc_version()).encode())
     for f in spec.inputs:
         h.update(str(f.relative_to(ROOT) if f.is_relative_to(ROOT) else f).encode())
         h.update(f.read_bytes())
     return h.hexdigest()
-
-
-def _mypyc_version() -> str:
-    try:
-        return version("mypy")
-    except Exception:  # not installed: the build will say so
-        return "none"
 
 
 def _module_attr(script: Path, name: str, default):
@@ -254,15 +205,18 @@ FMI_VERSIONS = {"2.0": DEFAULT_FMU_DIR, "3.0": DEFAULT_FMU3_DIR}
 _STAGED: dict[str, tuple[str, dict[str, bytes], str, str]] = {}
 
 
-def build_fmu(spec: FmuSpec, dest_dir: Path = DEFAULT_FMU_DIR, force: bool = False,
+def build_fmu(spec: FmuSpec | CUnitSpec, dest_dir: Path = DEFAULT_FMU_DIR, force: bool = False,
               fmi_version: str = "2.0") -> Path:
     """Build one FMU (FMI ``fmi_version``: "2.0" or "3.0") into ``dest_dir``; skipped if up
     to date. Returns the FMU path.
 
-    The stamp ``dest_dir/.SCRIPT.sha256`` holds the digest of all inputs and the FMU file name.
+    A Python FMU's stamp ``dest_dir/.SCRIPT.sha256`` holds the digest of all inputs and the FMU
+    file name; a C law's is :func:`cosim.export.c_unit.build_c_unit_fmu`'s.
     """
     if fmi_version not in FMI_VERSIONS:
         raise BuildError(f"FMI version {fmi_version!r}: expected one of {', '.join(FMI_VERSIONS)}")
+    if isinstance(spec, CUnitSpec):
+        return _build_c_unit(spec, Path(dest_dir), force, fmi_version)
     dest_dir = Path(dest_dir)
     dest_dir.mkdir(parents=True, exist_ok=True)
     digest = _digest(spec)
@@ -298,8 +252,8 @@ def build_fmu(spec: FmuSpec, dest_dir: Path = DEFAULT_FMU_DIR, force: bool = Fal
 
 
 def _stage(spec: FmuSpec) -> tuple[str, dict[str, bytes], str, str]:
-    """pythonfmu's FMU of ``spec`` (with compiled modules) without binaries, its FMI 2.0 model
-    description completed: ``(file name, {zip member: bytes}, model identifier, GUID)``."""
+    """pythonfmu's FMU of ``spec`` without binaries, its FMI 2.0 model description completed:
+    ``(file name, {zip member: bytes}, model identifier, GUID)``."""
     deps = _module_attr(spec.script, "OUTPUT_DEPENDENCIES", {})
     fmu_state = bool(_module_attr(spec.script, "CAN_GET_AND_SET_STATE", False))
     with tempfile.TemporaryDirectory(prefix="quadcosim_build_") as tmp:
@@ -310,13 +264,6 @@ def _stage(spec: FmuSpec) -> tuple[str, dict[str, bytes], str, str]:
             shutil.copytree(pkg, clean, ignore=shutil.ignore_patterns(
                 "__pycache__", spec.script.name, "binary"))
             project.append(clean)
-        if spec.compiled and compile_enabled():  # a failure is logged, not raised
-            try:
-                project += compile_modules(tmp / "src", spec.compiled)
-                log.info("%s: compiled %s", spec.script.name, ", ".join(spec.compiled))
-            except BuildError as exc:  # the FMU works without: slower, same results
-                log.warning("%s: building without compiled modules: %s",
-                            spec.script.name, exc)
         script = tmp / "src" / spec.script.name
         if not script.exists():
             script.parent.mkdir(parents=True, exist_ok=True)  # a spec without packages
@@ -338,6 +285,36 @@ def _stage(spec: FmuSpec) -> tuple[str, dict[str, bytes], str, str]:
     return raw.name, items, identifier, description.get("guid")
 
 
+def _build_c_unit(spec: CUnitSpec, dest_dir: Path, force: bool, fmi_version: str) -> Path:
+    """A C law's FMU with a binary for every platform this machine can build
+    (:func:`cosim.export.toolchains.unit_targets`); each one it cannot is logged as a warning
+    naming the Debian package that brings its compiler."""
+    from cosim.export import c_unit, toolchains  # the C side, imported when asked for
+
+    targets, skipped = toolchains.unit_targets(fmi_version)
+    if not targets:
+        raise BuildError(f"{spec.model}: no C compiler for any platform of FMI {fmi_version}: "
+                         + "; ".join(skipped))
+    for line in skipped:
+        log.warning("%s (FMI %s): no binary for %s", spec.model, fmi_version, line)
+    try:
+        return c_unit.build_c_unit_fmu(spec.model, dest_dir, fmi_version, law=spec.law,
+                                       targets=targets, force=force)
+    except c_unit.CUnitError as exc:
+        raise BuildError(str(exc)) from exc
+
+
+def skipped_platforms(spec: FmuSpec | CUnitSpec, fmi_version: str) -> list[str]:
+    """The platforms :func:`build_fmu` leaves out of this FMU here, one line each with the
+    Debian package that brings the missing compiler ([] for a Python FMU: it is built for
+    this machine only)."""
+    if not isinstance(spec, CUnitSpec):
+        return []
+    from cosim.export import toolchains
+
+    return toolchains.skipped(fmi_version)
+
+
 def build_all(dest_dir: Path = DEFAULT_FMU_DIR, force: bool = False,
               fmi_version: str = "2.0") -> dict[str, Path]:
     """Build every FMU of :data:`FMU_SPECS`; returns ``{short name: path}``."""
@@ -346,33 +323,52 @@ def build_all(dest_dir: Path = DEFAULT_FMU_DIR, force: bool = False,
 
 
 def build_unit(source: Path, dest_dir: Path, fmi_version: str = "2.0",
-               force: bool = False) -> Path:
-    """Build a user's unit into an FMU in ``dest_dir``: a Python module holding one FMU class
-    (a ``pythonfmu.Fmi2Slave``, e.g. on :class:`fmu_shell.BlockSlave`), shipped with our FMU
-    binary, ``fmu_shell`` and ``params`` (so it may use ``params.contract``).
+               force: bool = False, parameters: Path | None = None) -> Path:
+    """Build a user's unit into an FMU in ``dest_dir``, one of:
+
+    * a Python module holding one FMU class (a ``pythonfmu.Fmi2Slave``, e.g. on
+      :class:`fmu_shell.BlockSlave`), shipped with our FMU binary, ``fmu_shell`` and
+      ``params`` (so it may use ``params.contract``);
+    * a control law in C (``.c``, implementing ``controller/c/qc_law.h``) with its parameter
+      file (``parameters``, default: beside it with ``.toml``), in the C-law FMU shell: an FMU
+      without Python, named by the law's ``QcLaw.name``, with a binary for every platform this
+      machine can build (docs/controllers-in-c.md).
 
     Raises
     ------
     BuildError
-        For a missing file or one of another kind, naming it.
+        For a missing file, one of another kind, or a C law or parameter file that cannot be
+        built (naming the file and what is wrong).
     """
     source = Path(source).resolve()
     if not source.is_file():
         raise BuildError(f"{source}: no such file")
+    if source.suffix == ".c":
+        from cosim.export import c_unit
+
+        try:
+            law = c_unit.law_from_source(source, parameters)
+        except c_unit.CUnitError as exc:
+            raise BuildError(str(exc)) from exc
+        return build_fmu(CUnitSpec(law.model, law), dest_dir, force, fmi_version)
+    if parameters is not None:
+        raise BuildError(f"{source}: a parameter file is given for C laws (.c) only")
     if source.suffix != ".py":
-        raise BuildError(f"{source}: expected a Python module (.py) holding one FMU class")
+        raise BuildError(f"{source}: expected a Python module (.py) holding one FMU class or "
+                         "a control law in C (.c)")
     return build_fmu(FmuSpec(source, (ROOT / "params",)), dest_dir, force, fmi_version)
 
 
 def _register_units() -> None:
-    """Each unit package lists its FMU scripts in ``PACKAGE/fmus.py``; each FMU ships that
-    package and ``params``."""
+    """Each unit package lists its FMUs in ``PACKAGE/fmus.py``: ``FMU_SCRIPTS`` (Python FMU
+    classes; each FMU ships that package and ``params``) and ``FMU_C_LAWS`` (control laws in
+    C, by their model names)."""
     for pkg in UNIT_PACKAGES:
         path = ROOT / pkg / "fmus.py"
-        compiled = _module_attr(path, "FMU_COMPILED", {})
         for name, script in _module_attr(path, "FMU_SCRIPTS", {}).items():
-            register(name, FmuSpec(ROOT / pkg / script, (ROOT / pkg, ROOT / "params"),
-                                   tuple(compiled.get(name, ()))))
+            register(name, FmuSpec(ROOT / pkg / script, (ROOT / pkg, ROOT / "params")))
+        for name, entry in _module_attr(path, "FMU_C_LAWS", {}).items():
+            register(name, CUnitSpec(entry["model"]))
 
 
 _register_units()

@@ -4,6 +4,8 @@ What lives where:
 
 * ``controller/c/`` -- the laws (interface ``controller/c/qc_law.h``: parameter and state
   blocks of plain numbers, the parameter table, diagnostics, init/reset/step/check_state);
+  ``controller/fmus.py`` -- the project's controller FMUs, one small table entry per law (its
+  C file, parameter file and schema, ``DefaultExperiment``);
 * ``fmu_shell/include/`` -- the FMI 2.0 and 3.0 declarations, written for this project from the
   standards' signatures (compile identically against the standard's own headers);
 * ``fmu_shell/cunit/`` -- the shell: ``permissions.h`` (which call in which state, one table),
@@ -11,22 +13,32 @@ What lives where:
   machine, values, sampling with zero-order hold, FMU state image), ``fmi2.c`` / ``fmi3.c``
   (the two APIs), ``describe.c`` (a build-time program printing the layout as JSON);
 * this module -- the build: :func:`build_c_unit_fmu` compiles and runs ``describe.c`` with the
-  law, completes the variables from the law's Python FMU class (contract and command
-  descriptions, units and start values; ``DefaultExperiment``) and its parameter schema and
-  TOML file (start, min, max, unit and doc of every parameter), writes
-  ``modelDescription.xml`` (FMI 2.0 or 3.0) and ``qc_unit_config.c`` (GUID, the law, the start
-  values and bounds, so the binary starts at its description's start values), compiles the
-  binary from the FMU's own ``sources/`` folder (:func:`compile_binary`, one call per target
-  platform) and zips everything.
+  law and completes each variable from one source:
+
+  - the contract vectors ``q``, ``dq``, ``contact``, ``T`` and the commands: the contract module
+    of the law's robot (:func:`params.contract.contracts`, chosen by the law's vector lengths;
+    ``controller_io`` and ``commands``: descriptions, units, the commands' start values);
+  - the diagnostics: the law's ``QcDiag`` table (unit, description);
+  - the parameters: the law's parameter file (start, unit, doc) checked by its Python schema
+    (``controller/params.py``, ``controller/hopper/params.py``: bounds from the schema's checks,
+    the schema's errors for unknown keys and bad values), or, for a law without a schema (your
+    own, ``quadcosim build-unit LAW.c``), by the law's parameter table alone (optional ``min``
+    and ``max`` in the file);
+  - model name and description: the law's ``QcLaw``; ``DefaultExperiment`` and author: the
+    law's :class:`CLaw` entry;
+
+  then writes ``modelDescription.xml`` (FMI 2.0 or 3.0) and ``qc_unit_config.c`` (GUID, the
+  law, the start values and bounds, so the binary starts at its description's start values),
+  compiles the binary from the FMU's own ``sources/`` folder (:func:`compile_binary`, one call
+  per target platform) and zips everything.
 
 The FMU ships its C sources flat in ``sources/`` (FMI 2.0: ``<SourceFiles>`` in the
 description; FMI 3.0: ``sources/buildDescription.xml``), so another machine compiles it with
 ``cc -std=c99 -shared -fPIC sources/*.c -lm``. Its binaries need libc and libm only.
 
 Other platforms: pass ``targets=`` (one :class:`Target` per binary: compiler, platform folder,
-extra flags), e.g. ``cosim.export.toolchains.unit_targets(fmi_version)[0]``.
-
-``quadcosim build`` does not call this yet: :func:`build_c_unit_fmu` is the entry point to wire.
+extra flags), e.g. ``cosim.export.toolchains.unit_targets(fmi_version)[0]``, as ``quadcosim
+build`` (:mod:`cosim.export.builder`) does for every controller FMU.
 """
 
 from __future__ import annotations
@@ -101,27 +113,51 @@ class CLaw:
         the same folder, followed recursively) are compiled and shipped with it.
     getter : str
         The law's function returning its ``const QcLaw *`` (``qc_standpd_law``).
-    fmu_class : str or type
-        The Python FMU class of the same unit (``"module:Class"``), read for its contract and
-        command blocks, diagnostics, ``PARAMETERS`` (TOML file and schema),
-        ``default_experiment``, ``description`` and ``author``.
+    parameters : Path
+        The law's parameter file (``params/*.toml`` format: ``key = { value, unit, doc }``
+        per entry in ``[section]`` tables).
+    schema : str, type or None
+        The parameter file's Python schema (``"module:Class"`` or the class): its checks and
+        errors at build time, its bounds in the description. ``None``: the law's parameter
+        table alone (kinds and names), bounds from optional ``min``/``max`` entries.
+    default_experiment : tuple of (str, float)
+        ``DefaultExperiment`` attributes (``startTime``, ``stopTime``, ``stepSize``,
+        ``tolerance``); empty: none.
+    author : str
+        The description's ``author`` ("" leaves it out).
+    contract : params.contract.Contract or None
+        The robot contract the law's vectors and commands follow; ``None``: the one of
+        :func:`params.contract.contracts` with the law's vector lengths.
     """
 
     model: str
     source: Path
     getter: str
-    fmu_class: Any
+    parameters: Path
+    schema: Any = None
+    default_experiment: tuple[tuple[str, float], ...] = ()
+    author: str = ""
+    contract: Any = None
 
 
-#: the project's laws, by model name
-LAWS: dict[str, CLaw] = {
-    "StandPD": CLaw("StandPD", LAW_DIR / "standpd.c", "qc_standpd_law",
-                    "controller.standpd.standpd_fmu:StandPD"),
-    "RaibertController": CLaw("RaibertController", LAW_DIR / "raibert.c", "qc_raibert_law",
-                              "controller.raibert.raibert_fmu:RaibertController"),
-    "HopperController": CLaw("HopperController", LAW_DIR / "hopper.c", "qc_hopper_law",
-                             "controller.hopper.hopper_fmu:HopperController"),
-}
+#: the table of the project's controller FMUs (read for :data:`LAWS`)
+LAW_TABLE = ROOT / "controller" / "fmus.py"
+
+
+def _project_laws() -> dict[str, CLaw]:
+    from controller.fmus import FMU_C_LAWS  # plain data: the laws' table
+
+    out = {}
+    for entry in FMU_C_LAWS.values():
+        out[entry["model"]] = CLaw(
+            entry["model"], ROOT / "controller" / entry["source"], entry["getter"],
+            ROOT / entry["parameters"], entry["schema"],
+            tuple(entry.get("default_experiment", {}).items()), "quadcosim")
+    return out
+
+
+#: the project's laws, by model name (from controller/fmus.py)
+LAWS: dict[str, CLaw] = _project_laws()
 
 
 @dataclass(frozen=True)
@@ -223,14 +259,53 @@ def describe(law: CLaw, compiler: str | None = None) -> dict[str, Any]:
         _compile([cc, *CFLAGS, f"-DQC_LAW_GETTER={law.getter}", "-I", str(SHELL_DIR),
                   "-I", str(LAW_DIR), "-I", str(law.source.parent), "-o", str(exe),
                   str(SHELL_DIR / "describe.c"), str(SHELL_DIR / "layout.c"),
-                  *map(str, c_files), "-lm"], f"the describe program of {law.model}")
+                  *map(str, c_files), "-lm"],
+                 f"the describe program of {law.model or law.source.name}")
         proc = subprocess.run([str(exe)], capture_output=True, text=True, timeout=60)
     if proc.returncode != 0:
-        raise CUnitError(f"{law.model}: {proc.stderr.strip()}")
+        raise CUnitError(f"{law.model or law.source.name}: {proc.stderr.strip()}")
     info = json.loads(proc.stdout)
-    if info["name"] != law.model:
+    if law.model and info["name"] != law.model:
         raise CUnitError(f"{law.getter}() is the law {info['name']!r}, expected {law.model!r}")
     return info
+
+
+#: a definition ``const QcLaw *NAME(void) {`` (the law's getter)
+_GETTER = re.compile(r"^[ \t]*const[ \t]+QcLaw[ \t]*\*[ \t]*([A-Za-z_]\w*)[ \t]*\([ \t]*void"
+                     r"[ \t]*\)\s*\{", re.MULTILINE)
+_IDENTIFIER = re.compile(r"[A-Za-z_]\w*\Z")
+
+
+def law_from_source(source: Path | str, parameters: Path | str | None = None,
+                    compiler: str | None = None) -> CLaw:
+    """A law of your own as a :class:`CLaw`: the C file ``source`` implementing ``qc_law.h``
+    (it includes ``qc_law.h`` and files beside it only), its parameter file (default: beside
+    it, the same name with ``.toml``), checked by the law's parameter table (no schema).
+
+    The getter is the one function ``source`` defines as ``const QcLaw *NAME(void) { ... }``;
+    the model name (FMU model identifier and file name) is the law's ``QcLaw.name``.
+
+    Raises
+    ------
+    CUnitError
+        A missing file, no or several getters, a law name that is no C identifier, or a law
+        the describe program refuses (its message).
+    """
+    source = Path(source).resolve()
+    if not source.is_file():
+        raise CUnitError(f"{source}: no such file")
+    params_file = (Path(parameters) if parameters is not None
+                   else source.with_suffix(".toml")).resolve()
+    getters = _GETTER.findall(source.read_text(encoding="utf-8"))
+    if len(getters) != 1:
+        raise CUnitError(f"{source}: expected one function defined as `const QcLaw *NAME(void) "
+                         f"{{ ... }}` (the law's getter), found {getters or 'none'}")
+    info = describe(CLaw("", source, getters[0], params_file), compiler)
+    name = info["name"]
+    if not _IDENTIFIER.match(name or ""):
+        raise CUnitError(f"{source}: the law's name {name!r} (QcLaw.name) is the FMU's model "
+                         "identifier and file name: expected a C identifier (letters, digits, _)")
+    return CLaw(name, source, getters[0], params_file)
 
 
 # --------------------------------------------------------------------------- variables
@@ -270,108 +345,192 @@ class Model:
     sources: list[Path] = field(default_factory=list)
 
 
-def _fmu_class(law: CLaw) -> Any:
-    if not isinstance(law.fmu_class, str):
-        return law.fmu_class
-    module, _, name = law.fmu_class.partition(":")
+def _schema(law: CLaw) -> Any:
+    if law.schema is None or not isinstance(law.schema, str):
+        return law.schema
+    module, _, name = law.schema.partition(":")
     try:
         return getattr(importlib.import_module(module), name)
     except (ImportError, AttributeError) as exc:
-        raise CUnitError(f"{law.model}: cannot import its Python FMU class {law.fmu_class}: "
+        raise CUnitError(f"{law.model}: cannot import its parameter schema {law.schema}: "
                          f"{exc}") from exc
 
 
-def _blocks_by_name(blocks) -> dict[str, Any]:
-    return {b.name: b for b in blocks}
+def _scalars(key: str, value: Any) -> list[tuple[str, Any]]:
+    """``[(FMI name, value)]`` of one entry: vectors element by element, 1-based."""
+    if isinstance(value, tuple | list):
+        return [(f"{key}[{i}]", v) for i, v in enumerate(value, start=1)]
+    return [(key, value)]
 
 
-def _element_names(block) -> list[str]:
-    return [block.name] if block.n is None else [f"{block.name}[{i}]"
-                                                 for i in range(1, block.n + 1)]
-
-
-def _parameter_tables(law: CLaw, cls: Any) -> tuple[dict[str, Any], dict[str, str],
-                                                     dict[str, Any]]:
-    """``(values, docs, metadata)`` of the law's parameter file, by FMI scalar name."""
+def _schema_parameters(law: CLaw, schema: Any) -> dict[str, dict[str, Any]]:
+    """FMI name -> ``{value, doc, unit, kind, choices, min, max, infinite_ok}`` of every scalar
+    of the law's parameter file, loaded and checked by its schema."""
     try:
-        _rel, path, schema = cls.PARAMETERS
-    except (AttributeError, ValueError) as exc:
-        raise CUnitError(f"{law.model}: its FMU class has no PARAMETERS = (relative path, "
-                         "file, schema)") from exc
-    try:
-        loaded = _params.load(path, schema)
+        loaded = _params.load(law.parameters, schema)
     except _params.ParameterError as exc:
         raise CUnitError(f"{law.model}: {exc}") from exc
-    docs = _params.docs(path)
+    docs = _params.docs(law.parameters)
     meta = _params.leaf_metadata(schema)
-    values: dict[str, Any] = {}
-    out_docs: dict[str, str] = {}
-    out_meta: dict[str, Any] = {}
+    out: dict[str, dict[str, Any]] = {}
     for key, value in _params.flatten(loaded).items():
-        names = ([f"{key}[{i}]" for i in range(1, len(value) + 1)]
-                 if isinstance(value, tuple) else [key])
-        items = value if isinstance(value, tuple) else (value,)
-        for n, v in zip(names, items, strict=True):
-            values[n], out_docs[n], out_meta[n] = v, docs.get(key, ""), meta[key]
-    return values, out_docs, out_meta
+        md = meta[key]
+        lo, hi, inf_ok = _BOUNDS[md["check"]]
+        for name, v in _scalars(key, value):
+            out[name] = {"value": v, "doc": docs.get(key, ""), "unit": md["unit"],
+                         "kind": md["kind"], "choices": tuple(md["choices"] or ()),
+                         "min": lo, "max": hi, "infinite_ok": inf_ok, "check": md["check"]}
+    return out
+
+
+_KIND_OF_TYPE = {"Real": float, "Integer": int, "Boolean": bool, "String": str}
+_FILE_KEYS = {"value", "unit", "doc", "min", "max"}
+
+
+def _file_parameters(law: CLaw, info: dict[str, Any]) -> dict[str, dict[str, Any]]:
+    """The same as :func:`_schema_parameters` for a law without a schema: the parameter file
+    read against the law's own parameter table (names, kinds, choices)."""
+    import tomllib
+
+    where = str(law.parameters)
+    try:
+        data = tomllib.loads(law.parameters.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise CUnitError(f"{law.model}: no parameter file {where} (every C law needs one: "
+                         "[section] key = {{ value, unit, doc }} per parameter of its table)"
+                         ) from None
+    except tomllib.TOMLDecodeError as exc:
+        raise CUnitError(f"{where}: not TOML: {exc}") from None
+    law_vars = {v["name"]: v for v in info["variables"] if v["role"] == "parameter"}
+    out: dict[str, dict[str, Any]] = {}
+    for section, table in data.items():
+        if not isinstance(table, dict):
+            raise CUnitError(f"{where}: {section} = {table!r}: expected a [{section}] table")
+        for key, entry in table.items():
+            full = f"{section}.{key}"
+            if not isinstance(entry, dict) or "value" not in entry:
+                raise CUnitError(f"{where}: {full}: expected {{ value = ..., unit = \"...\", "
+                                 "doc = \"...\" }}")
+            unknown = sorted(set(entry) - _FILE_KEYS)
+            if unknown:
+                raise CUnitError(f"{where}: {full}: unknown keys {unknown}; an entry has "
+                                 f"{sorted(_FILE_KEYS)}")
+            for name, v in _scalars(full, entry["value"]):
+                var = law_vars.get(name)
+                if var is None:
+                    raise CUnitError(f"{where}: {name} is no parameter of the law {law.model} "
+                                     f"({law.source.name}); its parameters: "
+                                     f"{', '.join(law_vars)}")
+                out[name] = _file_entry(where, name, v, entry, var)
+    missing = [n for n in law_vars if n not in out]
+    if missing:
+        raise CUnitError(f"{where}: no value for the parameters {', '.join(missing)} of the law "
+                         f"{law.model} ({law.source.name})")
+    return out
+
+
+def _file_entry(where: str, name: str, v: Any, entry: dict[str, Any],
+                var: dict[str, Any]) -> dict[str, Any]:
+    typ = var["type"]
+    ok = {"Real": isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v),
+          "Integer": isinstance(v, int) and not isinstance(v, bool),
+          "Boolean": isinstance(v, bool),
+          "String": isinstance(v, str) and v in var.get("choices", ())}[typ]
+    if not ok:
+        expected = {"Real": "a finite number", "Integer": "an integer",
+                    "Boolean": "true or false",
+                    "String": f"one of {var.get('choices', [])}"}[typ]
+        raise CUnitError(f"{where}: {name} = {v!r}: expected {expected} (the law's table says "
+                         f"{typ})")
+    bounds = {}
+    for b in ("min", "max"):
+        x = entry.get(b)
+        if x is not None and (typ not in ("Real", "Integer") or isinstance(x, bool)
+                              or not isinstance(x, int | float)):
+            raise CUnitError(f"{where}: {name}: {b} = {x!r}: expected a number (Real and "
+                             "Integer parameters only)")
+        bounds[b] = None if x is None else float(x)
+    if (bounds["min"] is not None and v < bounds["min"]) or \
+            (bounds["max"] is not None and v > bounds["max"]):
+        raise CUnitError(f"{where}: {name} = {v!r}: expected within [{bounds['min']}, "
+                         f"{bounds['max']}]")
+    return {"value": float(v) if typ == "Real" else v, "doc": str(entry.get("doc", "")),
+            "unit": str(entry.get("unit", "")), "kind": _KIND_OF_TYPE[typ],
+            "choices": tuple(var.get("choices", ())), "min": bounds["min"],
+            "max": bounds["max"], "infinite_ok": False, "check": None}
 
 
 def _unit(unit: str | None) -> str | None:
     return None if not unit or unit == "-" else unit
 
 
+def contract_of(law: CLaw, info: dict[str, Any]) -> Any:
+    """The robot contract (:class:`params.contract.Contract`) whose vector lengths the law has
+    (``n_q``, ``n_contact``, ``n_torque``): ``law.contract`` if given, else one of
+    :func:`params.contract.contracts`; or :class:`CUnitError` naming both."""
+    from params.contract import contracts
+
+    sizes = (info["n_q"], info["n_contact"], info["n_torque"])
+    known = contracts() if law.contract is None else {law.contract.name: law.contract}
+    for c in known.values():
+        if (c.n_q, c.n_feet, c.n_joints) == sizes:
+            return c
+    offered = "; ".join(f"{c.name}: q[1..{c.n_q}], contact[1..{c.n_feet}], T[1..{c.n_joints}]"
+                        for c in known.values())
+    raise CUnitError(f"{law.model} ({law.source.name}): q[1..{sizes[0]}], contact[1..{sizes[1]}],"
+                     f" T[1..{sizes[2]}] is no robot's contract (docs/contract.md); known: "
+                     f"{offered}")
+
+
 def collect(law: CLaw, compiler: str | None = None) -> Model:
     """Everything the model description and the generated start values of ``law`` need: the
-    shell's layout (:func:`describe`) completed from the Python FMU class and the parameter
-    schema, each cross-checked against the other (names, kinds, sizes)."""
+    shell's layout (:func:`describe`) completed from the contract module, the law's own
+    tables and its parameter file (with its schema), each cross-checked against the other
+    (names, kinds, sizes)."""
     info = describe(law, compiler)
-    cls = _fmu_class(law)
-    contract = _blocks_by_name(getattr(cls, "CONTRACT", ()))
-    commands = list(getattr(cls, "COMMANDS", ()))
-    diagnostics = [b for b, _ in getattr(cls, "DIAGNOSTICS", ())]
-    values, docs, meta = _parameter_tables(law, cls)
-    where = f"{law.model} (C law {law.source.name} vs {cls.__name__})"
+    contract = contract_of(law, info)
+    io = {d.name: d for d in contract.controller_io}
+    commands = {d.name: d for d in contract.commands}
+    schema = _schema(law)
+    where = f"{law.model} (C law {law.source.name}"
+    where += f" vs {schema.__name__})" if schema is not None else f", {law.parameters.name})"
+    pars = (_schema_parameters(law, schema) if schema is not None
+            else _file_parameters(law, info))
 
-    for block, n in (("q", info["n_q"]), ("dq", info["n_q"]), ("contact", info["n_contact"]),
-                     ("T", info["n_torque"])):
-        b = contract.get(block)
-        if b is None or (b.n or 1) != n:
-            raise CUnitError(f"{where}: the law has {block}[1..{n}], the Python FMU "
-                             f"{'none' if b is None else f'{block}[1..{b.n}]'}")
+    for name in ("q", "dq", "contact", "T"):
+        if name not in io:
+            raise CUnitError(f"{law.model}: the {contract.name} contract (params/contract*.py) "
+                             f"does not describe the controller's {name}")
     law_commands = [v["name"] for v in info["variables"] if v["role"] == "command"]
-    if law_commands != [b.name for b, _ in commands]:
-        raise CUnitError(f"{where}: commands {law_commands} vs {[b.name for b, _ in commands]}")
-    law_diag = [v["name"] for v in info["variables"] if v["role"] == "diagnostic"]
-    py_diag = [n for b in diagnostics for n in _element_names(b)]
-    if law_diag != py_diag:
-        raise CUnitError(f"{where}: diagnostics {law_diag} vs {py_diag}")
+    unknown = [c for c in law_commands if c not in commands]
+    if unknown:
+        raise CUnitError(f"{law.model}: commands {unknown} are not commands of the "
+                         f"{contract.name} contract, which has {list(commands)} "
+                         "(docs/contract.md)")
     law_params = [v["name"] for v in info["variables"] if v["role"] == "parameter"]
-    missing = [n for n in values if n not in law_params]
-    extra = [n for n in law_params if n not in values]
+    missing = [n for n in pars if n not in law_params]
+    extra = [n for n in law_params if n not in pars]
     if missing or extra:
         raise CUnitError(f"{where}: parameters of the schema the law lacks: {missing or 'none'}; "
                          f"of the law the schema lacks: {extra or 'none'}")
 
-    command_blocks = {b.name: (b, start) for b, start in commands}
-    diag_kind = {n: b.kind for b in diagnostics for n in _element_names(b)}
-    kind_of_type = {"Real": float, "Integer": int, "Boolean": bool, "String": str}
     variables: list[Variable] = []
     for v in info["variables"]:
         name, role, typ = v["name"], v["role"], v["type"]
         var = Variable(name, typ, v["causality"], v["variability"], None)
         if role == "parameter":
             var.initial = "exact"
-            md = meta[name]
-            if md["kind"] is not kind_of_type[typ]:
+            md = pars[name]
+            if md["kind"] is not _KIND_OF_TYPE[typ]:
                 raise CUnitError(f"{where}: parameter {name} is a {typ} in the law, a "
                                  f"{md['kind'].__name__} in the schema")
-            if typ == "String" and tuple(md["choices"] or ()) != tuple(v["choices"]):
+            if typ == "String" and tuple(md["choices"]) != tuple(v["choices"]):
                 raise CUnitError(f"{where}: parameter {name} has the choices {v['choices']} in "
-                                 f"the law, {md['choices']} in the schema")
-            var.start, var.description, var.unit = values[name], docs[name], _unit(md["unit"])
+                                 f"the law, {list(md['choices'])} in the schema")
+            var.start, var.description, var.unit = md["value"], md["doc"], _unit(md["unit"])
             var.choices = tuple(v.get("choices", ()))
             if typ in ("Real", "Integer"):
-                var.min, var.max, var.infinite_ok = _BOUNDS[md["check"]]
+                var.min, var.max, var.infinite_ok = md["min"], md["max"], md["infinite_ok"]
                 if typ == "Integer":  # whole numbers: > 0 is >= 1
                     var.infinite_ok = False
                     if md["check"] == "positive":
@@ -379,31 +538,24 @@ def collect(law: CLaw, compiler: str | None = None) -> Model:
             if typ != "Real":
                 var.unit = None
         elif role in ("q", "dq", "contact", "torque"):
-            b = contract["T" if role == "torque" else role]
-            var.description, var.unit = b.description, _unit(b.unit) if typ == "Real" else None
+            d = io["T" if role == "torque" else role]
+            var.description, var.unit = d.description, _unit(d.unit) if typ == "Real" else None
             if role != "torque":
                 var.start = False if typ == "Boolean" else 0.0
         elif role == "command":
-            b, start = command_blocks[name]
-            var.description, var.unit, var.start = b.description, _unit(b.unit), float(start)
+            d = commands[name]
+            var.description, var.unit, var.start = d.description, _unit(d.unit), float(d.start)
         else:  # diagnostic: the law's words
-            want = "Integer" if typ == "Integer" else "Real"
-            if diag_kind[name] != want:
-                raise CUnitError(f"{where}: diagnostic {name} is {typ} in the law, "
-                                 f"{diag_kind[name]} in the Python FMU")
             var.description = v.get("description", "")
             var.unit = _unit(v.get("unit")) if typ == "Real" else None
         variables.append(var)
     groups = [(g["name"], g["first"], g["count"], g["is_array"]) for g in info["groups"]]
-    de = getattr(cls, "default_experiment", None)
-    experiment = {}
-    for attr, key in (("start_time", "startTime"), ("stop_time", "stopTime"),
-                      ("step_size", "stepSize"), ("tolerance", "tolerance")):
-        value = getattr(de, attr, None)
-        if value is not None:
-            experiment[key] = repr(float(value))
-    return Model(law, info, info["description"] or getattr(cls, "description", ""),
-                 getattr(cls, "author", "quadcosim"), experiment, variables, groups)
+    known = ("startTime", "stopTime", "stepSize", "tolerance")
+    bad = [k for k, _ in law.default_experiment if k not in known]
+    if bad:
+        raise CUnitError(f"{law.model}: default_experiment {bad}: expected keys of {known}")
+    experiment = {k: repr(float(x)) for k, x in law.default_experiment}
+    return Model(law, info, info["description"], law.author, experiment, variables, groups)
 
 
 # --------------------------------------------------------------------------- descriptions
@@ -447,8 +599,10 @@ def _units(model: Model) -> list[str]:
 def _common_root(model: Model, fmi_version: str, guid: str) -> ET.Element:
     attrs = {"fmiVersion": fmi_version, "modelName": model.law.model}
     attrs["guid" if fmi_version == "2.0" else "instantiationToken"] = guid
-    attrs.update({"description": model.description, "author": model.author,
-                  "version": _quadcosim_version(), "generationTool": generation_tool(),
+    attrs["description"] = model.description
+    if model.author:
+        attrs["author"] = model.author
+    attrs.update({"version": _quadcosim_version(), "generationTool": generation_tool(),
                   "variableNamingConvention": "structured"})
     if fmi_version == "2.0":
         attrs["numberOfEventIndicators"] = "0"
@@ -676,13 +830,14 @@ def _guid(parts: Sequence[bytes]) -> str:
     return f"{{{d[:8]}-{d[8:12]}-{d[12:16]}-{d[16:20]}-{d[20:32]}}}"
 
 
-def _digest_inputs(law: CLaw, cls: Any, fmi_version: str, targets: Sequence[Target]) -> str:
+def _digest_inputs(law: CLaw, schema: Any, fmi_version: str, targets: Sequence[Target]) -> str:
+    import params.contract as contract
+    import params.contract_leg2d as contract_leg2d
+
     files = [Path(__file__), SHELL_DIR / "describe.c", *law_sources(law),
-             *_shell_sources(fmi_version), LAW_DIR / "qc_law.h"]
-    _rel, toml, schema = cls.PARAMETERS
-    files.append(Path(toml))
-    for obj in (cls, schema, _params):
-        src = inspect.getsourcefile(obj)
+             *_shell_sources(fmi_version), LAW_DIR / "qc_law.h", law.parameters, LAW_TABLE]
+    for obj in (schema, _params, contract, contract_leg2d):
+        src = inspect.getsourcefile(obj) if obj is not None else None
         if src:
             files.append(Path(src))
     h = hashlib.sha256(f"{fmi_version}|{targets!r}|{law!r}".encode())
@@ -705,8 +860,10 @@ def build_c_unit_fmu(law_name: str, out_dir: Path | str, fmi_version: str = "2.0
     Raises
     ------
     CUnitError
-        Unknown law or version, a law whose tables disagree with its Python FMU or schema
-        (naming both), or a failed compile (with the compiler's messages).
+        Unknown law or version, a missing source or parameter file, a law whose tables
+        disagree with its robot's contract, its parameter file or its schema (naming both),
+        a parameter file the schema refuses (its message), or a failed compile (with the
+        compiler's messages).
     """
     if fmi_version not in PLATFORMS:
         raise CUnitError(f"FMI version {fmi_version!r}: expected one of {', '.join(PLATFORMS)}")
@@ -720,8 +877,10 @@ def build_c_unit_fmu(law_name: str, out_dir: Path | str, fmi_version: str = "2.0
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     fmu = out_dir / f"{law.model}.fmu"
-    cls = _fmu_class(law)
-    digest = _digest_inputs(law, cls, fmi_version, targets)
+    for what, path in (("C file", law.source), ("parameter file", law.parameters)):
+        if not Path(path).is_file():
+            raise CUnitError(f"{law.model}: its {what} {path} is missing")
+    digest = _digest_inputs(law, _schema(law), fmi_version, targets)
     stamp = out_dir / f".{law.model}.cunit.sha256"
     if not force and fmu.exists() and stamp.exists() and stamp.read_text().strip() == digest:
         log.info("%s is up to date", fmu)
@@ -764,6 +923,6 @@ def build_c_unit_fmu(law_name: str, out_dir: Path | str, fmi_version: str = "2.0
 
 
 __all__ = ["LAWS", "CLaw", "CUnitError", "Model", "Target", "Variable", "build_c_unit_fmu",
-           "build_description", "collect", "compile_binary", "config_c", "describe",
-           "description_fmi2", "description_fmi3", "generation_tool", "law_sources",
-           "native_target"]
+           "build_description", "collect", "compile_binary", "config_c", "contract_of",
+           "describe", "description_fmi2", "description_fmi3", "generation_tool",
+           "law_from_source", "law_sources", "native_target"]

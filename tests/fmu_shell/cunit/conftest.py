@@ -1,22 +1,14 @@
 """Fixtures of the C-law FMU tests: the FMUs (built once per session, see cunit_support) and
-their unzipped folders.
-
-The Python FMU classes the builder reads are imported here, at collection: a Python FMU run
-in this process (fmpy.simulate_fmu of our StandPD, ...) puts its own shipped ``controller``
-package first, and a later import of ``controller.standpd.standpd_fmu`` would look there."""
+their unzipped folders."""
 
 from __future__ import annotations
 
-import importlib
 from pathlib import Path
 
 import pytest
 from cunit_support import build, unzip
 
-from cosim.export.c_unit import LAWS, CUnitError
-
-for _law in LAWS.values():
-    importlib.import_module(_law.fmu_class.partition(":")[0])
+from cosim.export.c_unit import CUnitError
 
 
 @pytest.fixture(scope="session")

@@ -18,13 +18,16 @@ from cosim.export.c_unit import build_c_unit_fmu
 from cosim.paths import ROOT
 
 HERE = Path(__file__).parent
+#: what the Python controller FMUs gave (record_python_fmus.py, ran at 7c46d49)
+DATA = HERE / "data"
 #: the FMUs of these tests, per FMI version
 BUILD = {"2.0": ROOT / "build" / "test-fmu" / "cunit2",
          "3.0": ROOT / "build" / "test-fmu" / "cunit3"}
 
 
 def build(model: str, fmi_version: str) -> Path:
-    """The C-law FMU of ``model`` (``StandPD`` or the test law ``QcTestLaw``)."""
+    """The C-law FMU of ``model`` (a law of ``controller/fmus.py`` or the test law
+    ``QcTestLaw``)."""
     if model == "QcTestLaw":
         import qc_test_law
 

@@ -1,18 +1,16 @@
 """The Python side of QcTestLaw (``laws/qc_test_law.c``), the test law of the C-law FMU shell:
-its parameter schema (``laws/qc_test_law.toml``) and the FMU-class attributes the builder
-(:mod:`cosim.export.c_unit`) reads for contract and command descriptions, diagnostics and the
-default experiment, and the :class:`~cosim.export.c_unit.CLaw` that builds it."""
+its parameter schema (``laws/qc_test_law.toml``), its robot contract (two coordinates, one
+contact flag, two torques, the command ``u_des``: the contract's descriptions and start
+value) and the :class:`~cosim.export.c_unit.CLaw` that builds it."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
 
-from pythonfmu.default_experiment import DefaultExperiment
-
 from cosim.export.c_unit import CLaw
-from fmu_shell import Block
 from params import param
+from params.contract import Contract, Described
 
 HERE = Path(__file__).parent
 TOML = HERE / "laws" / "qc_test_law.toml"
@@ -50,26 +48,14 @@ class QcTestLawParams:
     limits: Limits
 
 
-class QcTestLawFmu:
-    """What a Python FMU class of this unit would declare (read by the builder only)."""
+#: the test law's robot: coordinates a, b; one contact flag; two torques; a command
+CONTRACT = Contract(
+    "qc_test", ("a", "b"), 2, 1, height="q[2]", tilts=(), forward="q[1]",
+    controller_io=(Described("q", "", "coordinates"), Described("dq", "", "velocities"),
+                   Described("contact", "", "contact flag"),
+                   Described("T", "N.m", "torques, held between samples")),
+    commands=(Described("u_des", "rad", "target of both coordinates", 0.25),))
 
-    author = "quadcosim tests"
-    description = "Test law of the C-law FMU shell"
-    default_experiment = DefaultExperiment(start_time=0.0, stop_time=1.0, step_size=1e-3)
-    PARAMETERS = ("params/qc_test_law.toml", TOML, QcTestLawParams)
-    CONTRACT = (
-        Block("q", 2, "input", description="coordinates"),
-        Block("dq", 2, "input", description="velocities"),
-        Block("contact", 1, "input", kind="Boolean", description="contact flag"),
-        Block("T", 2, "output", description="torques, held between samples", unit="N.m"),
-    )
-    COMMANDS = ((Block("u_des", None, "input", description="target of both coordinates",
-                       unit="rad"), 0.25),)
-    DIAGNOSTICS = (
-        (Block("phase", None, "output", kind="Integer", description="phase"), None),
-        (Block("effort", None, "output", description="effort", unit="N.m"), None),
-        (Block("F", 2, "output", description="forces", unit="N"), None),
-    )
-
-
-LAW = CLaw("QcTestLaw", HERE / "laws" / "qc_test_law.c", "qc_test_law", QcTestLawFmu)
+LAW = CLaw("QcTestLaw", HERE / "laws" / "qc_test_law.c", "qc_test_law", TOML, QcTestLawParams,
+           (("startTime", 0.0), ("stopTime", 1.0), ("stepSize", 1e-3)), "quadcosim tests",
+           CONTRACT)

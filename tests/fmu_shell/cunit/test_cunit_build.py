@@ -1,9 +1,11 @@
 """The C-law FMUs as files (cosim/export/c_unit.py, fmu_shell/cunit/, fmu_shell/include/):
 
 * every FMU built this way passes FMPy's validation with no problem (FMI 2.0 and 3.0);
-* its description says what the Python FMU of the same unit says (names, causalities,
-  variabilities, descriptions, start values, DefaultExperiment, no direct feedthrough) plus
-  bounds and units from the parameter schema, and the capabilities of the shell;
+* its description says what the Python FMU it replaced said (names, causalities,
+  variabilities, descriptions, start values, DefaultExperiment, no direct feedthrough; recorded
+  in data/python_descriptions.json by record_python_fmus.py at 7c46d49), from the contract
+  module, the law's C tables and its parameter file and schema, plus bounds and units from the
+  schema, and the capabilities of the shell;
 * its binary needs libc and libm only (ELF NEEDED, read here) and exports the FMI functions
   and nothing else;
 * compiled again from its own ``sources/`` alone (buildDescription.xml / SourceFiles) it
@@ -14,6 +16,7 @@
 
 from __future__ import annotations
 
+import json
 import shutil
 import subprocess
 import zipfile
@@ -22,14 +25,12 @@ from pathlib import Path
 import fmpy
 import numpy as np
 import pytest
-from cunit_support import elf_dynamic, unzip
+from cunit_support import DATA, elf_dynamic, unzip
 from fmpy import read_model_description
 from fmpy.model_description import read_build_description
 from fmpy.validation import validate_fmu
 
 from cosim.export import c_unit
-from cosim.export.builder import FMU_SPECS, build_fmu
-from cosim.paths import DEFAULT_FMU3_DIR, DEFAULT_FMU_DIR
 
 MODELS = ("StandPD", "QcTestLaw")
 VERSIONS = ("2.0", "3.0")
@@ -43,18 +44,6 @@ def test_fmpy_validates_with_no_problem(cfmu, model, fmi_version):
     assert validate_fmu(str(cfmu(model, fmi_version))) == []
 
 
-#: the Python FMU of each law (cosim.export.builder's short names)
-PYTHON_UNIT = {"StandPD": "standpd", "RaibertController": "raibert",
-               "HopperController": "hopper"}
-
-
-def python_fmu(model: str, fmi_version: str) -> Path:
-    spec = FMU_SPECS[PYTHON_UNIT[model]]
-    if fmi_version == "2.0":
-        return build_fmu(spec, DEFAULT_FMU_DIR)
-    return build_fmu(spec, DEFAULT_FMU3_DIR, fmi_version="3.0")
-
-
 def _start(v):
     if v.start is None:
         return None
@@ -64,25 +53,23 @@ def _start(v):
 
 
 @pytest.mark.parametrize("fmi_version", VERSIONS)
-@pytest.mark.parametrize("model", sorted(PYTHON_UNIT))
+@pytest.mark.parametrize("model", sorted(c_unit.LAWS))
 def test_description_matches_the_python_fmu(cfmu, model, fmi_version):
-    if not c_unit.LAWS[model].source.is_file():
-        pytest.skip(f"{c_unit.LAWS[model].source} is not there yet")
     c = read_model_description(str(cfmu(model, fmi_version)))
-    py = read_model_description(str(python_fmu(model, fmi_version)))
+    py = json.loads((DATA / "python_descriptions.json").read_text())[f"{model} {fmi_version}"]
 
     def row(v):
-        return (v.name, v.valueReference, v.type, v.causality, v.variability, v.initial,
-                v.description, _start(v), getattr(v, "dimensions", None) and
-                [d.start for d in v.dimensions])
+        return [v.name, v.valueReference, v.type, v.causality, v.variability, v.initial,
+                v.description, _start(v), [d.start for d in v.dimensions]
+                if getattr(v, "dimensions", None) else None]
 
-    assert [row(v) for v in c.modelVariables] == [row(v) for v in py.modelVariables]
-    assert (c.modelName, c.description, c.author) == (py.modelName, py.description, py.author)
+    assert [row(v) for v in c.modelVariables] == py["variables"]
+    assert [c.modelName, c.description, c.author] == \
+        [py["modelName"], py["description"], py["author"]]
     experiment = ("startTime", "stopTime", "stepSize", "tolerance")
-    assert [getattr(c.defaultExperiment, a) for a in experiment] == \
-        [getattr(py.defaultExperiment, a) for a in experiment]
-    assert [(u.variable.name, u.dependencies) for u in c.outputs] == \
-        [(u.variable.name, []) for u in py.outputs]
+    assert [getattr(c.defaultExperiment, a) for a in experiment] == py["defaultExperiment"]
+    assert [[u.variable.name, u.dependencies] for u in c.outputs] == \
+        [[name, []] for name, _ in py["outputs"]]
     cs = c.coSimulation
     assert cs.modelIdentifier == model
     assert cs.canGetAndSetFMUstate and cs.canSerializeFMUstate
@@ -239,15 +226,28 @@ def test_prefixed_build_exports_prefixed_names(cdir, tmp_path):
     assert "QcTestLaw_fmi2DoStep" in exported and "fmi2DoStep" not in exported
 
 
-def test_law_that_disagrees_with_its_python_fmu_is_refused(tmp_path):
+def test_law_that_disagrees_with_its_contract_or_schema_is_refused(tmp_path):
+    import dataclasses
+
     import qc_test_law
 
-    class Wrong(qc_test_law.QcTestLawFmu):
-        COMMANDS = ()
-
-    law = c_unit.CLaw("QcTestLaw", qc_test_law.LAW.source, "qc_test_law", Wrong)
-    with pytest.raises(c_unit.CUnitError, match=r"commands \['u_des'\] vs \[\]"):
-        c_unit.build_c_unit_fmu("QcTestLaw", tmp_path, law=law)
+    law = qc_test_law.LAW
+    no_command = dataclasses.replace(law, contract=dataclasses.replace(law.contract,
+                                                                       commands=()))
+    with pytest.raises(c_unit.CUnitError, match=r"commands \['u_des'\] are not commands of the "
+                       r"qc_test contract, which has \[\]"):
+        c_unit.build_c_unit_fmu("QcTestLaw", tmp_path, law=no_command)
+    other_robot = dataclasses.replace(law, contract=None)  # sizes of no robot of ours
+    with pytest.raises(c_unit.CUnitError, match=r"q\[1\.\.2\], contact\[1\.\.1\], T\[1\.\.2\] is "
+                       r"no robot's contract \(docs/contract.md\); known: quadruped: q\[1\.\.18\]"):
+        c_unit.build_c_unit_fmu("QcTestLaw", tmp_path, law=other_robot)
+    bad_file = tmp_path / "bad.toml"
+    bad_file.write_text(law.parameters.read_text().replace("d = { value = 0.5",
+                                                           "d = { value = -0.5"))
+    with pytest.raises(c_unit.CUnitError, match=r"gains\.d = -0\.5: expected a finite number "
+                       r">= 0"):
+        c_unit.build_c_unit_fmu("QcTestLaw", tmp_path,
+                                law=dataclasses.replace(law, parameters=bad_file))
     with pytest.raises(c_unit.CUnitError, match="unknown C law 'Nope'"):
         c_unit.build_c_unit_fmu("Nope", tmp_path)
 
