@@ -2,7 +2,7 @@
 
 * :class:`ConfigError` (a ``ValueError``): a system description, scenario, start value or
   command-line option is wrong; raised before any FMU is stepped.
-* :class:`ContractError`: a unit does not offer the variables its role needs (SPEC §4).
+* :class:`ContractError`: a unit does not offer the variables its role needs (docs/contract.md).
 * :class:`CosimError` (a ``RuntimeError``): the co-simulation failed while running.
 * :class:`FmuCallError`: an FMI call returned Discard, Error or Fatal; carries the unit, the
   call, the simulation time and the status.

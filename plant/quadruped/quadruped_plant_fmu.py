@@ -1,7 +1,7 @@
 """FMI 2.0 co-simulation shell of :class:`plant.quadruped.model.QuadrupedPlant` (``quadcosim
 build``).
 
-Variables (SPEC §4; vectors are 1-based scalars ``name[i]``):
+Variables (docs/contract.md; vectors are 1-based scalars ``name[i]``):
 
 * inputs  ``T[1..12]`` joint torques (N m); ``F_ext[1..3]`` (N) and ``M_ext[1..3]`` (N m),
   an external force and torque on the body at its CoG, world frame (pushes); ``kick_q[1..6]``,

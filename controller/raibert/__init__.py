@@ -1,1 +1,0 @@
-"""The sampled Raibert three-part trot controller (thesis ch. 3) and its FMU shell."""

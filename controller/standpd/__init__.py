@@ -1,1 +1,0 @@
-"""Joint PD holding the stand: the swap-in baseline controller, and its FMU shell."""
