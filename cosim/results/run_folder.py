@@ -3,24 +3,29 @@ reading runs back.
 
 ``results.csv`` follows the FMI cross-check CSV rules that ``fmpy.util.read_csv`` reads: a
 header of quoted names, ``time`` first, then the FMI variable names of every unit's outputs and
-unconnected inputs (a name that two units share is written ``unit.name``). Booleans are 0/1.
-Rows are buffered in a numpy block and appended with one write and a flush every
+unconnected inputs (a name that two units share is written ``unit.name``). Booleans are 0/1,
+Integers and Enumerations (FMI 3.0: Int8 .. UInt64) integers, every digit of them (an int64 or
+uint64 value is never held as a float64 on the way), Reals with :data:`DIGITS` significant
+digits. Rows are buffered in numpy blocks and appended with one write and a flush every
 :data:`FLUSH_ROWS` rows or :data:`FLUSH_SECONDS` of wall time, so a run that fails or is
 interrupted keeps everything up to its last communication point once :meth:`CsvRecorder.close`
 ran (the master does that on every path) and at most the last block when the process is killed.
-Enumerations are recorded as their integer values.
 
 ``[output] format = "npy"`` in a system file writes ``results.npy`` instead: the same columns as
-float64 fields of a NumPy structured array (NumPy's ``.npy`` format, version 1.0), read with one
-call, ``numpy.load("results.npy")`` (or :func:`read_run`, which reads either). Its rows are
-appended block by block like the CSV's and the header's row count is rewritten after each
-block, so a run that stops keeps every flushed row there too. Writing a block costs a copy of
-its bytes instead of formatting every value as text (the CSV's ``%.12g`` costs ~170 ns a value).
+fields of a NumPy structured array (NumPy's ``.npy`` format, version 1.0; float64 for Reals,
+int64 for Integers, Enumerations and Booleans, uint64 for FMI 3.0 UInt64: every bit of every
+value), read with one call, ``numpy.load("results.npy")`` (or :func:`read_run`, which reads
+either). Its rows are appended block by block like the CSV's and the header's row count is
+rewritten after each block, so a run that stops keeps every flushed row there too. Writing a
+block costs a copy of its bytes instead of formatting every value as text (the CSV's ``%.12g``
+costs ~170 ns a value).
 
 String variables go to ``strings.csv`` beside it, on the same rows (``time`` first as a
-number, every string quoted the CSV way, RFC 4180: ``"a ""b"", c"``): ``fmpy.util.read_csv``
-parses every field of a file as a number, so strings in ``results.csv`` would make it unreadable
-there. Read them with :func:`read_strings` (or Python's ``csv`` module).
+number, every string quoted the CSV way, RFC 4180: ``"a ""b"", c"``), and so do FMI 3.0
+Binary variables, as hex text (two lowercase hex digits a byte, ``""`` for no bytes:
+``bytes.fromhex`` reads it back): ``fmpy.util.read_csv`` parses every field of a file as a
+number, so strings in ``results.csv`` would make it unreadable there. Read them with
+:func:`read_strings` (or Python's ``csv`` module).
 """
 
 from __future__ import annotations
@@ -50,6 +55,32 @@ SUMMARY_FILE = "summary.json"
 SYSTEM_FILE = "system.toml"
 
 
+def column_dtype(dtype: Any) -> str:
+    """The NumPy type of a results column recorded from a buffer of ``dtype``: ``float64``
+    for floating-point buffers, ``int64`` for integers and Booleans (0/1, as results.csv
+    writes them), ``uint64`` for uint64 buffers (FMI 3.0 UInt64: values above 2^63)."""
+    dt = np.dtype(dtype)
+    if dt.kind == "u" and dt.itemsize == 8:
+        return "uint64"
+    if dt.kind in "biu":
+        return "int64"
+    return "float64"
+
+
+def _wide(dtype: Any) -> str | None:
+    """``int64``/``uint64`` for a buffer whose values float64 does not hold exactly (8-byte
+    integers); None for the others (floats, bools, integers of up to 4 bytes)."""
+    dt = np.dtype(dtype)
+    if dt.kind in "iu" and dt.itemsize == 8:
+        return column_dtype(dt)
+    return None
+
+
+def _text(x: Any) -> str:
+    """A strings.csv field: Binary values (bytes) as hex text, the others as ``str``."""
+    return x.hex() if isinstance(x, bytes | bytearray) else str(x)
+
+
 class BlockRecorder:
     """Append rows ``(t, values...)`` to a results file, in blocks (a subclass writes them).
 
@@ -61,10 +92,21 @@ class BlockRecorder:
         Column names after ``time``.
     sources : list of (start, stop, ndarray)
         Where each row's values come from: ``row[1 + start:1 + stop] = array`` at every
-        :meth:`record` (the arrays are the master's live buffers).
+        :meth:`record` (the arrays are the master's live buffers). A column's type follows
+        its source's (:func:`column_dtype`, :attr:`dtypes`).
     string_columns, string_sources : optional
-        The same for String variables (object arrays of ``str``), written to
-        :data:`STRINGS_FILE` in the same folder when there are any.
+        The same for String and Binary variables (object arrays of ``str`` and ``bytes``),
+        written to :data:`STRINGS_FILE` in the same folder when there are any (Binary values
+        as hex text).
+
+    Notes
+    -----
+    Rows are buffered in one block of 8-byte cells, read as float64: time and every source
+    float64 holds exactly (floats, Booleans, integers of up to 4 bytes) as its values; a
+    source of int64 or uint64 values (FMI 3.0 Int64, Enumeration, UInt64) as their bits,
+    copied through a float64 view of it (a copy never changes bits), so a 64-bit integer is
+    never rounded to a float64 on the way. :meth:`record` copies each source once, by one
+    ``numpy.concatenate`` when the sources tile the row.
     """
 
     def __init__(self, path: Path, columns: Sequence[str],
@@ -86,10 +128,24 @@ class BlockRecorder:
             self._string_writer.writerow(["time", *string_columns])
         self.columns = list(columns)
         self.sources = [(1 + a, 1 + b, arr) for a, b, arr in sources]
+        #: the NumPy type of each column, time first (float64 where no source says)
+        self.dtypes = ["float64"] * (1 + len(self.columns))
+        copied = []  # (start, stop, what is copied: the values, or the bits of 8-byte ints)
+        bits: dict[str, list[int]] = {"int64": [], "uint64": []}
+        for a, b, arr in self.sources:
+            dt = np.asarray(arr).dtype
+            self.dtypes[a:b] = [column_dtype(dt)] * (b - a)
+            wide = _wide(dt)
+            if wide:
+                bits[wide] += range(a, b)
+            copied.append((a, b, arr.view(np.float64) if wide else arr))
+        self._copied = copied
+        #: the columns held as bits, by type: (columns, "int64" | "uint64")
+        self._bits = [(np.array(cols, dtype=np.intp), w) for w, cols in bits.items() if cols]
         self._block = np.zeros((flush_rows, 1 + len(self.columns)))
         # sources that tile the row are copied by one concatenate (about half the time of one
         # slice assignment per source)
-        ordered = sorted(self.sources, key=lambda s: s[0])
+        ordered = sorted(copied, key=lambda s: s[0])
         end = 1
         for a, b, _ in ordered:
             end = b if a == end else -1
@@ -107,7 +163,7 @@ class BlockRecorder:
         raise NotImplementedError
 
     def _write(self, block: np.ndarray) -> None:  # pragma: no cover - abstract
-        """Append ``block`` (rows of float64) to the file."""
+        """Append ``block`` (rows of 8-byte cells as float64, see the class notes)."""
         raise NotImplementedError
 
     def record(self, t: float) -> None:
@@ -115,18 +171,33 @@ class BlockRecorder:
         row = self._block[self._k]
         row[0] = t
         if self._strings is not None:
-            self._string_rows.append([float(t), *(str(x) for arr in self._string_sources
+            self._string_rows.append([float(t), *(_text(x) for arr in self._string_sources
                                                   for x in arr)])
         if self._tiled is not None:
             np.concatenate(self._tiled, out=row[1:])
         else:
-            for a, b, arr in self.sources:
+            for a, b, arr in self._copied:
                 row[a:b] = arr
         self._k += 1
         if self._k == len(self._block) or (
                 self._k % 32 == 0
                 and _time.perf_counter() - self._last_flush > self._flush_seconds):
             self.flush()
+
+    def put_integers(self, rows: list[list], block: np.ndarray, kept: np.ndarray) -> None:
+        """Put the 64-bit integers of ``block`` (rows of the block's ``kept`` columns, a
+        boolean mask, as ``block[:, kept].tolist()`` gives them) into ``rows``, as Python
+        ints read from their bits."""
+        where = np.cumsum(kept) - 1  # a kept column's position in a row of ``rows``
+        for cols, w in self._bits:
+            cols = cols[kept[cols]]
+            if not len(cols):
+                continue
+            values = np.ascontiguousarray(block[:, cols]).view(w).tolist()
+            positions = where[cols].tolist()
+            for r, ints in zip(rows, values, strict=True):
+                for j, x in zip(positions, ints, strict=True):
+                    r[j] = x
 
     def flush(self) -> None:
         """Write the buffered rows and flush the file."""
@@ -153,8 +224,8 @@ class BlockRecorder:
 
 
 class CsvRecorder(BlockRecorder):
-    """``results.csv``: time exactly (shortest repr), Integer and Boolean sources as integers,
-    Reals with :data:`DIGITS` significant digits."""
+    """``results.csv``: time exactly (shortest repr), Integer and Boolean sources as integers
+    (every digit of an int64 or uint64), Reals with :data:`DIGITS` significant digits."""
 
     def _open(self):
         self._specs = ["%r"] + [f"%.{DIGITS}g"] * len(self.columns)
@@ -174,25 +245,35 @@ class CsvRecorder(BlockRecorder):
         const = (bits == bits[0]).all(axis=0)
         const[0] = False
         if const.any():
-            first = block[0].tolist()
-            fmt = ",".join((spec % first[j]).replace("%", "%%") if const[j] else spec
+            first = block[:1].tolist()
+            if self._bits:
+                self.put_integers(first, block[:1], np.ones(len(const), dtype=bool))
+            fmt = ",".join((spec % first[0][j]).replace("%", "%%") if const[j] else spec
                            for j, spec in enumerate(self._specs))
             rows = block[:, ~const].tolist()
+            if self._bits:
+                self.put_integers(rows, block, ~const)
         else:
             fmt, rows = self._fmt, block.tolist()
+            if self._bits:
+                self.put_integers(rows, block, ~const)
         self._file.write("".join((fmt % tuple(r)) + "\n" for r in rows))
 
 
 #: room in the .npy header for the row count (digits), so it is rewritten in place
 _NPY_ROW_DIGITS = 20
+#: column type -> the .npy field type (little-endian, 8 bytes each)
+_NPY_TYPES = {"float64": "<f8", "int64": "<i8", "uint64": "<u8"}
 
 
 class NpyRecorder(BlockRecorder):
-    """``results.npy``: a NumPy structured array of float64 fields ``time``, columns...
-    (``numpy.load`` reads it); the header's row count is rewritten after every block."""
+    """``results.npy``: a NumPy structured array of fields ``time``, columns... (float64
+    for Reals, int64 for integers and Booleans, uint64 for UInt64: :attr:`dtypes`;
+    ``numpy.load`` reads it); the header's row count is rewritten after every block."""
 
     def _header(self, rows: int) -> bytes:
-        descr = [("time", "<f8")] + [(c, "<f8") for c in self.columns]
+        descr = [(c, _NPY_TYPES[t]) for c, t in zip(["time", *self.columns], self.dtypes,
+                                                      strict=True)]
         text = ("{'descr': " + repr(descr) + ", 'fortran_order': False, 'shape': ("
                 + str(rows).rjust(_NPY_ROW_DIGITS) + ",), }")
         # magic (6) + version (2) + length (2) + text + padding + newline: a multiple of 64
@@ -204,6 +285,10 @@ class NpyRecorder(BlockRecorder):
         if len(self._header(0)) > 10 + 0xFFFF:
             raise ValueError(f"{self.path}: {len(self.columns)} columns do not fit a .npy "
                              f"1.0 header; use the csv format")
+        held = {int(c) for cols, _ in self._bits for c in cols}
+        #: integer columns held as values (int32 and bool sources): converted when written
+        self._int_values = np.array([c for c, t in enumerate(self.dtypes)
+                                     if t != "float64" and c not in held], dtype=np.intp)
         f = open(self.path, "wb")
         f.write(self._header(0))
         f.flush()
@@ -211,7 +296,12 @@ class NpyRecorder(BlockRecorder):
 
     def _write(self, block: np.ndarray) -> None:
         f = self._file
-        f.write(np.ascontiguousarray(block, dtype="<f8").tobytes())
+        out = np.ascontiguousarray(block, dtype="<f8")  # 8 bytes a field, in column order
+        if len(self._int_values):
+            if out is block:
+                out = out.copy()
+            out.view("<i8")[:, self._int_values] = block[:, self._int_values]
+        f.write(out.tobytes())
         end = f.tell()
         f.seek(0)
         f.write(self._header(self.rows + len(block)))
@@ -259,7 +349,10 @@ class RunData:
     path : Path
         The run folder.
     results : numpy structured array
-        ``results.csv`` as ``fmpy.util.read_csv`` returns it (field ``time`` first).
+        The results (field ``time`` first): ``results.npy`` as ``numpy.load`` reads it, or
+        ``results.csv`` as ``fmpy.util.read_csv`` reads it (float64 fields), its integer
+        columns (those the summary's ``columns`` table gives a ``dtype``) read exactly into
+        int64 and uint64 fields, as in results.npy.
     summary : dict
         ``summary.json`` (empty if missing).
     """
@@ -288,7 +381,8 @@ class RunData:
 
 def read_strings(path: str | Path) -> dict[str, list]:
     """``strings.csv`` of a run folder as columns: ``{"time": [floats], name: [str]}``
-    (empty if the run recorded no String variable)."""
+    (empty if the run recorded no String or Binary variable; a Binary column holds hex
+    text, ``bytes.fromhex`` gives its bytes)."""
     path = Path(path)
     file = path if path.is_file() else path / STRINGS_FILE
     if not file.is_file():
@@ -347,4 +441,34 @@ def read_run(path: str | Path) -> RunData:
             raise ValueError(f"{file}: not a readable results file: {exc}") from None
     summary_path = folder / SUMMARY_FILE
     summary = json.loads(summary_path.read_text()) if summary_path.is_file() else {}
+    if file.suffix != ".npy":
+        exact = {c["column"]: c["dtype"] for c in summary.get("columns") or ()
+                 if c.get("file") == "results" and c.get("dtype") in ("int64", "uint64")}
+        if exact:
+            results = _exact_integers(file, results, exact)
     return RunData(folder, results, summary)
+
+
+def _exact_integers(file: Path, results: np.ndarray, exact: dict[str, str]) -> np.ndarray:
+    """``results`` (as ``fmpy.util.read_csv`` read ``file``) with the columns ``exact``
+    (name -> ``int64``/``uint64``) read again from the text, every digit (a field that is
+    no integer leaves its column as read)."""
+    with open(file, encoding="utf-8") as f:
+        header = [h.strip() for h in next(csv.reader([f.readline()]))]
+        picked = [(k, nm) for k, nm in enumerate(header) if nm in exact]
+        if not picked:
+            return results
+        columns: dict[str, list[int]] = {nm: [] for _, nm in picked}
+        try:
+            for line in f:
+                fields = line.rstrip("\n").split(",")
+                for k, nm in picked:
+                    columns[nm].append(int(fields[k]))
+        except (ValueError, IndexError):
+            return results
+    names = results.dtype.names or ()
+    dtype = [(nm, exact[nm] if nm in columns else results.dtype[nm]) for nm in names]
+    out = np.empty(results.shape, dtype=dtype)
+    for nm in names:
+        out[nm] = np.array(columns[nm], dtype=exact[nm]) if nm in columns else results[nm]
+    return out
