@@ -10,13 +10,15 @@ attributes the master reads (``name``, ``type``, ``causality``, ``variability``,
 ``start``, ``valueReference``: a number unique per element), where the element lives: the
 FMI 3.0 value reference of its variable, its position and the variable's FMI 3.0 type.
 
-Supported: co-simulation FMUs with Float64 and Float32 (exchanged as Reals), Int8 .. UInt64
-(as Integers, held as int64 by the master), Boolean and String variables, arrays of fixed size;
-Binary variables are seen (their start values stay) but not exchanged; arrays sized by
-structural parameters have the size of the parameters' start values (the master never enters
-Configuration Mode, and refuses to set a structural parameter). Refused in one line each,
-naming the variable: Clock variables and clocked ones, and FMUs without a co-simulation
-interface.
+Supported: co-simulation FMUs with variables of every FMI 3.0 type but Clock: Float64 and
+Float32 (the master's type Real; a Float32 held as the float64 of its value), Int8 .. UInt64
+(Integer; held as int64, UInt64 as uint64, every value exact), Enumeration (Enumeration, its
+items from its ``declaredType``; accessed with fmi3GetInt64/fmi3SetInt64), Boolean, String and
+Binary (bytes), arrays of fixed size; arrays sized by structural parameters have the size of
+the parameters' start values (the master never enters Configuration Mode, and refuses to set
+a structural parameter). A Binary start value (hex text in the model description) is read into
+bytes here. Refused in one line each, naming the variable: Clock variables and clocked ones,
+a Binary start value that is not hex, and FMUs without a co-simulation interface.
 """
 
 from __future__ import annotations
@@ -28,12 +30,14 @@ from typing import Any
 
 from cosim.errors import ConfigError
 
-#: FMI 3.0 type -> the master's type of its elements (the FMI 2.0 type it is exchanged as;
-#: Binary variables are seen but neither exchanged nor recorded)
+#: FMI 3.0 type -> the master's type of its elements: the FMI 2.0 type whose connections,
+#: start values and checks it shares (Binary has none in FMI 2.0: it is its own)
 LOGICAL = {"Float64": "Real", "Float32": "Real", "Int8": "Integer", "UInt8": "Integer",
            "Int16": "Integer", "UInt16": "Integer", "Int32": "Integer", "UInt32": "Integer",
-           "Int64": "Integer", "UInt64": "Integer", "Boolean": "Boolean", "String": "String",
-           "Binary": "Binary"}
+           "Int64": "Integer", "UInt64": "Integer", "Enumeration": "Enumeration",
+           "Boolean": "Boolean", "String": "String", "Binary": "Binary"}
+#: FMI 3.0 type -> the type of the fmi3Get/fmi3Set functions that access it
+CALL_TYPE3 = {t: ("Int64" if t == "Enumeration" else t) for t in LOGICAL}
 
 
 @dataclass
@@ -90,6 +94,17 @@ def _starts(v: Any, n: int) -> list[Any]:
     return list(values)
 
 
+def _binary_start(v: Any, start: Any, unit: str) -> bytes | None:
+    """A Binary start value (xs:hexBinary text) as bytes."""
+    if start is None or isinstance(start, bytes):
+        return start
+    try:
+        return bytes.fromhex(str(start))
+    except ValueError:
+        raise ConfigError(f"unit '{unit}': FMI 3.0 Binary variable {v.name!r}: start value "
+                          f"{start!r} is not hex text (two hex digits a byte)") from None
+
+
 def _shape(v: Any, by_vr: dict[int, Any], unit: str) -> list[int]:
     """The array's dimensions: fixed ones, and those of structural parameters at their start
     values (the master never enters Configuration Mode to change them)."""
@@ -137,6 +152,8 @@ def element_view(md: Any, unit: str = "?") -> ElementDescription:
         names = _element_names(v.name, shape)
         own = []
         for k, (nm, start) in enumerate(zip(names, _starts(v, n), strict=True)):
+            if v.type == "Binary":
+                start = _binary_start(v, start, unit)
             e = Element(name=nm, type=LOGICAL[v.type], causality=v.causality,
                         variability=v.variability, initial=v.initial, start=start,
                         valueReference=len(elements), description=v.description,

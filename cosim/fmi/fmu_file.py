@@ -27,9 +27,10 @@ if TYPE_CHECKING:
 
 log = logging.getLogger(__name__)
 
-#: FMI 2.0 variable type -> the type of the fmi2Get/fmi2Set calls that exchange it
+#: variable type -> the type of the fmi2Get/fmi2Set calls that exchange it (Binary: FMI 3.0's
+#: fmi3Get/SetBinary; an FMI 3.0 unit's calls are per FMI 3.0 type, see cosim.fmi.unit3)
 CALL_KIND = {"Real": "Real", "Integer": "Integer", "Enumeration": "Integer",
-             "Boolean": "Boolean", "String": "String"}
+             "Boolean": "Boolean", "String": "String", "Binary": "Binary"}
 
 
 def start_value(v: ScalarVariable):
@@ -45,6 +46,8 @@ def start_value(v: ScalarVariable):
         return int(raw)
     if kind == "Boolean":
         return raw if isinstance(raw, bool) else str(raw).strip().lower() in ("true", "1")
+    if kind == "Binary":  # read into bytes by cosim.fmi.fmi3_view
+        return raw if isinstance(raw, bytes) else bytes.fromhex(str(raw))
     return str(raw)
 
 

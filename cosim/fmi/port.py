@@ -1,19 +1,44 @@
 """The exchange buffers of a unit: value references of one FMI call type with a preallocated
-ctypes buffer, moved by one fmi2Get/fmi2Set call without Python-level allocation."""
+ctypes buffer, moved by one fmi2Get/fmi2Set call without Python-level allocation.
+
+Every variable the master exchanges goes into a buffer of one *kind* (:func:`value_kind`):
+``Real``, ``Integer`` (Integers and Enumerations), ``Boolean``, ``String``, and for FMI 3.0
+units also ``UInt64`` (held as uint64: its values above 2^63 fit no int64) and ``Binary``
+(bytes). :data:`VALUE_DTYPES` is the NumPy type an FMI 3.0 unit's buffer of each kind holds
+(an FMI 2.0 port's values are its fmi2 call's own C type: float64, int32, int32, str).
+"""
 
 from __future__ import annotations
 
 import ctypes
 import time as _time
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from cosim.fmi.binding import C_TYPES
-from cosim.fmi.fmu_file import start_value
+from cosim.fmi.fmu_file import CALL_KIND, start_value
 
 if TYPE_CHECKING:
     from cosim.fmi.unit import Unit
+
+#: the kinds of exchange buffers, in the order the master makes them
+KINDS = ("Real", "Integer", "UInt64", "Boolean", "String", "Binary")
+#: kind -> NumPy type of the values an FMI 3.0 buffer of that kind holds (every value of
+#: every FMI 3.0 type of the kind exactly: Float32 as float64, Int8 .. Int64 and
+#: Enumeration as int64)
+VALUE_DTYPES = {"Real": np.dtype(np.float64), "Integer": np.dtype(np.int64),
+                "UInt64": np.dtype(np.uint64), "Boolean": np.dtype(np.bool_),
+                "String": np.dtype(object), "Binary": np.dtype(object)}
+
+
+def value_kind(v: Any) -> str | None:
+    """The kind of exchange buffer of variable ``v`` (an FMI 2.0 ``ScalarVariable`` or an
+    FMI 3.0 element, :class:`cosim.fmi.fmi3_view.Element`); None for a type the master does
+    not exchange."""
+    if getattr(v, "fmi3_type", None) == "UInt64":
+        return "UInt64"
+    return CALL_KIND.get(v.type)
 
 
 class Port:

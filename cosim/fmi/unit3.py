@@ -11,10 +11,13 @@
   for either);
 * values: an FMI 3.0 array is read and written whole (``nValues`` counts its elements); the
   unit keeps the last values it set of every array it sets, so setting some elements (one
-  connection, an event, a start value) writes the others unchanged;
+  connection, an event, a start value) writes the others unchanged; every FMI 3.0 type but
+  Clock: Enumerations through fmi3GetInt64/fmi3SetInt64, Binary values through
+  fmi3GetBinary/fmi3SetBinary (value sizes and pointers; what the FMU returns is copied into
+  ``bytes`` at once, what the master sets points into ``bytes`` objects it holds);
 * FMU state: ``fmi3GetFMUState``/``fmi3SetFMUState``/``fmi3FreeFMUState``.
 
-:class:`Port3` is the exchange buffer of one call type (see :class:`cosim.fmi.port.Port`).
+:class:`Port3` is the exchange buffer of one kind (see :mod:`cosim.fmi.port`).
 """
 
 from __future__ import annotations
@@ -26,21 +29,22 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from fmpy.fmi3 import FMU3Slave, fmi3Boolean, fmi3Float64
+from fmpy.fmi3 import FMU3Slave, fmi3Binary, fmi3Boolean, fmi3Float64
 
-from cosim.errors import ConfigError, FmuCallError
-from cosim.fmi.fmi3_view import Element
+from cosim.errors import ConfigError, CosimError, FmuCallError
+from cosim.fmi.fmi3_view import CALL_TYPE3, Element
 from cosim.fmi.fmu_file import load_description, start_value
+from cosim.fmi.port import VALUE_DTYPES
 from cosim.fmi.unit import Unit
 
-#: FMI 3.0 type -> ctypes type of its values
+#: FMI 3.0 type -> ctypes type of its values (Binary: a pointer to its bytes)
 C_TYPES3 = {"Float64": ctypes.c_double, "Float32": ctypes.c_float, "Int8": ctypes.c_int8,
             "UInt8": ctypes.c_uint8, "Int16": ctypes.c_int16, "UInt16": ctypes.c_uint16,
             "Int32": ctypes.c_int32, "UInt32": ctypes.c_uint32, "Int64": ctypes.c_int64,
-            "UInt64": ctypes.c_uint64, "Boolean": ctypes.c_bool, "String": ctypes.c_char_p}
-#: the master's type -> numpy type of a port's values
-VALUE_DTYPES = {"Real": np.float64, "Integer": np.int64, "Boolean": np.bool_,
-                "String": object}
+            "UInt64": ctypes.c_uint64, "Enumeration": ctypes.c_int64,
+            "Boolean": ctypes.c_bool, "String": ctypes.c_char_p, "Binary": fmi3Binary}
+#: FMI 3.0 types whose values are Python objects (str, bytes), not numbers
+TEXT_TYPES = ("String", "Binary")
 #: the FMI 2.0 names the master's generic code calls -> FMI 3.0's
 _NAMES = {"fmi2Terminate": "fmi3Terminate", "fmi2GetFMUstate": "fmi3GetFMUState",
           "fmi2SetFMUstate": "fmi3SetFMUState", "fmi2FreeFMUstate": "fmi3FreeFMUState",
@@ -149,17 +153,23 @@ class Unit3(Unit):
             elems = self.arrays[vr]
             kind = elems[0].fmi3_type
             values = [start_value(e) for e in elems]
-            if kind == "String":
-                arr = np.array([x or "" for x in values], dtype=object)
+            if kind in TEXT_TYPES:
+                arr = np.empty(len(values), dtype=object)
+                arr[:] = [x or ("" if kind == "String" else b"") for x in values]
             else:
                 arr = np.array([x or 0 for x in values], dtype=np.dtype(C_TYPES3[kind]))
             self._held[vr] = arr
         return arr
 
-    def _array_call(self, get: bool, fmi3_type: str, vrs: list[int], buf) -> None:
+    def _array_call(self, get: bool, fmi3_type: str, vrs: list[int], buf,
+                    sizes=None) -> None:
         n = sum(len(self.arrays[vr]) for vr in vrs)
-        fname = f"fmi3{'Get' if get else 'Set'}{fmi3_type}"
-        self.call(fname, (ctypes.c_uint32 * len(vrs))(*vrs), len(vrs), buf, n)
+        fname = f"fmi3{'Get' if get else 'Set'}{CALL_TYPE3[fmi3_type]}"
+        vr = (ctypes.c_uint32 * len(vrs))(*vrs)
+        if sizes is None:
+            self.call(fname, vr, len(vrs), buf, n)
+        else:  # fmi3Get/SetBinary: the value sizes before the values
+            self.call(fname, vr, len(vrs), sizes, buf, n)
 
     def set_values(self, kind: str, vrs: list[int], values: list) -> None:
         """Set elements (their element value references): each array they belong to is
@@ -182,65 +192,95 @@ class Unit3(Unit):
     def _write(self, vr: int) -> None:
         arr = self.held(vr)
         kind = self.arrays[vr][0].fmi3_type
+        sizes = None
         if kind == "String":
             buf = (ctypes.c_char_p * len(arr))(*(str(x).encode("utf-8") for x in arr))
+        elif kind == "Binary":  # pointers into the held bytes, alive during the call
+            sizes = (ctypes.c_size_t * len(arr))(*(len(x) for x in arr))
+            buf = (fmi3Binary * len(arr))(*(ctypes.cast(x, fmi3Binary) for x in arr))
         else:
             buf = (C_TYPES3[kind] * len(arr))(*arr.tolist())
-        self._array_call(False, kind, [vr], buf)
+        self._array_call(False, kind, [vr], buf, sizes)
 
     def get_values(self, kind: str, vrs: list[int]) -> list:
-        """Get elements (their element value references)."""
+        """Get elements (their element value references): numbers, ``str`` for Strings,
+        ``bytes`` for Binary values."""
         out = []
         for vr in vrs:
             e = self.md.modelVariables[vr]
             fmi3_type = e.fmi3_type
             buf = (C_TYPES3[fmi3_type] * e.size)()
-            self._array_call(True, fmi3_type, [e.fmi3_vr], buf)
+            sizes = (ctypes.c_size_t * e.size)() if fmi3_type == "Binary" else None
+            self._array_call(True, fmi3_type, [e.fmi3_vr], buf, sizes)
+            if fmi3_type == "Binary":
+                out.append(binary_value(self.name, e.name, buf[e.element], sizes[e.element]))
+                continue
             x = buf[e.element]
             out.append(x.decode("utf-8", "replace") if fmi3_type == "String" and x else
                        ("" if fmi3_type == "String" else x))
         return out
 
 
-class _Group:
-    """The arrays of one FMI 3.0 type in a port: one fmi3Get/fmi3Set call."""
+def binary_value(unit: str, name: str, pointer: Any, size: int) -> bytes:
+    """A copy of the ``size`` bytes an FMU returned at ``pointer`` for Binary ``name``."""
+    if not size:
+        return b""
+    if not pointer:
+        raise CosimError(f"unit '{unit}': fmi3GetBinary returned a NULL value of {size} "
+                         f"byte(s) for {name}; expected a pointer to its bytes")
+    return ctypes.string_at(pointer, size)
 
-    def __init__(self, unit: Unit3, fmi3_type: str, arrays: list[int], direction: str) -> None:
-        self.fmi3_type, self.arrays = fmi3_type, arrays
+
+class _Group:
+    """The arrays of one FMI 3.0 call type in a port: one fmi3Get/fmi3Set call."""
+
+    def __init__(self, unit: Unit3, call_type: str, arrays: list[int], direction: str) -> None:
+        self.fmi3_type, self.arrays = call_type, arrays
         self.offsets: dict[int, int] = {}
         k = 0
         for vr in arrays:
             self.offsets[vr] = k
             k += len(unit.arrays[vr])
         self.n_values = k
-        self.buf = (C_TYPES3[fmi3_type] * max(k, 1))()
-        self.full = None if fmi3_type == "String" else np.ctypeslib.as_array(self.buf)[:k]
-        self.fname = f"fmi3{'Get' if direction == 'out' else 'Set'}{fmi3_type}"
+        self.buf = (C_TYPES3[call_type] * max(k, 1))()
+        self.full = None if call_type in TEXT_TYPES else np.ctypeslib.as_array(self.buf)[:k]
+        self.fname = f"fmi3{'Get' if direction == 'out' else 'Set'}{call_type}"
         self.vr = (ctypes.c_uint32 * max(len(arrays), 1))(*arrays)
         self.fn = unit.binding.function(self.fname)
-        self.args = (ctypes.c_void_p(unit.component), self.vr, ctypes.c_size_t(len(arrays)),
-                     self.buf, ctypes.c_size_t(k))
+        head = (ctypes.c_void_p(unit.component), self.vr, ctypes.c_size_t(len(arrays)))
+        if call_type == "Binary":  # valueSizes before the values
+            self.sizes = (ctypes.c_size_t * max(k, 1))()
+            self.args = (*head, self.sizes, self.buf, ctypes.c_size_t(k))
+        else:
+            self.args = (*head, self.buf, ctypes.c_size_t(k))
+        #: the bytes objects the pointers of the last fmi3SetBinary point into
+        self.keep: list = []
         self.take = np.zeros(0, dtype=np.intp)  # positions in the group's values
         self.put = np.zeros(0, dtype=np.intp)  # positions in the port's values
 
 
 class Port3:
-    """Elements of one call type of an FMI 3.0 unit with preallocated buffers.
+    """Elements of one kind of an FMI 3.0 unit with preallocated buffers.
 
-    The calls read or write whole arrays, one call per FMI 3.0 type (Float64 and Float32 are
-    both Reals, Int8 .. UInt64 Integers); ``values`` holds the port's elements in the order of
-    ``names`` (a view of the call buffer when one call covers exactly those elements in order).
-    Setting writes every element of the arrays: the port's, and the others as last set.
+    The calls read or write whole arrays, one call per FMI 3.0 call type (a kind may span
+    several: Float64 and Float32 are Reals, Int8 .. Int64 and Enumerations Integers; an
+    Enumeration shares the Int64 call); ``values`` holds the port's elements in the order of
+    ``names`` as :data:`~cosim.fmi.port.VALUE_DTYPES` says (a view of the call buffer when one
+    call covers exactly those elements in order and its C type is that dtype: Float64,
+    Int64/Enumeration, UInt64, Boolean). Strings are ``str`` (UTF-8 in the calls), Binary
+    values ``bytes``. Setting writes every element of the arrays: the port's, and the others
+    as last set.
     """
 
     def __init__(self, unit: Unit3, kind: str, names: Sequence[str], direction: str) -> None:
         self.unit, self.kind, self.names, self.direction = unit, kind, list(names), direction
         elems: list[Any] = [unit.variables[nm] for nm in names]
         self.n = len(names)
+        self.is_text = kind in TEXT_TYPES
         self.is_string = kind == "String"
         by_type: dict[str, list[int]] = {}
         for e in elems:
-            arrays = by_type.setdefault(e.fmi3_type, [])
+            arrays = by_type.setdefault(CALL_TYPE3[e.fmi3_type], [])
             if e.fmi3_vr not in arrays:
                 arrays.append(e.fmi3_vr)
         self.groups = [_Group(unit, t, arrays, direction) for t, arrays in by_type.items()]
@@ -248,16 +288,17 @@ class Port3:
         take: dict[str, list[int]] = {t: [] for t in by_type}
         put: dict[str, list[int]] = {t: [] for t in by_type}
         for i, e in enumerate(elems):
-            g = group_of[e.fmi3_type]
-            take[e.fmi3_type].append(g.offsets[e.fmi3_vr] + e.element)
-            put[e.fmi3_type].append(i)
+            t = CALL_TYPE3[e.fmi3_type]
+            g = group_of[t]
+            take[t].append(g.offsets[e.fmi3_vr] + e.element)
+            put[t].append(i)
         for t, g in group_of.items():
             g.take, g.put = np.array(take[t], dtype=np.intp), np.array(put[t], dtype=np.intp)
         single = self.groups[0] if len(self.groups) == 1 else None
-        self.identity = (single is not None and not self.is_string
+        self.identity = (single is not None and not self.is_text
                          and single.n_values == self.n
                          and bool((single.take == np.arange(self.n)).all())
-                         and single.full.dtype == np.dtype(VALUE_DTYPES[kind]))
+                         and single.full.dtype == VALUE_DTYPES[kind])
         if self.identity:
             self.values = single.full
             if direction == "in":  # the unit's held values of these arrays are this buffer
@@ -266,8 +307,10 @@ class Port3:
                                        + len(unit.arrays[vr])]
                     view[:] = unit.held(vr)
                     unit._held[vr] = view
-        elif self.is_string:
-            self.values = np.array([start_value(e) or "" for e in elems], dtype=object)
+        elif self.is_text:
+            empty = "" if self.is_string else b""
+            self.values = np.empty(self.n, dtype=object)
+            self.values[:] = [start_value(e) or empty for e in elems]
         else:
             self.values = np.zeros(self.n, dtype=VALUE_DTYPES[kind])
         self.fname = self.groups[0].fname if self.groups else f"fmi3Get{kind}"
@@ -286,8 +329,16 @@ class Port3:
         """Read the arrays and take the port's elements into :attr:`values`."""
         for g in self.groups:
             self._call(g, "get")
-            if self.is_string:
-                raw = [b.decode("utf-8", "replace") if b else "" for b in g.buf[:g.n_values]]
+            if self.is_text:
+                k = g.n_values
+                if self.is_string:
+                    raw = [b.decode("utf-8", "replace") if b else "" for b in g.buf[:k]]
+                else:  # copies: the FMU owns its bytes only until its next call
+                    raw = [binary_value(self.unit.name, self.names[i], g.buf[p], g.sizes[p])
+                           if g.sizes[p] else b"" for i, p in zip(g.put, g.take, strict=True)]
+                    for i, x in zip(g.put, raw, strict=True):
+                        self.values[i] = x
+                    continue
                 for i, p in zip(g.put, g.take, strict=True):
                     self.values[i] = raw[p]
             elif not self.identity:
@@ -297,12 +348,18 @@ class Port3:
         """Write the port's elements; the other elements of their arrays as last set."""
         unit = self.unit
         for g in self.groups:
-            if self.is_string:
+            if self.is_text:
                 flat = [x for vr in g.arrays for x in unit.held(vr)]
                 for i, p in zip(g.put, g.take, strict=True):
                     flat[p] = self.values[i]
-                for j, x in enumerate(flat):
-                    g.buf[j] = str(x).encode("utf-8")
+                if self.is_string:
+                    for j, x in enumerate(flat):
+                        g.buf[j] = str(x).encode("utf-8")
+                else:  # pointers into bytes objects the master holds (kept until the next)
+                    for j, x in enumerate(flat):
+                        g.sizes[j] = len(x)
+                        g.buf[j] = ctypes.cast(x, fmi3Binary)
+                    g.keep = flat
                 parts = iter(flat)
                 for vr in g.arrays:
                     held = unit.held(vr)
