@@ -158,8 +158,10 @@ def resolve_connections(system: SystemConfig, units: dict[str, Unit],
 
 def check_types(c: Connection, sv: ScalarVariable, dv: ScalarVariable,
                 notes: list[str]) -> None:
-    """Source and target of ``c`` have the same type (and unit, where both declare one)."""
-    if sv.type != dv.type:
+    """Source and target of ``c`` have the same type (and unit, where both declare one); an
+    Enumeration and an Integer (any FMI 3.0 integer type) connect either way (values pass
+    as integers; the exchange checks that each fits the input's type)."""
+    if sv.type != dv.type and {sv.type, dv.type} != {"Integer", "Enumeration"}:
         raise ConfigError(f"connection {c}: type mismatch, {c.src_unit}.{c.src_var} is "
                           f"{sv.type} but {c.dst_unit}.{c.dst_var} is {dv.type}")
     if sv.type not in CALL_KIND:

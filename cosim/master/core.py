@@ -37,8 +37,7 @@ import numpy as np
 from cosim.config.scenario import InputEvent
 from cosim.config.system import Connection, SystemConfig
 from cosim.errors import ConfigError, CosimError
-from cosim.fmi.fmu_file import CALL_KIND
-from cosim.fmi.port import Port
+from cosim.fmi.port import Port, value_kind
 from cosim.fmi.unit import Unit
 from cosim.fmi.unit3 import open_unit
 from cosim.master import checks
@@ -69,6 +68,7 @@ from cosim.master.snapshot import (
     set_fmu_states,
 )
 from cosim.master.values import convert_start
+from cosim.results.run_folder import column_dtype
 
 log = logging.getLogger(__name__)
 
@@ -349,7 +349,9 @@ class Master:
     def set_inputs(self, u: Unit) -> None:
         """Copy connected outputs into the input buffers of ``u`` and set them."""
         gathers, ports = self._gathers[u.name]
-        for src, src_idx, dst, dst_idx in gathers:
+        for src, src_idx, dst, dst_idx, check in gathers:
+            if check is not None:  # inputs of a narrower type: values out of range raise
+                check(src)
             if dst_idx is None:
                 dst[:] = src[src_idx]  # (np.take with out= costs 5x more for these sizes)
             else:  # several sources of one type: scatter into the positions
@@ -388,10 +390,9 @@ class Master:
             v = u.variables[e.variable]
             value = convert_start(e.unit, v, e.value, "event")
             u.set_values(v.type, [v.valueReference], [value])
-            free = self.free_inputs[e.unit].get(CALL_KIND[v.type])
+            free = self.free_inputs[e.unit].get(value_kind(v))
             if free and e.variable in free[0]:
-                free[1][free[0].index(e.variable)] = value if v.type == "String" \
-                    else float(value)
+                free[1][free[0].index(e.variable)] = value
             log.info("t = %.9g s: %s.%s = %r", t, e.unit, e.variable, value)
             applied = True
         return applied
@@ -403,7 +404,7 @@ class Master:
             u.set_values(kind, [u.variables[nm].valueReference for nm in names], values)
             buf = self.free_inputs[u.name][kind][1]
             for k, x in zip(idx, values, strict=True):
-                buf[k] = x if kind == "String" else float(x)
+                buf[k] = x
 
     # ================================================================ stepping
     def step(self) -> float:
@@ -558,8 +559,8 @@ class Master:
                       ) -> tuple[list[str], list[tuple[int, int, np.ndarray]]]:
         """Columns of the results (after ``time``) and the live buffers they come from.
 
-        Every unit's outputs and unconnected inputs of the call ``kinds`` (default: the
-        numeric ones of results.csv; ``("String",)`` for strings.csv; none with
+        Every unit's outputs and unconnected inputs of the ``kinds`` (default: the numeric
+        ones of results.csv; ``("String",)`` for strings.csv: Strings and Binaries; none with
         ``[output] record_default = false``), then the variables recorded on request; named
         by :func:`cosim.master.exchange.column_names`: bare FMI names for the units of
         :func:`cosim.master.exchange.short_units`, ``unit.name`` for the others.
@@ -571,18 +572,24 @@ class Master:
                                self.record_ports, self.system.record_default)
 
     def column_table(self) -> list[dict[str, Any]]:
-        """Every recorded column (results and strings) with its unit, FMI variable, type and
-        unit of measure; Enumerations with their items (``{value: name}``)."""
+        """Every recorded column (results and strings) with its unit, FMI variable, type (an
+        FMI 3.0 variable's FMI 3.0 type) and unit of measure; Enumerations with their items
+        (``{value: name}``); a results column that is not float64 with its NumPy ``dtype``
+        (:func:`cosim.results.run_folder.column_dtype`: integers, Booleans ``int64``, UInt64
+        ``uint64``), by which :func:`~cosim.results.run_folder.read_run` reads it exactly."""
         out = []
         for kinds, file in ((NUMERIC_KINDS, "results"), (("String",), "strings")):
             blocks = self._recorded_blocks(kinds)
             columns = column_names([(u, names) for u, names, _ in blocks],
                                    short_units(self.system, self.units))
-            pairs = [(u, nm) for u, names, _ in blocks for nm in names]
-            for column, (unit, name) in zip(columns, pairs, strict=True):
+            pairs = [(u, nm, values.dtype) for u, names, values in blocks for nm in names]
+            for column, (unit, name, dtype) in zip(columns, pairs, strict=True):
                 v = self.units[unit].variables[name]
                 entry = {"column": column, "file": file, "unit": unit, "variable": name,
-                         "type": v.type, "causality": v.causality}
+                         "type": getattr(v, "fmi3_type", None) or v.type,
+                         "causality": v.causality}
+                if file == "results" and column_dtype(dtype) != "float64":
+                    entry["dtype"] = column_dtype(dtype)
                 if getattr(v, "unit", None):
                     entry["measure"] = v.unit
                 items = getattr(getattr(v, "declaredType", None), "items", None)

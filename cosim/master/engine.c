@@ -5,9 +5,17 @@
  * order): fmi2DoStep, fmi2Get* / fmi2Set* on the master's port buffers, a finiteness check of
  * a Real buffer, and the copies of connected outputs into input buffers. qc_run executes
  * operations start..end-1 and stops at the first that does not return fmi2OK (or finds a
- * non-finite value), returning its index and status: Python then handles it exactly as its
- * own per-call path would and resumes after it. Nothing here allocates or keeps state.
+ * non-finite value, or a connected value its input's type cannot hold), returning its index
+ * and status: Python then handles it exactly as its own per-call path would and resumes after
+ * it. Nothing here allocates or keeps state.
+ *
+ * A copy converts between the buffers' C types: doubles to doubles; integers and booleans
+ * (int32: fmi2Integer, fmi2Boolean; int64: fmi3Int64, Enumerations; uint64: fmi3UInt64;
+ * bool: fmi3Boolean) to integers and booleans, a boolean taking (value != 0). A value the
+ * destination type cannot hold (an int64 beyond int32, a negative into uint64, a uint64
+ * above INT64_MAX into int64) is never wrapped: the copy stops with OUT_OF_RANGE.
  */
+#define _POSIX_C_SOURCE 199309L /* clock_gettime in C99 */
 #include <math.h>
 #include <stdbool.h>
 #include <stddef.h>
@@ -18,6 +26,11 @@
 enum { OP_STEP = 0, OP_CALL = 1, OP_FINITE = 2, OP_GATHER = 3, OP_STEP3 = 4, OP_CALL3 = 5 };
 /* the status reported for an fmi3DoStep that returned fmi3OK with a flag raised */
 #define FLAGS_RAISED (-2)
+/* the status reported for a copied value the destination type cannot hold */
+#define OUT_OF_RANGE (-3)
+
+/* C types of copied buffers (cosim/master/engine.py: TYPE_CODES) */
+enum { T_F64 = 0, T_I32 = 1, T_I64 = 2, T_U64 = 3, T_B8 = 4 };
 
 typedef int (*step_fn)(void *, double, double, int);
 typedef int (*call_fn)(void *, const unsigned int *, size_t, void *);
@@ -41,31 +54,61 @@ typedef struct {
     const void *src;        /* GATHER: the source buffer */
     const long *src_idx;    /* GATHER: source element of each copied value */
     const long *dst_idx;    /* GATHER: destination element of each, NULL for 0..n-1 */
-    long elem;              /* GATHER: destination element size in bytes (1, 4 or 8) */
-    long src_elem;          /* GATHER: source element size */
-    long integer;           /* GATHER: integers (or booleans) converted; else doubles copied */
+    long dst_type;          /* GATHER: C type of the destination (T_*) */
+    long src_type;          /* GATHER: C type of the source */
     size_t n_values;        /* CALL3: nValues */
 } Op;
 
-static int64_t read_int(const void *p, long size, long i) {
-    switch (size) {
-    case 1: return ((const uint8_t *)p)[i];
-    case 4: return ((const int32_t *)p)[i];
-    default: return ((const int64_t *)p)[i];
+/* an integer of any of the copied types: s, or u when it is above INT64_MAX (big) */
+typedef struct {
+    bool big;
+    int64_t s;
+    uint64_t u;
+} IntValue;
+
+static IntValue read_int(const void *p, long type, long i) {
+    IntValue v = {false, 0, 0};
+    switch (type) {
+    case T_B8: v.s = ((const bool *)p)[i] ? 1 : 0; break;
+    case T_I32: v.s = ((const int32_t *)p)[i]; break;
+    case T_I64: v.s = ((const int64_t *)p)[i]; break;
+    default: {
+        uint64_t u = ((const uint64_t *)p)[i];
+        if (u > (uint64_t)INT64_MAX) {
+            v.big = true;
+            v.u = u;
+        } else {
+            v.s = (int64_t)u;
+        }
+        break;
     }
+    }
+    return v;
 }
 
-static void write_int(void *p, long size, long i, int64_t v) {
-    switch (size) {
-    case 1: ((uint8_t *)p)[i] = (uint8_t)(v != 0); break; /* bool */
-    case 4: ((int32_t *)p)[i] = (int32_t)v; break;
-    default: ((int64_t *)p)[i] = v; break;
+/* 0, or OUT_OF_RANGE (nothing written) when the destination type cannot hold v */
+static int write_int(void *p, long type, long i, IntValue v) {
+    switch (type) {
+    case T_B8: ((bool *)p)[i] = v.big || v.s != 0; return 0;
+    case T_I32:
+        if (v.big || v.s < INT32_MIN || v.s > INT32_MAX) return OUT_OF_RANGE;
+        ((int32_t *)p)[i] = (int32_t)v.s;
+        return 0;
+    case T_I64:
+        if (v.big) return OUT_OF_RANGE;
+        ((int64_t *)p)[i] = v.s;
+        return 0;
+    case T_U64:
+        if (!v.big && v.s < 0) return OUT_OF_RANGE;
+        ((uint64_t *)p)[i] = v.big ? v.u : (uint64_t)v.s;
+        return 0;
+    default: return OUT_OF_RANGE;
     }
 }
 
 static double now(void) {
     struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
+    if (clock_gettime(CLOCK_MONOTONIC, &ts) != 0) return 0.0; /* no clock: no time counted */
     return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
 }
 
@@ -108,20 +151,17 @@ __attribute__((visibility("default"))) int qc_run(const Op *ops, int start, int 
             break;
         }
         case OP_GATHER:
-            if (op->integer) {
-                for (size_t i = 0; i < op->n; i++)
-                    write_int(op->buf, op->elem, op->dst_idx ? op->dst_idx[i] : (long)i,
-                              read_int(op->src, op->src_elem, op->src_idx[i]));
-            } else if (op->elem == 8) {
+            if (op->dst_type == T_F64 && op->src_type == T_F64) {
                 const double *src = op->src;
                 double *dst = op->buf;
                 for (size_t i = 0; i < op->n; i++)
                     dst[op->dst_idx ? op->dst_idx[i] : (long)i] = src[op->src_idx[i]];
+            } else if (op->dst_type == T_F64 || op->src_type == T_F64) {
+                s = OUT_OF_RANGE; /* never built: numbers and integers do not mix */
             } else {
-                const int *src = op->src;
-                int *dst = op->buf;
-                for (size_t i = 0; i < op->n; i++)
-                    dst[op->dst_idx ? op->dst_idx[i] : (long)i] = src[op->src_idx[i]];
+                for (size_t i = 0; i < op->n && s == 0; i++)
+                    s = write_int(op->buf, op->dst_type, op->dst_idx ? op->dst_idx[i] : (long)i,
+                                  read_int(op->src, op->src_type, op->src_idx[i]));
             }
             break;
         }

@@ -19,10 +19,14 @@ the machine's C compiler into ``build/engine/``):
 
 Results are bit-identical with and without it (``tests/cosim/master/test_engine.py``). FMI
 3.0 units are stepped by it too (``fmi3DoStep`` with its output flags, one ``fmi3Get*``/
-``fmi3Set*`` of whole arrays per port). It is off for String connections, algebraic loops
-(their sweeps iterate in Python), FMI 3.0 ports that need Python (several FMI 3.0 types, or
-elements in another order), FMU functions the binding could only reach through FMPy's
-wrappers, without a C compiler, and with ``QUADCOSIM_ENGINE=0``.
+``fmi3Set*`` of whole arrays per port). Its copies convert integers and booleans between the
+buffers' C types (int32, int64, uint64, bool) and check that each value fits its input's type,
+as the Python path's :class:`~cosim.master.exchange.RangeCheck` does: a value out of range
+stops the program and Python raises that check's error. It is off for String and Binary
+connections, algebraic loops (their sweeps iterate in Python), FMI 3.0 ports that need Python
+(several FMI 3.0 call types, elements in another order, or a C type other than the port's:
+Float32, Int8 .. UInt32), FMU functions the binding could only reach through FMPy's wrappers,
+without a C compiler, and with ``QUADCOSIM_ENGINE=0``.
 """
 
 from __future__ import annotations
@@ -37,6 +41,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from cosim.errors import CosimError
 from cosim.export.binary import BinaryError, c_compiler
 from cosim.fmi.fmu_log import FmuLog
 from cosim.master.exchange import non_finite_outputs
@@ -55,6 +60,11 @@ BUILD_DIR = ROOT / "build" / "engine"
 OP_STEP, OP_CALL, OP_FINITE, OP_GATHER, OP_STEP3, OP_CALL3 = range(6)
 #: engine.c's status of an fmi3DoStep that returned OK with a flag raised
 FLAGS_RAISED = -2
+#: engine.c's status of a copied value its destination's C type cannot hold
+OUT_OF_RANGE = -3
+#: buffer dtype -> engine.c's code of its C type in copies
+TYPE_CODES = {np.dtype(np.float64): 0, np.dtype(np.int32): 1, np.dtype(np.int64): 2,
+              np.dtype(np.uint64): 3, np.dtype(np.bool_): 4}
 #: clock slots per unit: fmi2DoStep, fmi2Get*, fmi2Set*
 CLOCKS = ("do_step", "get", "set")
 
@@ -66,8 +76,8 @@ class Op(ctypes.Structure):
                 ("comp", ctypes.c_void_p), ("vr", ctypes.c_void_p), ("n", ctypes.c_size_t),
                 ("buf", ctypes.c_void_p), ("src", ctypes.c_void_p),
                 ("src_idx", ctypes.c_void_p), ("dst_idx", ctypes.c_void_p),
-                ("elem", ctypes.c_long), ("src_elem", ctypes.c_long),
-                ("integer", ctypes.c_long), ("n_values", ctypes.c_size_t)]
+                ("dst_type", ctypes.c_long), ("src_type", ctypes.c_long),
+                ("n_values", ctypes.c_size_t)]
 
 
 _library: ctypes.CDLL | None = None
@@ -112,8 +122,9 @@ def _address(fn: Any) -> int | None:
 class Program:
     """The operations of one list of actions, and what each means to Python.
 
-    ``meta[k]`` is ``(kind, unit, port, stepped)``: ``stepped`` tells whether the unit's
-    fmi2DoStep comes earlier in the program (its time is then t + h)."""
+    ``meta[k]`` is ``(kind, unit, port, stepped)`` (for a copy, ``port`` is its range check
+    and source buffer): ``stepped`` tells whether the unit's fmi2DoStep comes earlier in the
+    program (its time is then t + h)."""
 
     def __init__(self, ops: list[Op], meta: list[tuple], keep: list) -> None:
         self.ops = (Op * max(1, len(ops)))(*ops)
@@ -212,11 +223,9 @@ class Engine:
                         meta.append(("finite", u, port, u.name in stepped))
             elif verb == "set":
                 gathers, ports = master._gathers[u.name]
-                for src, src_idx, dst, dst_idx in gathers:
-                    integer = src.dtype.kind in "biu" and dst.dtype.kind in "biu" and \
-                        src.dtype.itemsize in (1, 4, 8) and dst.dtype.itemsize in (1, 4, 8)
-                    floats = src.dtype == dst.dtype == np.float64
-                    if not (integer or floats):  # (Boolean and Integer: checked types)
+                for src, src_idx, dst, dst_idx, check in gathers:
+                    st, dt = TYPE_CODES.get(src.dtype), TYPE_CODES.get(dst.dtype)
+                    if st is None or dt is None or (st == 0) != (dt == 0):
                         raise ValueError(f"unit {u.name!r}: a connection of {src.dtype} into "
                                          f"{dst.dtype}")
                     idx = np.ascontiguousarray(src_idx, dtype=np.intp)
@@ -225,9 +234,8 @@ class Engine:
                     keep += [idx, didx]
                     ops.append(Op(OP_GATHER, -1, None, None, None, len(idx), dst.ctypes.data,
                                   src.ctypes.data, idx.ctypes.data,
-                                  None if didx is None else didx.ctypes.data,
-                                  dst.dtype.itemsize, src.dtype.itemsize, int(integer)))
-                    meta.append(("gather", u, None, u.name in stepped))
+                                  None if didx is None else didx.ctypes.data, dt, st))
+                    meta.append(("gather", u, (check, src), u.name in stepped))
                 for port in ports:
                     call(u, port, 2)
             else:
@@ -268,6 +276,12 @@ class Engine:
             u.time = t + h
         if kind == "finite":
             raise non_finite_outputs(u, port)
+        if kind == "gather":  # OUT_OF_RANGE: the check says which value, as in Python
+            check, src = port
+            if check is not None:
+                check(src)
+            raise CosimError(f"unit '{u.name}': a connected value does not fit its input's "
+                             f"type (engine status {status})")
         u.check_status(port.fname, status, mark)
 
     def flush_stats(self) -> None:

@@ -8,9 +8,17 @@ time on the second row's value holds.
 
 The master sets every driven input at each communication point t_n (in initialization mode
 at t0), the way FMPy's ``simulate_fmu(input=...)`` does: a continuous Real input is
-interpolated linearly between samples; discrete Reals, Integers, Enumerations, Booleans and
-Strings hold the value of the last sample at or before t_n. Before the first sample the first
-value holds, after the last the last.
+interpolated linearly between samples; discrete Reals, Integers, Enumerations, Booleans,
+Strings and Binaries hold the value of the last sample at or before t_n. Before the first
+sample the first value holds, after the last the last.
+
+The fields, by the input's type (:mod:`cosim.master.values` says what each type holds):
+Reals (FMI 3.0 Float64 and Float32) a finite number (a Float32 rounded to its nearest
+Float32, as FMPy rounds it); Integers (FMI 3.0 Int8 .. UInt64) an integer in the type's range,
+read exactly (``18446744073709551615`` for a UInt64; an integral number such as ``3.0`` is
+taken too); Enumerations an item's integer or name; Booleans ``0``/``1``/``true``/``false``;
+Strings the text as it is (UTF-8, quoted when it holds commas, quotes or line breaks); Binary
+values hex text, two hex digits a byte (``00ff1a``; ``""`` is no bytes).
 """
 
 from __future__ import annotations
@@ -25,7 +33,15 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from cosim.errors import ConfigError
-from cosim.fmi.fmu_file import CALL_KIND
+from cosim.fmi.port import value_kind
+from cosim.master.values import (
+    FLOAT32_MAX,
+    check_string,
+    fmi_type,
+    parse_hex,
+    range_text,
+    value_range,
+)
 
 if TYPE_CHECKING:
     from cosim.fmi.unit import Unit
@@ -112,17 +128,18 @@ class InputTable:
             driven by a connection, or holds a value of the wrong type (naming the line).
         """
         driven = master.driven_inputs
-        groups: dict[tuple[str, str], list[tuple[str, np.ndarray | list, bool]]] = {}
+        groups: dict[tuple[str, str], list[tuple[str, np.ndarray | list, bool, bool]]] = {}
         for col, fields in self.columns.items():
             unit, var = self._target(col, master, driven)
             v = master.units[unit].variables[var]
             values = [self._convert(col, v, x, k) for k, x in enumerate(fields, start=2)]
             linear = v.type == "Real" and v.variability == "continuous"
             data = np.array(values, dtype=float) if v.type == "Real" else values
-            groups.setdefault((unit, CALL_KIND[v.type]), []).append((var, data, linear))
+            float32 = fmi_type(v) == "Float32"  # interpolated values rounded as set
+            groups.setdefault((unit, value_kind(v)), []).append((var, data, linear, float32))
         out = []
         for (unit, kind), items in groups.items():
-            out.append((master.units[unit], kind, [nm for nm, _, _ in items],
+            out.append((master.units[unit], kind, [item[0] for item in items],
                         self._signal(items)))
         return out
 
@@ -150,17 +167,33 @@ class InputTable:
     def _convert(self, col: str, v: Any, text: str, line: int) -> Any:
         where = f"input file {self.path} line {line}, column {col!r}: {text!r}"
         s = text.strip()
+        t = fmi_type(v)
         try:
             if v.type == "Real":
                 x = float(s)
                 if not math.isfinite(x):
                     raise ValueError
+                if t == "Float32":
+                    if abs(x) > FLOAT32_MAX:
+                        raise OverflowError
+                    x = float(np.float32(x))  # as FMPy rounds it
                 return x
             if v.type in ("Integer", "Enumeration"):
-                x = float(s)
-                if not x.is_integer():
-                    raise ValueError
-                return int(x)
+                items = {str(i.name): int(i.value)
+                         for i in getattr(v.declaredType, "items", None) or ()}
+                if v.type == "Enumeration" and s in items:
+                    return items[s]
+                try:
+                    x = int(s, 10)  # exact, also beyond 2^53
+                except ValueError:
+                    f = float(s)
+                    if not f.is_integer():
+                        raise
+                    x = int(f)
+                lo, hi = value_range(v) or (-math.inf, math.inf)
+                if not lo <= x <= hi:
+                    raise OverflowError
+                return x
             if v.type == "Boolean":
                 low = s.lower()
                 if low in ("1", "1.0", "true"):
@@ -168,10 +201,16 @@ class InputTable:
                 if low in ("0", "0.0", "false"):
                     return False
                 raise ValueError
+            if v.type == "Binary":
+                return parse_hex(text)
+        except OverflowError:
+            raise ConfigError(f"{where}: out of range of {range_text(v)} for {v.name}") from None
         except ValueError:
-            expected = "a finite number" if v.type == "Real" else f"a {v.type} value"
+            expected = ("a finite number" if v.type == "Real" else
+                        "hex text (two hex digits a byte)" if t == "Binary" else
+                        f"a {t} value")
             raise ConfigError(f"{where}: expected {expected} for {v.name}") from None
-        return text
+        return check_string(where, text)
 
     def _signal(self, items: list) -> Callable[[float], list]:
         times = self.times
@@ -181,7 +220,7 @@ class InputTable:
             tol = TIME_RTOL * max(abs(t), 1e-3)
             i = int(np.searchsorted(times, t + tol, side="right"))  # rows at or before t
             out = []
-            for _, data, linear in items:
+            for _, data, linear, float32 in items:
                 if i == 0:
                     x = data[0]
                 elif i == n or not linear or abs(times[i - 1] - t) <= tol:
@@ -190,6 +229,8 @@ class InputTable:
                     ta, tb = times[i - 1], times[i]
                     w = (t - ta) / (tb - ta)
                     x = data[i - 1] + w * (data[i] - data[i - 1])
+                    if float32:
+                        x = np.float32(x)
                 out.append(float(x) if linear else x)
             return out
 
