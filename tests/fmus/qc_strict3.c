@@ -14,7 +14,13 @@
  *   then pairs "u<T>" -> "y<T>" for Float32, Int8, UInt8, Int16, UInt16, Int32, UInt32, Int64,
  *   UInt64, Boolean, String, Binary (outputs latched at the end of each step from the inputs at
  *   its start: y = 2 u for Float32, u + 1 for integers, !u, "qc:" + u, the bytes reversed),
- *   an array a Float64[3] -> ya = 2 a (latched), and steps (Int32, output: steps taken).
+ *   an array a Float64[3] -> ya = 2 a (latched), steps (Int32, output: steps taken), then
+ *   direct feedthrough pairs "in<T>" -> "out<T>" (out = in, read back exactly, whenever read)
+ *   for every type: Float32, Float64, Int8, UInt8, Int16, UInt16, Int32, UInt32, Int64,
+ *   UInt64, Boolean, String, Binary and Enumeration (type Mode; Enumerations are accessed
+ *   with fmi3GetInt64/fmi3SetInt64, any other access is illegal).
+ * A String set must be valid UTF-8 (FMI 3.0: an fmi3String is UTF-8 encoded);
+ * anything else is an illegal call.
  * No global mutable state: every instance owns its values, its trace path and its callbacks.
  */
 #include <fcntl.h>
@@ -46,10 +52,10 @@ static const char *const STATE_NAME[ST_COUNT] = {"Instantiated", "Initialization
 #define MASK_SET (BIT(ST_INSTANTIATED) | BIT(ST_INIT) | BIT(ST_STEP))
 
 typedef enum { T_F64, T_F32, T_I8, T_U8, T_I16, T_U16, T_I32, T_U32, T_I64, T_U64, T_BOOL,
-               T_STR, T_BIN } VType;
+               T_STR, T_BIN, T_ENUM } VType;
 static const char *const TYPE_NAME[] = {"Float64", "Float32", "Int8", "UInt8", "Int16",
                                         "UInt16", "Int32", "UInt32", "Int64", "UInt64",
-                                        "Boolean", "String", "Binary"};
+                                        "Boolean", "String", "Binary", "Enumeration"};
 typedef enum { CA_PARAMETER, CA_INPUT, CA_OUTPUT, CA_INDEPENDENT } Causality;
 static const char *const CAUSALITY_NAME[] = {"parameter", "input", "output", "independent"};
 typedef enum { VA_FIXED, VA_TUNABLE, VA_DISCRETE, VA_CONTINUOUS } Variability;
@@ -62,7 +68,7 @@ typedef union {
     uint64_t u;
 } Num;
 
-#define N_NUM 40
+#define N_NUM 64
 typedef struct {
     const char *name;
     VType type;
@@ -73,7 +79,9 @@ typedef struct {
     int size; /* elements */
 } Var;
 
-/* slots: 0 time, 1 u, 2 y, 3 x, 4 gain, 5 k, 6.. the typed pairs, 30..32 a, 33..35 ya, 36 steps */
+/* slots: 0 time, 1 u, 2 y, 3 x, 4 gain, 5 k, 6.. the typed pairs, 30..32 a, 33..35 ya, 36 steps,
+ * 37..48 the feedthrough inputs (an output "out<T>" reads its input's slot); strings and
+ * binaries: 0 u, 1 y, 2 the feedthrough input */
 static const Var VARS[] = {
     {"time", T_F64, CA_INDEPENDENT, VA_CONTINUOUS, IN_NONE, 0, 1},
     {"u", T_F64, CA_INPUT, VA_CONTINUOUS, IN_NONE, 1, 1},
@@ -108,6 +116,34 @@ static const Var VARS[] = {
     {"a", T_F64, CA_INPUT, VA_CONTINUOUS, IN_NONE, 30, 3},
     {"ya", T_F64, CA_OUTPUT, VA_CONTINUOUS, IN_CALCULATED, 33, 3},
     {"steps", T_I32, CA_OUTPUT, VA_DISCRETE, IN_CALCULATED, 36, 1},
+    {"inFloat32", T_F32, CA_INPUT, VA_CONTINUOUS, IN_NONE, 37, 1},
+    {"outFloat32", T_F32, CA_OUTPUT, VA_CONTINUOUS, IN_CALCULATED, 37, 1},
+    {"inFloat64", T_F64, CA_INPUT, VA_CONTINUOUS, IN_NONE, 38, 1},
+    {"outFloat64", T_F64, CA_OUTPUT, VA_CONTINUOUS, IN_CALCULATED, 38, 1},
+    {"inInt8", T_I8, CA_INPUT, VA_DISCRETE, IN_NONE, 39, 1},
+    {"outInt8", T_I8, CA_OUTPUT, VA_DISCRETE, IN_CALCULATED, 39, 1},
+    {"inUInt8", T_U8, CA_INPUT, VA_DISCRETE, IN_NONE, 40, 1},
+    {"outUInt8", T_U8, CA_OUTPUT, VA_DISCRETE, IN_CALCULATED, 40, 1},
+    {"inInt16", T_I16, CA_INPUT, VA_DISCRETE, IN_NONE, 41, 1},
+    {"outInt16", T_I16, CA_OUTPUT, VA_DISCRETE, IN_CALCULATED, 41, 1},
+    {"inUInt16", T_U16, CA_INPUT, VA_DISCRETE, IN_NONE, 42, 1},
+    {"outUInt16", T_U16, CA_OUTPUT, VA_DISCRETE, IN_CALCULATED, 42, 1},
+    {"inInt32", T_I32, CA_INPUT, VA_DISCRETE, IN_NONE, 43, 1},
+    {"outInt32", T_I32, CA_OUTPUT, VA_DISCRETE, IN_CALCULATED, 43, 1},
+    {"inUInt32", T_U32, CA_INPUT, VA_DISCRETE, IN_NONE, 44, 1},
+    {"outUInt32", T_U32, CA_OUTPUT, VA_DISCRETE, IN_CALCULATED, 44, 1},
+    {"inInt64", T_I64, CA_INPUT, VA_DISCRETE, IN_NONE, 45, 1},
+    {"outInt64", T_I64, CA_OUTPUT, VA_DISCRETE, IN_CALCULATED, 45, 1},
+    {"inUInt64", T_U64, CA_INPUT, VA_DISCRETE, IN_NONE, 46, 1},
+    {"outUInt64", T_U64, CA_OUTPUT, VA_DISCRETE, IN_CALCULATED, 46, 1},
+    {"inBoolean", T_BOOL, CA_INPUT, VA_DISCRETE, IN_NONE, 47, 1},
+    {"outBoolean", T_BOOL, CA_OUTPUT, VA_DISCRETE, IN_CALCULATED, 47, 1},
+    {"inString", T_STR, CA_INPUT, VA_DISCRETE, IN_NONE, 2, 1},
+    {"outString", T_STR, CA_OUTPUT, VA_DISCRETE, IN_CALCULATED, 2, 1},
+    {"inBinary", T_BIN, CA_INPUT, VA_DISCRETE, IN_NONE, 2, 1},
+    {"outBinary", T_BIN, CA_OUTPUT, VA_DISCRETE, IN_CALCULATED, 2, 1},
+    {"inEnumeration", T_ENUM, CA_INPUT, VA_DISCRETE, IN_NONE, 48, 1},
+    {"outEnumeration", T_ENUM, CA_OUTPUT, VA_DISCRETE, IN_CALCULATED, 48, 1},
 };
 #define N_VARS ((int)(sizeof VARS / sizeof VARS[0]))
 enum { V_TIME, V_U, V_Y, V_X, V_GAIN, V_K };
@@ -121,9 +157,9 @@ typedef struct {
     double stop_time;
     int32_t stop_defined;
     Num num[N_NUM];
-    char str[2][QC_STRLEN + 1];
-    unsigned char bin[2][QC_BINLEN];
-    size_t bin_size[2];
+    char str[3][QC_STRLEN + 1];
+    unsigned char bin[3][QC_BINLEN];
+    size_t bin_size[3];
 } Snapshot;
 
 typedef struct {
@@ -256,8 +292,8 @@ static int check(Instance *in, const char *fn, VType t, const fmi3ValueReference
         if (vr[i] >= (fmi3ValueReference)N_VARS)
             return illegal(in, fn, "value reference %u does not exist", (unsigned)vr[i]), 0;
         const Var *v = &VARS[vr[i]];
-        if (v->type != t)
-            return illegal(in, fn, "value reference %u (%s) is a %s variable, not %s",
+        if (v->type != t && !(v->type == T_ENUM && t == T_I64)) /* Enumerations: Int64 */
+            return illegal(in, fn, "value reference %u (%s) is a %s variable, not accessed as %s",
                            (unsigned)vr[i], v->name, TYPE_NAME[v->type], TYPE_NAME[t]), 0;
         if (setting) {
             const char *why = set_violation((State)in->s.state, v);
@@ -497,6 +533,33 @@ fmi3Status fmi3GetString(fmi3Instance instance, const fmi3ValueReference vr[], s
     return fmi3OK;
 }
 
+/* whether s is well-formed UTF-8 (no overlong forms, no surrogates, nothing beyond
+ * U+10FFFF) */
+static int utf8_valid(const unsigned char *s) {
+    while (*s) {
+        unsigned c = *s++;
+        int more;
+        unsigned lo = 0x80, hi = 0xBF;
+        if (c < 0x80) continue;
+        if (c >= 0xC2 && c <= 0xDF) more = 1;
+        else if (c >= 0xE0 && c <= 0xEF) {
+            more = 2;
+            if (c == 0xE0) lo = 0xA0;
+            if (c == 0xED) hi = 0x9F;
+        } else if (c >= 0xF0 && c <= 0xF4) {
+            more = 3;
+            if (c == 0xF0) lo = 0x90;
+            if (c == 0xF4) hi = 0x8F;
+        } else
+            return 0;
+        for (int k = 0; k < more; k++, s++) {
+            if (*s < lo || *s > hi) return 0;
+            lo = 0x80, hi = 0xBF;
+        }
+    }
+    return 1;
+}
+
 fmi3Status fmi3SetString(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
                          const fmi3String values[], size_t nValues) {
     INST("fmi3SetString");
@@ -504,6 +567,9 @@ fmi3Status fmi3SetString(fmi3Instance instance, const fmi3ValueReference vr[], s
     for (size_t i = 0; i < nvr; i++) {
         if (!values[i] || strlen(values[i]) > QC_STRLEN)
             return illegal(in, fn_, "a string is NULL or longer than %d bytes", QC_STRLEN);
+        if (!utf8_valid((const unsigned char *)values[i]))
+            return illegal(in, fn_, "%s: the string is not valid UTF-8 (FMI 3.0 strings are "
+                           "UTF-8)", VARS[vr[i]].name);
         snprintf(in->s.str[VARS[vr[i]].slot], QC_STRLEN + 1, "%s", values[i]);
     }
     return fmi3OK;

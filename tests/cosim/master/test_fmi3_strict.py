@@ -1,6 +1,7 @@
 """The master against the strict FMI 3.0 test FMU (``tests/fmus/qc_strict3.c``): every FMI
 3.0 type it exchanges, arrays element by element, mixed with the strict FMI 2.0 FMU, the same
-numbers as ``fmpy.simulate_fmu``, and not one illegal call."""
+numbers as ``fmpy.simulate_fmu``, and not one illegal call (every type end to end, extreme
+values, conversions: ``test_fmi3_types.py``)."""
 
 from __future__ import annotations
 
@@ -73,11 +74,11 @@ def test_alone_as_fmpy_simulates_it(strict3, tmp_path, trace):
 
 
 def test_every_type_passes_between_two_strict3_units(strict3, tmp_path, trace):
-    connections = [{"from": f"a.y{t}", "to": f"b.u{t}"} for t in PAIRS if t != "Binary"]
+    connections = [{"from": f"a.y{t}", "to": f"b.u{t}"} for t in PAIRS]
     connections += [{"from": "a.y", "to": "b.u"}]  # feedthrough
     connections += [{"from": f"a.ya[{i}]", "to": f"b.a[{4 - i}]"} for i in (1, 2, 3)]
     start = {"u": 1.5, "uFloat32": 0.25, "uInt32": -5, "uUInt64": 41, "uBoolean": False,
-             "uString": "x", "a[1]": 1.0, "a[2]": 2.0, "a[3]": 3.0}
+             "uString": "x", "uBinary": "00017f", "a[1]": 1.0, "a[2]": 2.0, "a[3]": 3.0}
     r = _run({"stop_time": STOP, "step": H, "auto_connect": False, "connections": connections,
               "units": {"a": {"fmu": str(strict3), "start": start},
                         "b": {"fmu": str(strict3)}}}, tmp_path / "run")
@@ -88,7 +89,9 @@ def test_every_type_passes_between_two_strict3_units(strict3, tmp_path, trace):
     assert last["b.yInt32"] == -3 and last["b.yUInt64"] == 43
     assert last["b.yBoolean"] == 0  # not not False
     assert [last[f"b.ya[{i}]"] for i in (1, 2, 3)] == [12.0, 8.0, 4.0]  # 2 (2 a), reversed
-    assert read_strings(tmp_path / "run")["b.yString"][-1] == "qc:qc:x"
+    strings = read_strings(tmp_path / "run")
+    assert strings["b.yString"][-1] == "qc:qc:x"
+    assert strings["b.yBinary"][-1] == "00017f"  # reversed twice
 
 
 def test_strict3_beside_the_strict_fmi2_fmu(strict3, strict_fmus, tmp_path, trace):
@@ -108,9 +111,9 @@ def test_strict3_beside_the_strict_fmi2_fmu(strict3, strict_fmus, tmp_path, trac
     assert r[-1]["s3.y"] == r[-1]["yd"]  # s3.u = s2.yd, gain 1
 
 
-def test_snapshot_and_binary_refusal(strict3, tmp_path, trace):
-    system = system_from_dict({"stop_time": STOP, "step": H,
-                               "units": {"s": {"fmu": str(strict3), "start": {"u": 1.0}}}})
+def test_snapshot_restores_every_type(strict3, tmp_path, trace):
+    system = system_from_dict({"stop_time": STOP, "step": H, "units": {"s": {
+        "fmu": str(strict3), "start": {"u": 1.0, "uUInt64": 2**64 - 2, "uBinary": "00ff"}}}})
     with Master(system) as m:
         m.initialize()
         for _ in range(3):
@@ -118,15 +121,13 @@ def test_snapshot_and_binary_refusal(strict3, tmp_path, trace):
         snap = m.save_state()
         for _ in range(3):
             m.step()
-        x = m.out_ports["s"]["Real"].values.copy()
+        kinds = ("Real", "Integer", "UInt64", "Boolean", "String", "Binary")
+        outputs = {k: m.out_ports["s"][k].values.copy() for k in kinds}
+        assert outputs["UInt64"].tolist() == [2**64 - 1, 0]  # yUInt64, outUInt64
         m.restore_state(snap)
         for _ in range(3):
             m.step()
-        assert np.array_equal(m.out_ports["s"]["Real"].values, x)
+        for k in kinds:
+            assert np.array_equal(m.out_ports["s"][k].values, outputs[k]), k
         m.free_state(snap)
     assert illegal_calls(trace) == []
-    bad = system_from_dict({"stop_time": STOP, "step": H, "auto_connect": False,
-                            "connections": [{"from": "a.yBinary", "to": "b.uBinary"}],
-                            "units": {"a": {"fmu": str(strict3)}, "b": {"fmu": str(strict3)}}})
-    with pytest.raises(ConfigError, match="variables of type Binary cannot be connected"):
-        Master(bad).check()
