@@ -1,17 +1,16 @@
-"""Controller cores: plain Python, no FMI, no import of :mod:`plant` at run time.
+"""The controllers: control laws in C, their parameter schemas, the FMUs they become.
 
-* :mod:`controller.raibert.core` -- :class:`~controller.raibert.core.RaibertController`, the sampled
-  Raibert trot controller of thesis ch. 3 (state machine 3.9-3.10, virtual leg 3.12-3.13, VMC
-  3.7, foot placement 3.1/3.4-3.6, swing PD 3.11, attitude 3.14-3.17, energy 3.18-3.19);
-* :mod:`controller.standpd.core` -- :class:`~controller.standpd.core.StandPD`, the joint-PD stand,
-the
-  baseline that proves controllers swap;
-* :mod:`controller.laws` -- one function per thesis equation, on plain floats;
-* :mod:`controller.kinematics` -- leg FK/IK/Jacobian (3.8) and body/world transforms;
-* :mod:`controller.params` -- schemas and loaders of ``params/raibert.toml`` and
-  ``params/standpd.toml``, and the sample-period check;
-* :mod:`controller.base` -- the :class:`~controller.base.Controller` interface both follow.
+* ``controller/c/`` -- StandPD (joint PD holding the stand), the Raibert trot controller of
+  thesis ch. 3 and the planar Raibert hopper, as one C99 implementation behind
+  ``controller/c/qc_law.h``; :mod:`controller.c.binding` runs them from Python (ctypes, the
+  library ``setup.py`` builds); see ``controller/c/README.md`` and docs/controllers-in-c.md;
+* :mod:`controller.params`, :mod:`controller.hopper.params` -- the schemas of
+  ``params/raibert.toml``, ``params/standpd.toml`` and ``params/hopper.toml`` (the build-time
+  checks of the FMUs' parameters, and the sample-period check);
+* :mod:`controller.fmus` -- the controller FMUs ``quadcosim build`` makes from the C laws
+  (:mod:`cosim.export.c_unit`): no Python inside them.
 
-Each core is reset once and then stepped once per sample period with the sampled plant outputs;
-holding the torques between samples belongs to the FMU shell or the master.
+The controllers never import :mod:`plant` or :mod:`cosim`. The Python cores the C laws were
+written from are the tests' recorded reference (``tests/controller/reference/``), not part of
+the product.
 """

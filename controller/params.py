@@ -1,14 +1,16 @@
 """Schemas of the controllers' parameter files: ``params/raibert.toml`` and ``params/standpd.toml``.
 
-Both files follow the rules of :mod:`params`: every entry is ``{ value, unit, doc }``, unknown
-sections and keys, wrong units and values that break a constraint are rejected with a
-:class:`params.ParameterError` that names the file and the key. Cross-checks between entries live
-in the ``__post_init__`` of the section that owns them.
+They are the build-time checks of the controller FMUs (:mod:`cosim.export.c_unit` loads each
+file with its schema: start values, units, bounds and docs of the FMU parameters) and what the
+C laws' binding (:mod:`controller.c.binding`) is built from; the C laws' ``init`` re-checks
+every constraint at run time. Both files follow the rules of :mod:`params`: every entry is
+``{ value, unit, doc }``, unknown sections and keys, wrong units and values that break a
+constraint are rejected with a :class:`params.ParameterError` that names the file and the key.
+Cross-checks between entries live in the ``__post_init__`` of the section that owns them.
 
 The controller keeps its own copy of the robot geometry (``[robot]``) so that it does not import
 ``plant`` at run time; ``tests/controller/test_controller_params.py`` checks that the copy agrees
-with
-``params/mech.toml``.
+with ``params/mech.toml``.
 
 Gain sets are data: ``[gains.empirical]`` (thesis table 4.1), ``[gains.optimized]`` (thesis
 table 4.2, eigenvalue optimization) and ``[gains.tuned]``; ``control.gain_set`` selects one, and
@@ -131,7 +133,7 @@ class LegChain:
         The chain with these lengths, evaluated with the leg's joint angles, gives
         ``sum_links m_link * p_link_com / M_total`` relative to the leg's first joint (m),
         because every link CoG lies on the -z axis of its link frame. See
-        :func:`controller.kinematics.chain_fk`.
+        ``qc_chain_fk_jacobian`` in ``controller/c/kinematics.c``.
         """
         m = self.total_mass
         return (
@@ -230,7 +232,8 @@ class Extensions:
 
 @dataclass(frozen=True)
 class Terrain:
-    """Coping with terrain and friction (controller.terrain; evidence in params/raibert.toml)."""
+    """Coping with terrain and friction (controller/c/terrain.c; evidence in
+    params/raibert.toml)."""
 
     contact_heights: bool = param("-", kind=bool)
     attitude: bool = param("-", kind=bool)

@@ -1,6 +1,9 @@
-"""The control laws in C: one implementation of StandPD, the Raibert trot controller and the
-2D hopper behind one interface (``qc_law.h``), bit-identical to the Python cores.
+"""The control laws in C: StandPD, the Raibert trot controller and the 2D hopper, one
+implementation behind one interface (``qc_law.h``); the controller FMUs run them in the C-law
+FMU shell (``fmu_shell/cunit/``, built by :mod:`cosim.export.c_unit`).
 
-``binding`` loads the shared library that the package's build step compiles (``setup.py``);
-the FMU shell for C laws (``fmu_shell/``) uses the same ``qc_law.h``.
+``binding`` loads the shared library that the package's build step compiles (``setup.py``) and
+runs the laws from Python (the bench, the return map's tools, the tests). The laws are
+bit-identical to the Python cores they were written from, now the tests' recorded reference
+(``tests/controller/reference/``).
 """

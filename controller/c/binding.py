@@ -6,11 +6,12 @@ compiled on first use. At load the binding checks that the library's ``QC_LAW_AP
 the layout of the ``qc_law.h`` structs (sizes and member offsets) are the ones declared here;
 a mismatch raises :class:`LibraryMismatchError` naming both.
 
-Per law a class with the public API of its Python core (:class:`StandPD` like
-:class:`controller.standpd.core.StandPD`, :class:`RaibertController` like
-:class:`controller.raibert.core.RaibertController`, :class:`Hopper` like
-:class:`controller.hopper.core.Hopper`): built from the schema dataclass, ``reset``, ``step``
-and the properties, plus :meth:`CLaw.get_state` / :meth:`CLaw.set_state` (the state as bytes)
+Per law a class with the public API of the Python core it was written from (those cores are
+the tests' recorded reference, ``tests/controller/reference/``: :class:`StandPD` like
+``reference.standpd.core.StandPD``, :class:`RaibertController` like
+``reference.raibert.core.RaibertController``, :class:`Hopper` like
+``reference.hopper.core.Hopper``): built from the schema dataclass, ``reset``, ``step`` and the
+properties, plus :meth:`CLaw.get_state` / :meth:`CLaw.set_state` (the state as bytes)
 and ``copy.deepcopy``. The parameter block is filled from the dataclass through the law's
 ``QcParam`` table by FMI name (``swing.kp[2]`` is ``params.swing.kp[1]``), so the C struct's
 layout is written down once, in C. Properties beyond the diagnostics are read from the state
@@ -337,6 +338,13 @@ def _put(dst: np.ndarray, x: Any, name: str) -> None:
     if type(x) is np.ndarray and x.shape == dst.shape and x.dtype.kind in "fiub":
         np.copyto(dst, x, casting="unsafe")
         return
+    if type(x) in (tuple, list) and len(x) == dst.shape[0]:  # a command tuple: no array made
+        try:
+            for i, v in enumerate(x):
+                dst[i] = v
+            return
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"{name}: expected {dst.shape[0]} numbers ({exc})") from None
     shape = np.shape(x)
     if shape != dst.shape:
         raise ValueError(f"{name}: expected {dst.shape[0]} values, got shape {shape}")
@@ -503,19 +511,19 @@ def _restore(cls: type[CLaw], params: Any, state: bytes) -> CLaw:
 
 
 class StandPD(CLaw):
-    """:class:`controller.standpd.core.StandPD` in C (``standpd.c``)."""
+    """StandPD, joint PD holding the stand, in C (``standpd.c``)."""
 
     SYMBOL = "qc_standpd_law"
     STATE_FIELDS = "qc_standpd_state_fields"
 
 
 class RaibertController(CLaw):
-    """:class:`controller.raibert.core.RaibertController` in C (``raibert.c``)."""
+    """The sampled Raibert trot controller of thesis ch. 3 in C (``raibert.c``)."""
 
     SYMBOL = "qc_raibert_law"
     STATE_FIELDS = "qc_raibert_state_fields"
     #: phase names (Fig. 3.7), and what each leg does in each phase (0 stance, 1 retract,
-    #: 2 prepare), as controller/raibert/phases.py
+    #: 2 prepare), as raibert.c's ROLES
     PHASE_NAMES = ("stanceFLRR", "flightFLRR", "stanceFRRL", "flightFRRL")
     _STANCE_LEGS = ((0, 3), (), (1, 2), ())
 
@@ -590,7 +598,7 @@ class RaibertController(CLaw):
 @dataclass(frozen=True)
 class HopperKinematics:
     """One sample's kinematics of the hopper (the attributes of
-    :class:`controller.hopper.core.Kinematics`): world (x, z) unless said otherwise."""
+    reference's ``Kinematics``): world (x, z) unless said otherwise."""
 
     com: tuple[float, float]  # whole-leg CoM (m)
     v_com: tuple[float, float]  # its velocity (m/s)
@@ -601,7 +609,7 @@ class HopperKinematics:
 
 
 class Hopper(CLaw):
-    """:class:`controller.hopper.core.Hopper` in C (``hopper.c``)."""
+    """The planar Raibert hopper (thesis 3.1.1) in C (``hopper.c``)."""
 
     SYMBOL = "qc_hopper_law"
     STATE_FIELDS = "qc_hopper_state_fields"

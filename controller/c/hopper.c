@@ -1,5 +1,5 @@
 /* The planar Raibert hopper (see hopper.h), every expression in the operation order of
- * controller/hopper/core.py. */
+ * tests/controller/reference/hopper/core.py. */
 #include "hopper.h"
 
 #include <math.h>

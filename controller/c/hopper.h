@@ -1,8 +1,8 @@
-/* The Raibert hopper for the planar single leg (thesis §3.1.1, controller/hopper/core.py) as a
- * law of qc_law.h: foot placement 3.1 in flight, virtual leg 3.12-3.13 with a thrust at the
- * bottom of the stance in stance (VMC 3.7), attitude 3.3 at the hip. Phases: 0 flight,
- * 1 compression, 2 thrust. Coordinates q = (x, z, pitch, hip, knee) (params/contract_leg2d.py),
- * world x forward, z up. */
+/* The Raibert hopper for the planar single leg (thesis §3.1.1; the Python reference
+ * tests/controller/reference/hopper/core.py) as a law of qc_law.h: foot placement 3.1 in flight,
+ * virtual leg 3.12-3.13 with a thrust at the bottom of the stance in stance (VMC 3.7), attitude
+ * 3.3 at the hip. Phases: 0 flight, 1 compression, 2 thrust. Coordinates q = (x, z, pitch, hip,
+ * knee) (params/contract_leg2d.py), world x forward, z up. */
 #ifndef QC_HOPPER_H
 #define QC_HOPPER_H
 

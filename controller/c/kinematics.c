@@ -1,4 +1,5 @@
-/* Leg and body kinematics (see kinematics.h), as controller/kinematics.py computes them. */
+/* Leg and body kinematics (see kinematics.h), as the Python reference
+ * tests/controller/reference/kinematics.py computes them. */
 #include "kinematics.h"
 
 #include <math.h>

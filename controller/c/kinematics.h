@@ -1,5 +1,5 @@
-/* Leg and body kinematics of controller/kinematics.py, one leg or one body at a time, in the
- * operation order of the Python functions (bit-identical results).
+/* Leg and body kinematics of the Python reference tests/controller/reference/kinematics.py, one leg
+ * or one body at a time, in the operation order of the Python functions (bit-identical results).
  *
  * Frames: world (z up); body (origin at the main-body CoG, x forward, y left, z up), with
  * p_world = p_cog + R p_body, R = Rz(yaw) Ry(pitch) Rx(roll); hip frame: body-aligned axes at

@@ -1,5 +1,5 @@
 /* The control laws of thesis chapter 3 (see laws.h), each in the operation order of its
- * namesake in controller/laws.py. */
+ * namesake in tests/controller/reference/laws.py. */
 #include "laws.h"
 
 #include <math.h>

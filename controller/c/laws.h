@@ -1,7 +1,7 @@
-/* The control laws of thesis chapter 3, one function per equation, in the operation order of
- * controller/laws.py (bit-identical results). Frames as named per argument: "world" (z up),
- * "heading" (world rotated by the yaw), "body". Forces are those a leg exerts on the body at
- * its hip unless said otherwise. */
+/* The control laws of thesis chapter 3, one function per equation, in the operation order of the
+ * Python reference tests/controller/reference/laws.py (bit-identical results). Frames as named
+ * per argument: "world" (z up), "heading" (world rotated by the yaw), "body". Forces are those a
+ * leg exerts on the body at its hip unless said otherwise. */
 #ifndef QC_LAWS_H
 #define QC_LAWS_H
 

@@ -1,5 +1,5 @@
 /* The sampled Raibert trot controller (see raibert.h), every expression in the operation order
- * of controller/raibert/core.py and controller/raibert/sample.py. */
+ * of the Python reference tests/controller/reference/raibert/core.py and raibert/sample.py. */
 #include "raibert.h"
 
 #include <math.h>
@@ -158,7 +158,8 @@ static const QcDiag DIAG[N_DIAG] = {
 
 static const char *const COMMANDS[N_COMMAND] = {"vx_des", "vy_des", "yaw_des"};
 
-/* One sample's kinematics (controller/raibert/sample.py): world frame unless said otherwise */
+/* One sample's kinematics (tests/controller/reference/raibert/sample.py): world frame unless
+ * said otherwise */
 typedef struct Kin {
     const double *q, *dq;
     double rot[9];             /* body to world */

@@ -1,8 +1,9 @@
-/* The sampled Raibert trot controller of thesis chapter 3 (controller/raibert/core.py) as a law
- * of qc_law.h: the four-phase state machine (Fig. 3.7) with guards 3.9-3.10, virtual leg
- * 3.12-3.13 from the whole robot's CoM, VMC 3.7-3.8, foot placement 3.1/3.4-3.6, swing PD
- * 3.11, attitude 3.14-3.17, energy 3.18-3.19, the [extensions] and [terrain] switches of
- * params/raibert.toml. Phases: 0 stanceFLRR, 1 flightFLRR, 2 stanceFRRL, 3 flightFRRL. */
+/* The sampled Raibert trot controller of thesis chapter 3 (the Python reference
+ * tests/controller/reference/raibert/core.py) as a law of qc_law.h: the four-phase state machine
+ * (Fig. 3.7) with guards 3.9-3.10, virtual leg 3.12-3.13 from the whole robot's CoM, VMC
+ * 3.7-3.8, foot placement 3.1/3.4-3.6, swing PD 3.11, attitude 3.14-3.17, energy 3.18-3.19, the
+ * [extensions] and [terrain] switches of params/raibert.toml. Phases: 0 stanceFLRR, 1
+ * flightFLRR, 2 stanceFRRL, 3 flightFRRL. */
 #ifndef QC_RAIBERT_H
 #define QC_RAIBERT_H
 

@@ -1,4 +1,5 @@
-/* StandPD (controller/standpd/core.py): T = kp (q_pose - q) - kd dq per joint, bounded. */
+/* StandPD (the Python reference tests/controller/reference/standpd/core.py): T = kp (q_pose - q)
+ * - kd dq per joint, bounded. */
 #include "standpd.h"
 
 #include <stddef.h>

@@ -1,5 +1,5 @@
 /* StandPD: joint PD holding a standing pose, the swap-in baseline controller
- * (controller/standpd/core.py), as a law of qc_law.h. */
+ * (tests/controller/reference/standpd/core.py), as a law of qc_law.h. */
 #ifndef QC_STANDPD_H
 #define QC_STANDPD_H
 

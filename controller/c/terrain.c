@@ -1,4 +1,5 @@
-/* The local terrain estimate (see terrain.h), as controller/terrain.py computes it. */
+/* The local terrain estimate (see terrain.h), as the Python reference
+ * tests/controller/reference/terrain.py computes it. */
 #include "terrain.h"
 
 #include <math.h>

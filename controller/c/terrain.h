@@ -1,5 +1,6 @@
-/* What the trot controller knows of the ground (controller/terrain.py): the least-squares
- * plane z = a + b x + c y through the feet's last contact points, all vectors world frame. */
+/* What the trot controller knows of the ground (the Python reference
+ * tests/controller/reference/terrain.py): the least-squares plane z = a + b x + c y through the
+ * feet's last contact points, all vectors world frame. */
 #ifndef QC_TERRAIN_H
 #define QC_TERRAIN_H
 

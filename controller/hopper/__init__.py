@@ -1,1 +1,2 @@
-"""The planar Raibert hopper for the single leg (thesis 3.1.1) and its FMU shell."""
+"""The planar Raibert hopper for the single leg (thesis 3.1.1): the schema of its parameter
+file (the law itself is ``controller/c/hopper.c``)."""

@@ -4,7 +4,7 @@ Same rules as :mod:`controller.params` (every entry ``{ value, unit, doc }``, un
 bad values rejected with a :class:`params.ParameterError` naming file and key). The sections
 ``[stance]``, ``[virtual_leg]`` and ``[placement]`` are the trot controller's
 (:mod:`controller.params`); ``[robot]`` is the controller's own copy of the planar leg's geometry
-(``params/leg2d.toml``; ``tests/controller/hopper/test_hopper_core.py`` checks that they agree).
+(``params/leg2d.toml``; ``tests/controller/hopper/test_hopper_law.py`` checks that they agree).
 """
 
 from __future__ import annotations

@@ -7,17 +7,17 @@ stepping loop) and where the time of one step goes (median over the runs, micros
 
 Jobs
 ----
-``stand``  joint PD holding the nominal stand (the StandPD law in the core variants).
+``stand``  joint PD holding the nominal stand (the StandPD law).
 ``trot``   the Raibert controller trotting in place.
 
 Variants
 --------
 ``core``   plain cores in one Python loop: :class:`plant.quadruped.model.QuadrupedPlant` and the
-           controller core, with the co-simulation's one-step delay; no FMI. The controller
-           core is the one its FMU ships (compiled where the build compiled it: the FMU's
-           ``resources/`` go first on ``sys.path``), so core and FMU variants compare alike.
-``fmu``    the plant FMU through FMPy (``getReal``/``setReal``/``doStep``), controller core
-           in the loop.
+           controller's C law through its binding (:mod:`controller.c.binding`: the same C code
+           the controller FMU runs in its C shell, one ctypes call per sample), with the
+           co-simulation's one-step delay; no FMI.
+``fmu``    the plant FMU through FMPy (``getReal``/``setReal``/``doStep``), the C law through
+           its binding in the loop.
 ``full``   plant and controller FMUs through the master (:mod:`cosim.master.core`), recording every
            step to ``results.csv`` as ``quadcosim run`` does (``full-npy``: to ``results.npy``;
            ``full-norecord``: without recording).
@@ -27,15 +27,19 @@ The report ends with what the FMI and the master cost: per job, FMI get/set per 
 variant's us/step minus the core variant's, as a share of the core's.
 
 In the same run: the accuracy guard (body height of a 2 s drop-and-stand at the default inner
-step against a reference with a 20x finer inner step) and how the cost grows (RTF against the
-stop time and against the number of parallel runs). Numbers depend on the machine; the report
-says which one.
+step against a reference with a 20x finer inner step), the cost of one step of the plant's
+parts (Exudyn's tree RK4 step with a null force function, the contact kernel) beside that of
+the Raibert law in C (in one C loop, ``qc_law_run``, and through the binding), and how the cost
+grows (RTF against the stop time and against the number of parallel runs). Numbers depend on the
+machine; the report says which one.
 
-Imports: the plant and controller packages (``plant.*``, ``controller.*``) are imported inside
-the functions that use them, never at the top. Each variant runs in a fresh process that
-imports this module first; a top-level import would bind those packages to the repository's
-sources there, and an FMU loaded later in that process would then run them instead of its own
-(compiled) modules.
+Imports: the plant package (``plant.*``) is imported inside the functions that use it, never at
+the top. Each variant runs in a fresh process that imports this module first; a top-level import
+would bind ``plant`` to the repository's sources there, and the plant FMU (a Python FMU that
+ships its own ``plant``) loaded later in that process would then run those instead of its own
+modules. The controller is no such case: its FMUs hold no Python, and :mod:`controller.c.binding`
+loads the same C library for every variant (imported where used as well, which keeps the
+workers' start-up light).
 """
 
 from __future__ import annotations
@@ -47,7 +51,6 @@ import multiprocessing as mp
 import os
 import platform
 import statistics
-import sys
 import tempfile
 import time
 from collections.abc import Callable
@@ -60,7 +63,6 @@ import numpy as np
 import params
 from cosim.config.load import load_system
 from cosim.export.builder import FMU_SPECS, build_fmu
-from cosim.fmi.fmu_file import extract_cached
 from cosim.fmi.port import Port
 from cosim.fmi.unit import Unit
 from cosim.run.runner import RunRequest, run
@@ -87,7 +89,8 @@ class BenchResult:
     runs: int
     rtf: list[float]
     cost_us: dict[str, float] = field(default_factory=dict)
-    #: how the controller core ran: "compiled (FILE)" or "interpreted (FILE)"
+    #: how the controller ran: "C binding (LIBRARY)" in the core variants, "C FMU (FMU)" in
+    #: the full ones
     controller: str = ""
     #: machine speed when this variant ran, before and after it: :func:`reference_loop` (ns)
     baseline_ns: tuple[float, float] = (0.0, 0.0)
@@ -142,32 +145,16 @@ def _plant(mech=None):
     return QuadrupedPlant(mech if mech is not None else _load_mech())
 
 
-def _controller_fmu(job: str) -> str:
-    return "standpd" if job == "stand" else "raibert"
-
-
-def _ship_controller(job: str) -> None:
-    """Put the job's controller FMU's ``resources/`` first on ``sys.path`` (before anything
-    imports ``controller``): the core variants then run the modules the FMU runs."""
-    res = str(extract_cached(build_fmu(FMU_SPECS[_controller_fmu(job)])) / "resources")
-    if res not in sys.path:
-        sys.path.insert(0, res)
-
-
 def _controller(job: str):
-    """The controller core of a job (the FMU's modules), reset at the nominal state."""
-    _ship_controller(job)
+    """The job's controller law in C (through the binding), reset at the nominal state."""
     from controller import params as cp  # lazy: see "Imports" above
+    from controller.c import binding
 
     q0 = np.array(_load_mech().initial.q)
     if job == "stand":
-        from controller.standpd.core import StandPD  # lazy: see "Imports" above
-
-        ctrl = StandPD(cp.load_standpd())
+        ctrl = binding.StandPD(cp.load_standpd())
     else:
-        from controller.raibert.core import RaibertController  # lazy: see "Imports" above
-
-        ctrl = RaibertController(cp.load_raibert())
+        ctrl = binding.RaibertController(cp.load_raibert())
     ctrl.reset(0.0, q0, np.zeros(18))
     return ctrl
 
@@ -267,6 +254,8 @@ def bench_fmu(job: str, sim_time: float, h: float) -> tuple[float, dict[str, flo
 def _bench_full(job: str, sim_time: float, h: float, record: bool,
                 fmt: str = "csv") -> tuple[float, dict]:
     """Both FMUs through the master (``quadcosim run`` without figures) in a scratch folder."""
+    for name in ("plant", "standpd" if job == "stand" else "raibert"):  # built if stale
+        build_fmu(FMU_SPECS[name])
     system = load_system("stand" if job == "stand" else "trot")
     system.output_format = fmt
     if not record:
@@ -307,11 +296,15 @@ VARIANTS: dict[str, Callable[[str, float, float], tuple[float, dict[str, float]]
 JOBS = ("stand", "trot")
 
 
-def _controller_build(job: str) -> str:
-    """How this process ran the job's controller core (after a run)."""
-    from controller.base import module_build  # lazy: see "Imports" above
+def _controller_build(job: str, variant: str) -> str:
+    """How a variant ran the job's controller: its C law through the binding (the library's
+    path) or the C controller FMU (its path)."""
+    if variant.startswith("full"):
+        system = load_system("stand" if job == "stand" else "trot")
+        return f"C FMU ({system.unit_with_role('controller').fmu})"
+    from controller.c import binding
 
-    return module_build("controller.standpd.core" if job == "stand" else "controller.raibert.core")
+    return f"C binding ({binding.library().path})"
 
 
 def reference_loop(n: int = 200_000, repeats: int = 5) -> float:
@@ -342,7 +335,7 @@ def _variant_worker(name: str, job: str, sim_time: float, h: float, runs: int) -
     cost = {k: statistics.median(c[k] for c in costs) for k in costs[0]}
     return BenchResult(variant=name, job=job, sim_time=sim_time, step=h, runs=runs,
                        rtf=[sim_time / w for w in walls], cost_us=cost,
-                       controller=_controller_build(job),
+                       controller=_controller_build(job, name),
                        baseline_ns=(before, reference_loop()),
                        baseline_tree_us=(tree_before, bench_tree_only(h, 500)))
 
@@ -351,10 +344,10 @@ def run_bench(variants: list[str], jobs: tuple[str, ...] | list[str] = JOBS,
               sim_time: float = 10.0, h: float = 1e-3, runs: int = 5) -> list[BenchResult]:
     """Time every (job, variant) ``runs`` times, after a 0.5 s warm-up run of each.
 
-    Each (job, variant) runs in a fresh process, one after the other: in-process FMUs share
-    the interpreter's modules, so a variant that imported the repository's plain-Python
-    controller would otherwise hand it to the next one's FMU instead of the FMU's own
-    (compiled) modules, and no variant inherits another's warm caches.
+    Each (job, variant) runs in a fresh process, one after the other: in-process Python FMUs
+    share the interpreter's modules, so a variant that imported the repository's ``plant``
+    would otherwise hand it to the next one's plant FMU instead of the FMU's own modules, and no
+    variant inherits another's warm caches.
     """
     ctx = mp.get_context("spawn")
     results = []
@@ -365,11 +358,49 @@ def run_bench(variants: list[str], jobs: tuple[str, ...] | list[str] = JOBS,
     return results
 
 
+def bench_c_raibert_step(h: float = 1e-3, seconds: float = 1.0,
+                         repeats: int = 5) -> dict[str, float]:
+    """Cost of one step of the Raibert law in C (us): a trot in place of ``seconds`` (plant core
+    and the law, one-step delay) is recorded, then the law is stepped through those inputs again
+    from the same reset, in one C loop (:func:`controller.c.binding.run`, the cost the C FMU
+    pays per sample) and through the binding's ``step`` (one ctypes call per sample, the
+    ``core`` variant's controller); best of ``repeats`` each."""
+    from controller.c import binding
+
+    plant = _plant()
+    ctrl = _controller("trot")
+    n = round(seconds / h)
+    t = h * np.arange(n)
+    qs, dqs, cs = np.zeros((n, 18)), np.zeros((n, 18)), np.zeros((n, 4), dtype=bool)
+    command = np.tile(TROT_COMMAND, (n, 1))
+    torque = np.zeros(12)
+    for k in range(n):
+        qs[k], dqs[k], cs[k] = plant.q, plant.dq, plant.contact
+        plant.set_torques(torque)
+        plant.step(h)
+        torque = ctrl.step(t[k], qs[k], dqs[k], cs[k], TROT_COMMAND)
+    loop, calls = math.inf, math.inf
+    for _ in range(repeats):
+        law = _controller("trot")
+        t0 = time.perf_counter()
+        binding.run(law, t, qs, dqs, cs, command)
+        loop = min(loop, time.perf_counter() - t0)
+        law = _controller("trot")
+        t0 = time.perf_counter()
+        for k in range(n):
+            law.step(t[k], qs[k], dqs[k], cs[k], TROT_COMMAND)
+        calls = min(calls, time.perf_counter() - t0)
+    return {"Raibert step in C (qc_law_run)": 1e6 * loop / n,
+            "Raibert step through the ctypes binding": 1e6 * calls / n}
+
+
 def plant_breakdown(h: float = 1e-3) -> dict[str, float]:
-    """Where a plant step goes: Exudyn's tree (with a null force function) vs contact (us)."""
+    """Where a step goes (us): Exudyn's tree (with a null force function) and our contact
+    kernel for the plant, and beside them the Raibert law's step in C
+    (:func:`bench_c_raibert_step`)."""
     kernel = bench_contact_kernel()
     return {"tree RK4 step with null force function": bench_tree_only(h),
-            "contact kernel, 4 calls": 4 * kernel}
+            "contact kernel, 4 calls": 4 * kernel, **bench_c_raibert_step(h)}
 
 
 def _guard_start(job: str, inner: float, overrides: dict | None = None):
@@ -481,7 +512,7 @@ def scaling(h: float = 1e-3, job: str = "trot") -> dict[str, dict[str, float]]:
     """RTF of the full co-simulation against the stop time, and of the core variant against
     the number of parallel runs (processes) on this machine."""
     ctx = mp.get_context("spawn")
-    with ctx.Pool(1) as pool:  # a fresh process: the FMUs' own (compiled) modules
+    with ctx.Pool(1) as pool:  # a fresh process: the plant FMU's own modules
         by_time = pool.apply(_stop_time_worker, (job, h))
     by_procs = {}
     for n in sorted({1, 2, os.cpu_count() or 1}):

@@ -126,10 +126,12 @@ def test_bad_files_are_rejected_naming_file_and_key(tmp_path, old, new, pattern)
 
 
 def test_retract_target_outside_the_workspace_is_rejected():
-    from controller.raibert.core import RaibertController
+    """The schema cannot see the workspace; the C law's init refuses the target."""
+    from controller.c.binding import RaibertController
 
     p = params.replace(load_raibert(), {"swing.retract_foot": [0.0, 0.0, -0.6]})
-    with pytest.raises(ParameterError, match=r"swing\.retract_foot = \[0\.0, 0\.0, -0\.6\] m"):
+    with pytest.raises(ParameterError, match=r"swing\.retract_foot\[1\.\.3\] = "
+                       r"\[0\.0, 0\.0, -0\.6\] m is outside the leg.s workspace"):
         RaibertController(p)
 
 

@@ -1,4 +1,7 @@
-"""Leg and body kinematics of the controller: conventions, FK/IK round trip, Jacobian, policy."""
+"""Leg and body kinematics of the recorded reference (``reference/kinematics.py``, the Python
+twin of ``controller/c/kinematics.c``; the C laws meet it bit for bit, tests/controller/c/):
+conventions, FK/IK round trip, Jacobian, policy; and the C Raibert law's whole-robot CoM
+against the plant's."""
 
 from __future__ import annotations
 
@@ -6,8 +9,7 @@ import math
 
 import numpy as np
 import pytest
-
-from controller.kinematics import (
+from reference.kinematics import (
     LegKinematics,
     body_to_world,
     chain_fk,
@@ -17,6 +19,7 @@ from controller.kinematics import (
     rotation_matrix,
     world_to_body,
 )
+
 from controller.params import load_raibert
 from params.contract import N_LEGS
 
@@ -194,8 +197,9 @@ def test_leg_arrays_have_leg_shapes_and_use_the_kernels():
 
 
 def test_feet_and_com_agree_with_the_plant():
-    """The controller's own geometry gives the plant's (Exudyn's) feet and whole-robot CoM."""
-    from controller.raibert.core import RaibertController
+    """The reference's geometry gives the plant's (Exudyn's) feet, and the C Raibert law its
+    whole-robot CoM."""
+    from controller.c.binding import RaibertController
     from plant.quadruped.model import QuadrupedPlant
     from plant.quadruped.params import load_mech
 

@@ -1,12 +1,13 @@
-"""The control laws of thesis ch. 3 against hand-computed values, one equation at a time."""
+"""The control laws of thesis ch. 3 in the recorded reference (``reference/laws.py``, the
+Python twin of ``controller/c/laws.c``; the C laws meet it bit for bit, tests/controller/c/)
+against hand-computed values, one equation at a time."""
 
 from __future__ import annotations
 
 import math
 
 import pytest
-
-from controller import laws
+from reference import laws
 
 KNEE_OFF, KNEE_ON = 0.9, 1.0
 DWELL = 0.04
@@ -188,7 +189,8 @@ def test_yaw_angle():
 
 def _leg_points(a: float, b: float, c: float) -> list[tuple[float, tuple[float, ...]]]:
     """(mass, hip-frame position) of each link CoG and of the foot, link by link."""
-    from controller.kinematics import chain_fk
+    from reference.kinematics import chain_fk
+
     from controller.params import load_raibert
 
     r = load_raibert().robot
@@ -201,7 +203,8 @@ def _leg_points(a: float, b: float, c: float) -> list[tuple[float, tuple[float, 
 
 def test_leg_weight_torques_are_the_gradient_of_the_legs_weight_above_its_foot():
     """tau_g = dW/dq with W = g sum_l m_l (z_l - z_foot): the weight carried to the foot."""
-    from controller.kinematics import chain_fk_jacobian
+    from reference.kinematics import chain_fk_jacobian
+
     from controller.params import load_raibert
 
     r = load_raibert().robot

@@ -1,4 +1,6 @@
-"""The controller's terrain estimate (controller/terrain.py): plain functions, exact numbers."""
+"""The terrain estimate of the recorded reference (``reference/terrain.py``, the Python twin of
+``controller/c/terrain.c``; the C laws meet it bit for bit, tests/controller/c/): plain
+functions, exact numbers."""
 
 from __future__ import annotations
 
@@ -6,8 +8,7 @@ import math
 
 import numpy as np
 import pytest
-
-from controller import terrain as ter
+from reference import terrain as ter
 
 
 def test_plane_through_four_contact_points_is_exact():

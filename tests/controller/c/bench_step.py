@@ -20,7 +20,8 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[3]
-sys.path[:0] = [str(ROOT), str(Path(__file__).resolve().parent)]
+sys.path[:0] = [str(ROOT), str(Path(__file__).resolve().parent),
+               str(Path(__file__).resolve().parents[1])]  # and the reference as ``reference``
 
 from claw_cases import LAWS  # noqa: E402
 from test_claw_vectors import RECORDINGS, c_law_at_window_start, load  # noqa: E402

@@ -29,19 +29,19 @@ class LawCase:
 
 
 def _standpd_core(p: Any) -> Any:
-    from controller.standpd.core import StandPD
+    from reference.standpd.core import StandPD
 
     return StandPD(p)
 
 
 def _raibert_core(p: Any) -> Any:
-    from controller.raibert.core import RaibertController
+    from reference.raibert.core import RaibertController
 
     return RaibertController(p)
 
 
 def _hopper_core(p: Any) -> Any:
-    from controller.hopper.core import Hopper
+    from reference.hopper.core import Hopper
 
     return Hopper(p)
 

@@ -1,15 +1,18 @@
-"""Record test vectors for the C control laws from today's Python cores (run once, committed).
+"""Record test vectors for the C control laws from the Python cores (run once, committed).
 
     .venv/bin/python tests/controller/c/record_vectors.py            # every recording
     .venv/bin/python tests/controller/c/record_vectors.py push hop    # some of them
 
-Each recording is a closed loop of a Python controller core (``controller/*/core.py``, the
-interpreted sources of this tree) with its plant core (``plant/``), in-process at 1 ms with
-the one-sample delay of a Jacobi master (as ``cosim/tools/bench.py``'s core variant and
-``tests/controller/raibert/test_raibert_closed_loop.py``). Inside a short window around the
-event the recording is about, every call of ``core.step`` is logged: time, q, dq, contact and
-command in; torques and every diagnostic output out (those of the FMU, ``DIAGNOSTICS`` of
-``controller/*/..._fmu.py``). The core's own state just before the window's first sample is
+Each recording is a closed loop of a Python controller core with its plant core (``plant/``),
+in-process at 1 ms with the one-sample delay of a Jacobi master (as ``cosim/tools/bench.py``'s
+core variant and ``tests/controller/raibert/test_raibert_closed_loop.py``). The recordings in
+``data/`` were made at commits 1c9ac05, 140c266 and 4e675bf with the cores then in
+``controller/*/core.py``; those cores are now the test-only reference
+``tests/controller/reference/`` (the same code), so this script records the same again.
+Inside a short window around the event the recording is about, every call of ``core.step`` is
+logged: time, q, dq, contact and command in; torques and every diagnostic output out (those of
+the controller FMU: ``phase``, ``stance_time``, ...). The core's own state just before the
+window's first sample is
 saved by name (:func:`core_state`, the names of the C law's state-field table), so that the
 test can start the C law there.
 
@@ -32,8 +35,9 @@ from typing import Any
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[3]
-if str(ROOT) not in sys.path:  # run as a script from anywhere
-    sys.path.insert(0, str(ROOT))
+for _path in (ROOT, ROOT / "tests" / "controller"):  # run as a script from anywhere; the
+    if str(_path) not in sys.path:                    # reference as ``reference``
+        sys.path.insert(0, str(_path))
 
 import params  # noqa: E402
 
@@ -157,7 +161,8 @@ DIAG_NAMES = {"raibert": ["phase", "stance_time", "F_virtual[1]", "F_virtual[2]"
 def _setup(rec: Recording) -> tuple[Any, Any]:
     """Plant core and Python controller core of a recording."""
     if rec.law == "hopper":
-        from controller.hopper.core import Hopper
+        from reference.hopper.core import Hopper
+
         from controller.hopper.params import load_hopper
         from plant.leg2d.model import Leg2DPlant
         from plant.leg2d.params import load_leg2d
@@ -169,12 +174,14 @@ def _setup(rec: Recording) -> tuple[Any, Any]:
 
     plant = QuadrupedPlant(params.replace(load_mech(), rec.plant))
     if rec.law == "standpd":
+        from reference.standpd.core import StandPD
+
         from controller.params import load_standpd
-        from controller.standpd.core import StandPD
 
         return plant, StandPD(params.replace(load_standpd(), rec.controller))
+    from reference.raibert.core import RaibertController
+
     from controller.params import load_raibert
-    from controller.raibert.core import RaibertController
 
     return plant, RaibertController(params.replace(load_raibert(), rec.controller))
 

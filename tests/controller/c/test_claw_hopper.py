@@ -8,12 +8,12 @@ import math
 import numpy as np
 import pytest
 from claw_cases import LAWS
+from reference.hopper.core import Hopper, vmc_torques
 from test_claw_params import _init_error
 from test_claw_vectors import load
 
 import params as _params
 from controller.c import binding
-from controller.hopper.core import Hopper, vmc_torques
 from controller.hopper.params import load_hopper
 from params import ParameterError
 

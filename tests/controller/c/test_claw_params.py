@@ -113,33 +113,34 @@ def test_version_and_layout_mismatch_name_both(monkeypatch):
         binding.Library(path)
 
 
-def _fmu_diagnostics(law: str) -> list[tuple[str, str, str, str]]:
-    """(FMI name, kind, unit, description) of the Python FMU's diagnostic outputs."""
-    if law == "standpd":
-        return []
-    if law == "raibert":
-        from controller.raibert.raibert_fmu import RaibertController as Fmu
-    else:
-        from controller.hopper.hopper_fmu import HopperController as Fmu
-    out = []
-    for block, _ in Fmu.DIAGNOSTICS:
-        names = [block.name] if block.n is None else [f"{block.name}[{i + 1}]"
-                                                     for i in range(block.n)]
-        out.extend((n, block.kind, block.unit, block.description) for n in names)
-    return out
+#: (FMI name, kind, unit, description) of the diagnostic outputs of the Python FMUs the C laws
+#: replaced (their DIAGNOSTICS, controller/raibert/raibert_fmu.py and
+#: controller/hopper/hopper_fmu.py at commit 7c46d49)
+PYTHON_FMU_DIAGNOSTICS: dict[str, list[tuple[str, str, str, str]]] = {
+    "standpd": [],
+    "raibert": [
+        ("phase", "Integer", "", "state machine phase: 0 stanceFLRR, 1 flightFLRR, 2 stanceFRRL, "
+         "3 flightFRRL (Fig. 3.7)"),
+        ("stance_time", "Real", "s", "stance duration estimate T_st"),
+        *((f"F_virtual[{i}]", "Real", "N", "virtual-leg force (eqs. 3.12-3.13), world frame")
+          for i in (1, 2, 3)),
+    ],
+    "hopper": [
+        ("phase", "Integer", "", "hopper phase: 0 flight, 1 compression, 2 thrust"),
+        ("stance_time", "Real", "s", "stance duration estimate T_st"),
+        ("apex", "Real", "m", "body CoG apex height of the last flight (0 before the first)"),
+        ("thrust", "Real", "N", "axial thrust of the current stance"),
+    ],
+}
 
 
-def _fmu_commands(law: str) -> list[str]:
-    if law == "hopper":
-        from controller.hopper.hopper_fmu import HopperController as Fmu
-    else:
-        from controller.sampled_fmu import SampledController as Fmu
-    return [block.name for block, _ in Fmu.COMMANDS]
+def test_diagnostics_are_the_python_fmus_and_commands_the_contracts(case):
+    from cosim.export.c_unit import LAWS, contract_of
 
-
-def test_diagnostics_and_commands_are_the_python_fmus(case):
     law = binding.library().law(case.c_class.SYMBOL)
     got = [(name, binding.KIND_NAMES[kind], unit, description)
            for name, kind, unit, description in law.diag]
-    assert got == _fmu_diagnostics(case.name)
-    assert list(law.command_names) == _fmu_commands(case.name)
+    assert got == PYTHON_FMU_DIAGNOSTICS[case.name]
+    info = {"n_q": law.n_q, "n_contact": law.n_contact, "n_torque": law.n_torque}
+    contract = contract_of(LAWS[law.name], info)
+    assert list(law.command_names) == [d.name for d in contract.commands]

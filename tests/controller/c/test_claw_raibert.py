@@ -9,13 +9,13 @@ import math
 import numpy as np
 import pytest
 from claw_cases import LAWS
+from reference.raibert.core import RaibertController
 from test_claw_params import _init_error
 from test_claw_vectors import c_law_at_window_start, load
 
 import params as _params
 from controller.c import binding
 from controller.params import load_raibert
-from controller.raibert.core import RaibertController
 from params import ParameterError
 
 CASE = LAWS["raibert"]

@@ -7,11 +7,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from claw_cases import LAWS
+from reference.hopper.core import Hopper
+from reference.raibert.core import RaibertController
 
 import params as _params
 from controller.c import binding
-from controller.hopper.core import Hopper
-from controller.raibert.core import RaibertController
 
 #: the switches that change which code runs (each combination below is one test)
 RAIBERT_VARIANTS = {

@@ -1,4 +1,5 @@
-"""The C laws replay the recorded windows of today's Python cores (``record_vectors.py``).
+"""The C laws replay the recorded windows of the Python cores (``record_vectors.py``; the
+cores are the test-only reference ``tests/controller/reference/`` now).
 
 Each recording starts the C law in the Python core's state at the window start (set by name
 through the law's state-field table, checked by its ``check_state``) and feeds it the recorded

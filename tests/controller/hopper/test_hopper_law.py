@@ -1,5 +1,6 @@
-"""The hopper controller core without FMI: parameters, its laws and their signs, the virtual
-model control, and checks of its inputs."""
+"""The hopper law (C, controller/c/hopper.c, through the binding) without FMI: parameters, foot
+placement, phases and checks of its inputs. Its single laws (attitude, thrust, virtual model
+control) are tested on the recorded reference, tests/controller/test_reference_hopper.py."""
 
 from __future__ import annotations
 
@@ -7,15 +8,7 @@ import numpy as np
 import pytest
 
 import params
-from controller.hopper.core import (
-    COMPRESSION,
-    FLIGHT,
-    THRUST,
-    Hopper,
-    attitude_torque,
-    thrust_force,
-    vmc_torques,
-)
+from controller.c.binding import Hopper
 from controller.hopper.params import load_hopper
 from params import ParameterError
 from params.contract_leg2d import HIP, KNEE, N_Q, Z
@@ -24,6 +17,7 @@ from plant.leg2d.params import load_leg2d
 HOP = load_hopper()
 LEG = load_leg2d()
 Q0 = np.array(LEG.initial.q)
+FLIGHT, COMPRESSION, THRUST = range(len(Hopper.PHASE_NAMES))
 
 
 def test_robot_copy_agrees_with_the_plant_parameters():
@@ -43,38 +37,6 @@ def test_cross_checks_reject_inconsistent_files():
         params.replace(HOP, {"swing.clearance": 0.5})
     with pytest.raises(ParameterError, match=r"hop\.apex_gain"):
         params.replace(HOP, {"hop.apex_gain": 1.5})
-
-
-def test_attitude_torque_is_eq_3_3_and_corrects_the_pitch():
-    # eq. 3.3 with the desired pitch 0: tau_y = k (0 - pitch) - d dpitch, on the body
-    assert attitude_torque(0.1, 0.5, 20.0, 2.0) == pytest.approx(-20.0 * 0.1 - 2.0 * 0.5)
-    assert attitude_torque(-0.2, 0.0, 20.0, 2.0) > 0.0  # nose up (pitch < 0): push it down
-
-
-def test_thrust_adds_the_missing_energy_over_the_stroke_bounded():
-    assert thrust_force(3.0, 0.06, 200.0) == pytest.approx(50.0)
-    assert thrust_force(-3.0, 0.06, 200.0) == pytest.approx(-50.0)  # braking a too-high hop
-    assert thrust_force(30.0, 0.06, 200.0) == 200.0
-    assert thrust_force(3.0, 0.0, 200.0) == 0.0  # no stroke, no thrust
-
-
-def test_vmc_torques_do_the_work_of_the_leg_force_on_the_foot():
-    """T = -J^T R^T F (3.7): over a small joint motion the torques do the work -F . dp_foot,
-    the foot moving relative to the body and F the force the leg exerts on the body."""
-    ctl = Hopper(HOP)
-    q = Q0.copy()
-    q[2] = 0.15  # a pitched body: the body-frame mapping matters
-    force = (-40.0, 120.0)
-    tau = vmc_torques(ctl.kinematics(q, np.zeros(N_Q)), *force)
-    eps = 1e-6
-    for j, idx in enumerate((HIP, KNEE)):
-        feet = []
-        for sign in (1.0, -1.0):  # central differences of the foot position
-            qs = q.copy()
-            qs[idx] += sign * eps
-            feet.append(ctl.kinematics(qs, np.zeros(N_Q)).foot)
-        dp = ((feet[0][0] - feet[1][0]) / (2 * eps), (feet[0][1] - feet[1][1]) / (2 * eps))
-        assert tau[j] == pytest.approx(-(force[0] * dp[0] + force[1] * dp[1]), rel=1e-8)
 
 
 def test_flight_places_the_foot_by_eq_3_1_below_the_com():

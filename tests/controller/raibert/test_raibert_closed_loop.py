@@ -1,6 +1,7 @@
-"""The controller cores against the plant core, stepped at 1 ms with a one-sample input delay.
+"""The C laws (through the binding) against the plant core, stepped at 1 ms with a one-sample
+input delay.
 
-No FMI here: this checks the controller's behaviour, the FMU round trip is tested elsewhere.
+No FMI here: this checks the controllers' behaviour, the FMU round trip is tested elsewhere.
 """
 
 from __future__ import annotations
@@ -9,13 +10,13 @@ import numpy as np
 import pytest
 
 import params
+from controller.c.binding import RaibertController, StandPD
 from controller.params import load_raibert, load_standpd
-from controller.raibert.core import N_PHASES, RaibertController
-from controller.standpd.core import StandPD
 from plant.quadruped.model import QuadrupedPlant
 from plant.quadruped.params import load_mech
 
 H = 1e-3  # s, communication step = controller sample period
+N_PHASES = len(RaibertController.PHASE_NAMES)
 
 
 def simulate(ctrl, duration: float, command=lambda t: (0.0, 0.0, 0.0)) -> dict[str, np.ndarray]:

@@ -1,4 +1,7 @@
-"""RaibertController with constructed inputs: state machine, stance time, forces, targets."""
+"""The Raibert law (C, controller/c/raibert.c, through the binding) with constructed inputs:
+state machine, stance time, forces, targets. Expected values by hand, with the recorded
+reference's kinematics (tests/controller/reference/kinematics.py) where a foot or CoM is
+needed."""
 
 from __future__ import annotations
 
@@ -8,14 +11,11 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from reference.kinematics import body_to_world, chain_fk, chain_fk_jacobian, rotation_matrix
 
 import params
-from controller.base import Controller
-from controller.kinematics import body_to_world, chain_fk, chain_fk_jacobian, rotation_matrix
+from controller.c.binding import LawError, RaibertController
 from controller.params import load_raibert
-from controller.raibert import phases as raibert
-from controller.raibert.core import RaibertController
-from controller.raibert.phases import PHASE_NAMES, RETRACT, ROLES, STANCE
 from params.contract import LEG_SIGNS, N_JOINTS, N_LEGS, joint_index
 
 P = load_raibert()
@@ -27,6 +27,9 @@ ALL = [True] * N_LEGS
 NONE = [False] * N_LEGS
 STILL = (0.0, 0.0, 0.0)
 FL, FR, RL, RR = range(N_LEGS)
+#: the phases (Fig. 3.7) and the pair in stance in each stance phase
+STANCE_FLRR, FLIGHT_FLRR, STANCE_FRRL, FLIGHT_FRRL = range(4)
+PAIRS = ((FL, RR), (FR, RL))
 LATE = 0.05  # s, after the stance dwell guards.min_stance = 0.04 s
 
 
@@ -40,7 +43,7 @@ def with_joints(q: np.ndarray, leg: int, joints) -> np.ndarray:
     return q
 
 
-def controller(phase: int = raibert.STANCE_FLRR, q: np.ndarray = Q0, dq: np.ndarray = DQ0,
+def controller(phase: int = STANCE_FLRR, q: np.ndarray = Q0, dq: np.ndarray = DQ0,
                p=P) -> RaibertController:  # fmt: skip
     c = RaibertController(p)
     c.reset(0.0, q, dq, phase=phase)
@@ -77,14 +80,15 @@ def jacobian(q: np.ndarray, leg: int) -> np.ndarray:
 
 
 def test_phase_mapping_is_the_documented_one():
-    assert PHASE_NAMES == ("stanceFLRR", "flightFLRR", "stanceFRRL", "flightFRRL")
-    assert raibert.PAIRS == ((FL, RR), (FR, RL))
-    # legs FL, FR, RL, RR
-    assert ROLES[0] == (STANCE, RETRACT, RETRACT, STANCE)
-    assert ROLES[1] == (RETRACT, raibert.PREPARE, raibert.PREPARE, RETRACT)
-    assert ROLES[2] == (RETRACT, STANCE, STANCE, RETRACT)
-    assert ROLES[3] == (raibert.PREPARE, RETRACT, RETRACT, raibert.PREPARE)
-    assert isinstance(RaibertController(P), Controller)
+    assert RaibertController.PHASE_NAMES == ("stanceFLRR", "flightFLRR", "stanceFRRL",
+                                             "flightFRRL")
+    # the stance pair carries the robot (virtual-leg forces), the others swing (none)
+    for phase in (STANCE_FLRR, STANCE_FRRL):
+        c = controller(phase, p=THESIS)
+        c.step(0.0, compressed(PAIRS[phase // 2]), DQ0, ALL, STILL)
+        for leg in range(N_LEGS):
+            assert (np.abs(c.leg_forces[leg]).max() > 1.0) == (leg in PAIRS[phase // 2])
+            assert np.isnan(c.joint_targets[leg]).all() == (leg in PAIRS[phase // 2])
 
 
 # --- guard 3.9 through the controller, each condition on its own ---------------------------
@@ -94,7 +98,7 @@ def test_stance_holds_without_a_guard():
     c = controller()
     for t in (0.0, 0.02, LATE, 0.3):
         c.step(t, Q0, DQ0, ALL, STILL)
-    assert c.phase == raibert.STANCE_FLRR
+    assert c.phase == STANCE_FLRR
 
 
 def test_liftoff_on_an_extended_knee():
@@ -103,10 +107,10 @@ def test_liftoff_on_an_extended_knee():
     # FL extended to the threshold, RR flexed so that the spring is compressed (F_z > 0)
     q = with_joints(with_joints(Q0, FL, (0.0, -0.45, 0.9)), RR, (0.0, -0.8, 1.6))
     c.step(LATE, q, DQ0, ALL, STILL)
-    assert c.phase == raibert.STANCE_FLRR and c.virtual_force[2] > 10.0
+    assert c.phase == STANCE_FLRR and c.virtual_force[2] > 10.0
     q[knee(FL)] = 0.899
     c.step(LATE + 0.001, q, DQ0, ALL, STILL)
-    assert c.phase == raibert.FLIGHT_FLRR
+    assert c.phase == FLIGHT_FLRR
 
 
 def test_liftoff_on_a_negative_leg_force():
@@ -115,7 +119,7 @@ def test_liftoff_on_a_negative_leg_force():
     q = Q0.copy()
     q[[knee(FL), knee(RR)]] = 1.19  # legs 1.3 mm longer than at touchdown, knees >> 0.9
     c.step(LATE, q, DQ0, ALL, STILL)
-    assert c.phase == raibert.FLIGHT_FLRR
+    assert c.phase == FLIGHT_FLRR
 
 
 #: the guard 3.9 and VMC 3.7 as printed (extensions tested on their own below)
@@ -127,9 +131,9 @@ def test_liftoff_on_lost_contact_only_after_touching():
     c = controller(p=THESIS)
     c.step(0.0, Q0, DQ0, [True, True, True, False], STILL)  # RR has not landed yet
     c.step(LATE, Q0, DQ0, [True, True, True, False], STILL)
-    assert c.phase == raibert.STANCE_FLRR  # RR never touched: it has not lost contact
+    assert c.phase == STANCE_FLRR  # RR never touched: it has not lost contact
     c.step(LATE + 0.001, Q0, DQ0, [False, True, True, False], STILL)
-    assert c.phase == raibert.FLIGHT_FLRR  # FL touched and lost contact
+    assert c.phase == FLIGHT_FLRR  # FL touched and lost contact
 
 
 def test_with_all_feet_lost_one_foot_off_the_ground_is_no_flight():
@@ -137,18 +141,18 @@ def test_with_all_feet_lost_one_foot_off_the_ground_is_no_flight():
     assert P.extensions.liftoff_all_feet_lost
     c.step(0.0, Q0, DQ0, ALL, STILL)
     c.step(LATE, Q0, DQ0, [False, True, True, True], STILL)
-    assert c.phase == raibert.STANCE_FLRR  # FL off, RR still carries the robot
+    assert c.phase == STANCE_FLRR  # FL off, RR still carries the robot
     c.step(LATE + 0.001, Q0, DQ0, [False, True, True, False], STILL)
-    assert c.phase == raibert.FLIGHT_FLRR
+    assert c.phase == FLIGHT_FLRR
 
 
 def test_liftoff_waits_for_the_dwell():
     c = controller()
     c.step(0.0, Q0, DQ0, ALL, STILL)
     c.step(0.02, Q0, DQ0, NONE, STILL)
-    assert c.phase == raibert.STANCE_FLRR
+    assert c.phase == STANCE_FLRR
     c.step(P.guards.min_stance, Q0, DQ0, NONE, STILL)
-    assert c.phase == raibert.FLIGHT_FLRR
+    assert c.phase == FLIGHT_FLRR
 
 
 # --- guard 3.10 through the controller -----------------------------------------------------
@@ -161,23 +165,23 @@ def flight_knees(fr: float, rl: float) -> np.ndarray:
 
 
 def test_touchdown_needs_a_preparing_foot_in_contact_and_a_flexed_preparing_knee():
-    c = controller(raibert.FLIGHT_FLRR)  # FR and RL prepare
+    c = controller(FLIGHT_FLRR)  # FR and RL prepare
     c.step(0.0, flight_knees(0.95, 0.95), DQ0, [False, True, True, False], STILL)
-    assert c.phase == raibert.FLIGHT_FLRR  # contact, but no knee >= 1.0
+    assert c.phase == FLIGHT_FLRR  # contact, but no knee >= 1.0
     c.step(0.001, flight_knees(1.2, 1.2), DQ0, NONE, STILL)
-    assert c.phase == raibert.FLIGHT_FLRR  # knees flexed, no contact
+    assert c.phase == FLIGHT_FLRR  # knees flexed, no contact
     c.step(0.002, flight_knees(1.2, 1.2), DQ0, [True, False, False, True], STILL)
-    assert c.phase == raibert.FLIGHT_FLRR  # only the retracting legs touch
+    assert c.phase == FLIGHT_FLRR  # only the retracting legs touch
     c.step(0.003, flight_knees(1.0, 0.95), DQ0, [False, False, True, False], STILL)
-    assert c.phase == raibert.STANCE_FRRL  # FR's knee, RL's contact: any and any
+    assert c.phase == STANCE_FRRL  # FR's knee, RL's contact: any and any
 
 
 def test_the_cycle_visits_the_phases_in_order():
-    c = controller(raibert.FLIGHT_FRRL)
+    c = controller(FLIGHT_FRRL)
     seen = [c.phase]
     t = 0.0
     for _ in range(2):
-        for pair in raibert.PAIRS:
+        for pair in PAIRS:
             contact = [i in pair for i in range(N_LEGS)]
             t += 0.1
             c.step(t, Q0, DQ0, contact, STILL)  # touchdown of the preparing pair
@@ -192,10 +196,10 @@ def test_the_cycle_visits_the_phases_in_order():
 
 
 def test_stance_time_is_measured_from_touchdown_to_liftoff():
-    c = controller(raibert.FLIGHT_FLRR)
+    c = controller(FLIGHT_FLRR)
     assert c.stance_time == P.stance.t_initial == 0.2
     c.step(1.0, Q0, DQ0, ALL, STILL)  # touchdown of FR, RL
-    assert c.phase == raibert.STANCE_FRRL and c.stance_time == 0.2
+    assert c.phase == STANCE_FRRL and c.stance_time == 0.2
     c.step(1.25, Q0, DQ0, NONE, STILL)  # lift-off after 0.25 s
     w = P.stance.filter
     assert c.stance_time == pytest.approx((1 - w) * 0.2 + w * 0.25)
@@ -210,10 +214,10 @@ def test_a_low_touchdown_does_not_shorten_the_spring():
     r = np.linalg.norm(rv)
     assert r == pytest.approx(0.3224, abs=1e-4) and r < P.placement.touchdown_height  # 0.335 m
     for floor, r0 in ((True, P.placement.touchdown_height), (False, r)):
-        c = controller(raibert.FLIGHT_FLRR, p=params.replace(
+        c = controller(FLIGHT_FLRR, p=params.replace(
             P, {"extensions.rest_length_floor": floor}, source="tests"))
         c.step(1.0, Q0, DQ0, ALL, STILL)  # touchdown of FR, RL with the CoM at rest
-        assert c.phase == raibert.STANCE_FRRL
+        assert c.phase == STANCE_FRRL
         expected = P.virtual_leg.stiffness * (r0 - r) * rv / r  # 3.13, 154 N up with the floor
         np.testing.assert_allclose(c.virtual_force, expected, atol=1e-9)
     assert expected[2] == pytest.approx(0.0, abs=1e-12)
@@ -223,15 +227,15 @@ def test_the_stance_begun_at_reset_is_not_measured():
     c = controller()
     c.step(0.0, Q0, DQ0, ALL, STILL)
     c.step(0.3, Q0, DQ0, NONE, STILL)
-    assert c.phase == raibert.FLIGHT_FLRR and c.stance_time == 0.2
+    assert c.phase == FLIGHT_FLRR and c.stance_time == 0.2
 
 
 # --- virtual leg 3.12-3.13, VMC 3.7, energy 3.18-3.19, attitude 3.14-3.17 -------------------
 
 
-def compressed() -> np.ndarray:
+def compressed(legs=(FL, RR)) -> np.ndarray:
     q = Q0.copy()
-    for leg in (FL, RR):
+    for leg in legs:
         q = with_joints(q, leg, (0.0, -0.65, 1.3))
     return q
 
@@ -280,7 +284,7 @@ def test_energy_error_within_the_bound():
     assert c.energy_error == pytest.approx(21.312 * 9.81 * 0.01, abs=1e-9)  # 2.0907 J
 
 
-@pytest.mark.parametrize("phase", [raibert.STANCE_FLRR, raibert.STANCE_FRRL])
+@pytest.mark.parametrize("phase", [STANCE_FLRR, STANCE_FRRL])
 def test_attitude_forces_and_compensating_hip_torques_by_hand(phase):
     g = P.active_gains
     q = Q0.copy()
@@ -294,7 +298,7 @@ def test_attitude_forces_and_compensating_hip_torques_by_hand(phase):
     assert (f_pitch, f_roll) == pytest.approx((10.5, 37.0))
     np.testing.assert_array_equal(c.virtual_force, 0.0)
     rot = rotation_matrix(q[3:6])
-    for leg in raibert.PAIRS[phase // 2]:
+    for leg in PAIRS[phase // 2]:
         sx, sy = LEG_SIGNS[leg]
         fz = sx * f_pitch - sy * f_roll
         np.testing.assert_allclose(c.leg_forces[leg], (0.0, 0.0, fz), atol=1e-12)
@@ -343,7 +347,7 @@ def test_foot_placement_in_world_coordinates_same_height_for_the_pair():
     dq = DQ0.copy()
     v_heading = np.array([0.2, -0.05])
     dq[0:2] = rotation_matrix((0.0, 0.0, 0.5))[:2, :2] @ v_heading
-    c = controller(raibert.FLIGHT_FLRR, q, dq)
+    c = controller(FLIGHT_FLRR, q, dq)
     c.step(0.0, q, dq, NONE, (0.1, 0.0, 0.5))  # yaw at its target: beta = 0
     assert c.yaw_correction == 0.0
     t_st, k_foot = P.stance.t_initial, P.active_gains.k_foot
@@ -360,7 +364,7 @@ def test_foot_placement_in_world_coordinates_same_height_for_the_pair():
 
 
 def test_yaw_rotates_the_touchdown_points_about_the_virtual_hip():
-    c = controller(raibert.FLIGHT_FLRR)
+    c = controller(FLIGHT_FLRR)
     c.step(0.0, Q0, DQ0, NONE, (0.0, 0.0, 0.2))
     beta = -P.yaw.k * 0.2  # 3.6 with the sign the physics needs
     assert c.yaw_correction == pytest.approx(beta)
@@ -370,7 +374,7 @@ def test_yaw_rotates_the_touchdown_points_about_the_virtual_hip():
         expected = com + rotation_matrix((0.0, 0.0, beta)) @ hip
         expected[2] = com[2] - P.placement.touchdown_height
         np.testing.assert_allclose(target_world(c, Q0, leg), expected, atol=1e-9)
-    off = controller(raibert.FLIGHT_FLRR, p=params.replace(P, {"yaw.enabled": False}))
+    off = controller(FLIGHT_FLRR, p=params.replace(P, {"yaw.enabled": False}))
     off.step(0.0, Q0, DQ0, NONE, (0.0, 0.0, 0.2))
     assert off.yaw_correction == 0.0
 
@@ -418,7 +422,7 @@ def test_outputs_are_finite_and_bounded_for_any_finite_input(phase, q, dq, conta
     contact=st.lists(st.booleans(), min_size=4, max_size=4),
 )
 def test_diagnostics_are_finite_for_moderate_inputs(q, dq, contact):
-    c = controller(raibert.STANCE_FRRL, np.array(q), np.array(dq))
+    c = controller(STANCE_FRRL, np.array(q), np.array(dq))
     c.step(0.0, np.array(q), np.array(dq), contact, STILL)
     for value in (c.virtual_force, c.leg_forces, c.com, c.com_velocity):
         assert np.all(np.isfinite(value))
@@ -448,26 +452,26 @@ def test_same_inputs_give_the_same_outputs():
 
 def test_misuse_is_reported():
     c = RaibertController(P)
-    with pytest.raises(RuntimeError, match=r"step\(\) before reset\(\)"):
+    with pytest.raises(LawError, match=r"step\(\) before reset\(\)"):
         c.step(0.0, Q0, DQ0, ALL, STILL)
     c.reset(1.0, Q0, DQ0)
-    with pytest.raises(RuntimeError, match=r"step\(t=0\.5\) after t=1\.0"):
+    with pytest.raises(LawError, match=r"step\(t=0\.5\) after t=1\.0"):
         c.step(0.5, Q0, DQ0, ALL, STILL)
-    with pytest.raises(ValueError, match="q: expected 18 values, got 12"):
+    with pytest.raises(ValueError, match=r"q: expected 18 values, got shape \(12,\)"):
         c.step(1.0, Q0[:12], DQ0, ALL, STILL)
-    with pytest.raises(ValueError, match="contact: expected 4 flags, got 2"):
+    with pytest.raises(ValueError, match=r"contact: expected 4 flags, got shape \(2,\)"):
         c.step(1.0, Q0, DQ0, [True, True], STILL)
-    with pytest.raises(ValueError, match="command: expected 3 values, got 2"):
+    with pytest.raises(ValueError, match=r"command: expected 3 values, got shape \(2,\)"):
         c.step(1.0, Q0, DQ0, ALL, (0.0, 0.0))
     with pytest.raises(ValueError, match="phase = 4"):
         c.reset(0.0, Q0, DQ0, phase=4)
 
 
-def test_the_core_does_not_import_the_plant():
+def test_the_binding_does_not_import_the_plant():
     import subprocess
     import sys
 
-    code = ("import sys, controller.raibert.core, controller.standpd.core; "
+    code = ("import sys, controller.c.binding, controller.params, controller.hopper.params; "
             "print([m for m in sys.modules if m == 'plant' or m.startswith('plant.')])")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"

@@ -20,7 +20,7 @@ N_COMMAND = 3
 
 @runtime_checkable
 class Controller(Protocol):
-    """The controller side of the unit contract (SPEC §4) as a Python interface."""
+    """The controller side of the unit contract (docs/contract.md) as a Python interface."""
 
     def reset(self, t0: float, q: np.ndarray, dq: np.ndarray) -> None:
         """Start at time ``t0`` (s) from state ``q``, ``dq`` (shape (18,) each)."""
@@ -61,15 +61,4 @@ def as_contact(contact: np.ndarray | Sequence[bool]) -> list[bool]:
     return out
 
 
-def module_build(module_name: str) -> str:
-    """``compiled (FILE)`` if the imported module ``module_name`` is an extension module (the
-    controller FMUs ship their cores compiled with mypyc, see :mod:`cosim.export.builder`), else
-    ``interpreted (FILE)``."""
-    import sys
-
-    path = str(getattr(sys.modules.get(module_name), "__file__", "") or "")
-    return f"{'compiled' if path.endswith(('.so', '.pyd')) else 'interpreted'} ({path})"
-
-
-__all__ = ["N_COMMAND", "N_JOINTS", "Controller", "as_contact", "as_floats", "as_state",
-           "module_build"]
+__all__ = ["N_COMMAND", "N_JOINTS", "Controller", "as_contact", "as_floats", "as_state"]

@@ -1,6 +1,6 @@
 """The control laws of thesis chapter 3, one small function per equation, on plain floats.
 
-:class:`controller.raibert.core.RaibertController` composes these; each is unit-tested against
+:class:`reference.raibert.core.RaibertController` composes these; each is unit-tested against
 hand-computed values. Frames are named per argument: "world" (z up), "heading" (world rotated by
 the yaw), "body". Forces are those the leg exerts *on the body* at its hip unless said otherwise.
 """

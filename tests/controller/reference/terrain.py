@@ -6,7 +6,7 @@ kinematics from q) is that foot's latest *contact point*; the least-squares plan
 ``z = a + b x + c y`` through the four latest contact points is the *local terrain*. Before a
 foot has touched anything its point lies on the thesis's floor z = 0 under its hip.
 
-Used by :class:`controller.raibert.core.RaibertController` when the switches of ``[terrain]``
+Used by :class:`reference.raibert.core.RaibertController` when the switches of ``[terrain]``
 in ``params/raibert.toml`` are on: touchdown heights and the energy's height from the plane,
 attitude relative to the plane's inclination, and leg forces inside the friction cone about the
 plane's normal. All vectors world frame (z up).

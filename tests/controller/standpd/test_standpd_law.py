@@ -1,4 +1,5 @@
-"""StandPD: the baseline controller holds the nominal stand with joint PD."""
+"""StandPD (C, controller/c/standpd.c, through the binding): the baseline controller holds the
+nominal stand with joint PD."""
 
 from __future__ import annotations
 
@@ -6,9 +7,8 @@ import numpy as np
 import pytest
 
 import params
-from controller.base import Controller
+from controller.c.binding import LawError, StandPD
 from controller.params import load_standpd
-from controller.standpd.core import StandPD
 from params.contract import N_JOINTS
 
 S = load_standpd()
@@ -21,9 +21,8 @@ def make() -> StandPD:
     return c
 
 
-def test_zero_torque_at_the_pose_and_same_contract():
+def test_zero_torque_at_the_pose():
     c = make()
-    assert isinstance(c, Controller)
     tau = c.step(0.0, Q0, np.zeros(18), [True] * 4, (0.3, 0.0, 1.0))
     np.testing.assert_array_equal(tau, np.zeros(N_JOINTS))
 
@@ -53,8 +52,8 @@ def test_gains_come_from_the_file():
 
 def test_misuse_is_reported():
     c = StandPD(S)
-    with pytest.raises(RuntimeError, match=r"step\(\) before reset\(\)"):
+    with pytest.raises(LawError, match=r"step\(\) before reset\(\)"):
         c.step(0.0, Q0, np.zeros(18), [True] * 4, (0.0, 0.0, 0.0))
     c.reset(0.0, Q0, np.zeros(18))
-    with pytest.raises(ValueError, match="dq: expected 18 values, got 3"):
+    with pytest.raises(ValueError, match=r"dq: expected 18 values, got shape \(3,\)"):
         c.step(0.0, Q0, np.zeros(3), [True] * 4, (0.0, 0.0, 0.0))

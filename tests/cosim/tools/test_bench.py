@@ -2,7 +2,8 @@
 
 Speed is never asserted in a test (the numbers depend on the machine and its load); these
 tests check that the benchmark measures what it says: real-time factors of every run, the
-per-step breakdown of each variant, which controller build ran, and the accuracy guard.
+per-step breakdown of each variant, which controller ran (the C law through its binding, the C
+FMU), the C Raibert step beside the plant's parts, and the accuracy guard.
 """
 
 from __future__ import annotations
@@ -13,8 +14,8 @@ import sys
 
 import pytest
 
-from cosim.cache import cache_root
-from cosim.export.builder import cannot_compile
+from controller.c import binding
+from cosim.paths import DEFAULT_FMU_DIR
 from cosim.tools import bench
 
 
@@ -56,14 +57,21 @@ def test_each_variant_reports_every_run_and_its_breakdown(report):
     assert sum(full.values()) == pytest.approx(per_step, rel=0.35)
 
 
-def test_core_and_full_stack_run_the_fmus_controller_modules(report):
+def test_core_and_full_stack_run_the_c_law(report):
+    """The core variant steps the C law through its binding, the full one the C FMU."""
     results = {r["variant"]: r for r in report["results"]}
-    expected = "interpreted" if cannot_compile() else "compiled"
-    for variant in ("full", "core"):  # the same modules: the overhead compares like with like
-        assert results[variant]["controller"].startswith(expected)
-        # the FMU's own module, from its folder in the extraction cache
-        assert str(cache_root()) in results[variant]["controller"]
+    assert results["core"]["controller"] == f"C binding ({binding.library_path()})"
+    assert results["full"]["controller"] == \
+        f"C FMU ({DEFAULT_FMU_DIR / 'RaibertController.fmu'})"
     assert "exudyn" in report["machine"] and "numpy" in report["machine"]
+
+
+def test_the_c_raibert_step_is_reported_beside_the_tree_step(report):
+    parts = report["plant step breakdown (us)"]
+    tree = parts["tree RK4 step with null force function"]
+    in_c = parts["Raibert step in C (qc_law_run)"]
+    assert 0.0 < in_c < tree  # ~1 us against ~50 us
+    assert in_c < parts["Raibert step through the ctypes binding"]
 
 
 def test_fmi_costs_and_overhead_are_reported(report):

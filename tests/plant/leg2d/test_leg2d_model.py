@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import params
-from controller.hopper.core import Hopper
+from controller.c.binding import Hopper
 from controller.hopper.params import load_hopper
 from params.contract_leg2d import HIP, JOINT_INDEX, KNEE, N_Q, PITCH, Z
 from plant.leg2d.model import BodyOnGroundError, Leg2DPlant

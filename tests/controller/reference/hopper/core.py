@@ -1,15 +1,15 @@
 """The Raibert hopper (thesis §3.1.1) for the planar single leg, as a plain Python core.
 
-Raibert's three parts on a knee leg, with the trot controller's laws (:mod:`controller.laws`)
+Raibert's three parts on a knee leg, with the trot controller's laws (:mod:`reference.laws`)
 wherever the thesis has one:
 
 * **speed** by foot placement in flight, eq. 3.1: the foot is put ``v T_st / 2 + k_foot
-  (v - v_des)`` ahead of the CoM (the virtual hip, as in :mod:`controller.raibert.core`) and
+  (v - v_des)`` ahead of the CoM (the virtual hip, as in :mod:`reference.raibert.core`) and
   ``placement.touchdown_height`` below it, through IK to joint targets for the swing PD 3.11;
   while the CoM rises the foot is held ``swing.clearance`` higher, so that it clears the ground;
 * **hopping height** by thrust in stance: a virtual leg spring (3.12-3.13) from the CoM to the
   foot with the touchdown length as rest length, mapped to joint torques by ``T = -J^T F``
-  (3.7-3.8, sign as in :mod:`controller.raibert.core`); at the bottom (the CoM stops approaching the
+  (3.7-3.8, sign as in :mod:`reference.raibert.core`); at the bottom (the CoM stops approaching the
   foot) a constant axial thrust adds the energy (3.18) still missing to reach the apex set
   point (see ``params/hopper.toml`` [hop]) over the rest of the stroke;
 * **attitude** (with the plant's pitch joint) by the hip in stance, eq. 3.3:
@@ -33,11 +33,11 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from controller import laws
-from controller.base import as_floats
 from controller.hopper.params import HopperParams
-from controller.kinematics import chain_fk_jacobian, chain_ik
 from params.contract_leg2d import HIP, KNEE, N_FEET, N_Q, PITCH, X, Z
+from reference import laws
+from reference.base import as_floats
+from reference.kinematics import chain_fk_jacobian, chain_ik
 
 _log = logging.getLogger(__name__)
 

@@ -19,11 +19,11 @@ Per sample, with the whole robot's CoM as the virtual hip (see below):
 
 * stance pair: virtual-leg spring 3.12-3.13 from the CoM to the midpoint of the two feet
   (push only), each leg carrying half its thrust (along its own foot-to-hip line with yaw
-  control, in parallel without, see :func:`controller.laws.leg_thrust`), plus half the
+  control, in parallel without, see :func:`reference.laws.leg_thrust`), plus half the
   energy-shaping force 3.18-3.19 (vertical, while the leg extends), plus the attitude forces
   3.14-3.15 (vertical, opposite on the two hips); mapped to joint torques by ``T = J^T F``
   (3.7-3.8) with the compensating hip torques 3.16-3.17 added, and the torques with which each
-  stance leg carries its own weight (:func:`controller.laws.leg_weight_torques`);
+  stance leg carries its own weight (:func:`reference.laws.leg_weight_torques`);
 * preparing pair: foot targets 3.1/3.4-3.5 (yaw 3.6) relative to the CoM in the heading frame,
   at the same world height below the CoM for both feet (Fig. 3.8), through IK to joint targets
   for the swing PD 3.11;
@@ -47,7 +47,7 @@ placement acts on the forward axis only; guard 3.9's lost-contact condition need
 feet to have lost contact.
 
 Beyond the thesis's flat floor, switchable in ``[terrain]`` (all off by default): the local
-terrain is the plane through the feet's last touchdown points (:mod:`controller.terrain`);
+terrain is the plane through the feet's last touchdown points (:mod:`reference.terrain`);
 ``contact_heights`` puts the touchdown targets and the energy's height on it (plus the climb
 energy of the next step), ``attitude`` regulates roll and pitch relative to it, and
 ``friction_cone`` keeps each stance leg's force inside the cone of ``terrain.mu``.
@@ -60,15 +60,17 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from controller import laws
-from controller import terrain as ter
-from controller.base import as_contact, as_floats, as_state
-from controller.kinematics import (
+from controller.params import RaibertParams
+from params import ParameterError
+from params.contract import JOINTS, LEG_SIGNS, N_LEGS, joint_index
+from reference import laws
+from reference import terrain as ter
+from reference.base import as_contact, as_floats, as_state
+from reference.kinematics import (
     chain_ik,
     rotate_back,
 )
-from controller.params import RaibertParams
-from controller.raibert.phases import (
+from reference.raibert.phases import (
     N_PHASES,
     PHASE_NAMES,
     PREPARE,
@@ -78,9 +80,7 @@ from controller.raibert.phases import (
     STANCE_FLRR,
     stance_pair,
 )
-from controller.raibert.sample import Q_HAA, Kin, sample_kinematics
-from params import ParameterError
-from params.contract import JOINTS, LEG_SIGNS, N_LEGS, joint_index
+from reference.raibert.sample import Q_HAA, Kin, sample_kinematics
 
 _log = logging.getLogger(__name__)
 
@@ -205,7 +205,7 @@ class RaibertController:
         self._energy_ref: float | None = None
         self._clear_state()
         k = self._kinematics(qv, dv)
-        # before any contact: the thesis's floor under each foot (controller.terrain)
+        # before any contact: the thesis's floor under each foot (reference.terrain)
         self._contact_points = [(x, y, 0.0) for x, y, _ in
                                 (self._foot_world(k, i) for i in range(N_LEGS))]
         self._plane = ter.FLOOR
@@ -405,7 +405,7 @@ class RaibertController:
         self._measure_stance = False
 
     def _kinematics(self, qv: list[float], dv: list[float]) -> Kin:
-        """Everything the laws need from one sample of q, dq (:mod:`controller.raibert.sample`)."""
+        """Everything the laws need from one sample of q, dq (:mod:`reference.raibert.sample`)."""
         k = sample_kinematics(qv, dv, self._foot_chain, self._com_chain, self._hip_com)
         self._com, self._v_com = k.com, k.v_com
         return k

@@ -1,13 +1,13 @@
 """One sample's kinematics for the Raibert controller, in plain floats (compiled with mypyc
-with :mod:`controller.raibert.core`): foot positions and Jacobians in the hip frames, the whole
+with :mod:`reference.raibert.core`): foot positions and Jacobians in the hip frames, the whole
 robot's CoM and its velocity (world frame) from q, dq."""
 
 from __future__ import annotations
 
 from math import cos, sin
 
-from controller.kinematics import Mat3, chain_fk_jacobian, omega_world, rotate, rotation
 from params.contract import N_LEGS, joint_index
+from reference.kinematics import Mat3, chain_fk_jacobian, omega_world, rotate, rotation
 
 #: index into q of each leg's first joint (HAA)
 Q_HAA: tuple[int, ...] = tuple(joint_index(i, 0) for i in range(N_LEGS))

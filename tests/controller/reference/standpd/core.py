@@ -1,7 +1,7 @@
 """StandPD: holds a standing pose with joint PD; the baseline that proves controllers swap.
 
-Same interface as :class:`controller.raibert.core.RaibertController` (see
-:class:`controller.base.Controller`); contact and command inputs are accepted and ignored.
+Same interface as :class:`reference.raibert.core.RaibertController` (see
+:class:`reference.base.Controller`); contact and command inputs are accepted and ignored.
 """
 
 from __future__ import annotations
@@ -10,10 +10,10 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from controller import laws
-from controller.base import as_contact, as_floats, as_state
 from controller.params import StandPDParams
 from params.contract import N_JOINTS
+from reference import laws
+from reference.base import as_contact, as_floats, as_state
 
 
 class StandPD:
@@ -54,7 +54,7 @@ class StandPD:
     ) -> np.ndarray:
         """Joint torques, shape (12,) (N m), for the sample at time ``t`` (s).
 
-        Parameters are those of :meth:`controller.raibert.core.RaibertController.step`.
+        Parameters are those of :meth:`reference.raibert.core.RaibertController.step`.
         """
         if self._t_prev is None:
             raise RuntimeError("StandPD.step() before reset()")

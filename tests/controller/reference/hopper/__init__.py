@@ -1,0 +1,1 @@
+"""The recorded reference planar hopper (see :mod:`reference`)."""

@@ -1,0 +1,1 @@
+"""The recorded reference Raibert trot controller (see :mod:`reference`)."""

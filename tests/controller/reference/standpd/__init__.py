@@ -1,0 +1,1 @@
+"""The recorded reference StandPD (see :mod:`reference`)."""
