@@ -77,6 +77,7 @@ Kernels (positional arguments only; arrays in, outputs written in place; world f
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from plant.c import kernels as _k
 
@@ -120,7 +121,8 @@ SPLIT_MARGIN = _k.SPLIT_MARGIN
 STEP_DONE, STATE_NOT_SANE = _k.STEP_DONE, _k.STATE_NOT_SANE
 
 
-def geometry_vector(hip_offsets, l_hip: float, l_thigh: float, l_shank: float) -> np.ndarray:
+def geometry_vector(hip_offsets: ArrayLike, l_hip: float, l_thigh: float,
+                    l_shank: float) -> np.ndarray:
     """Pack the leg geometry for the kernel: 4 hip offsets (body frame, m), then link lengths."""
     g = np.zeros(GEOM_SIZE)
     g[:12] = np.asarray(hip_offsets, dtype=float).reshape(12)
