@@ -450,10 +450,11 @@ def _file_entry(where: str, name: str, v: Any, entry: dict[str, Any],
             raise CUnitError(f"{where}: {name}: {b} = {x!r}: expected a number (Real and "
                              "Integer parameters only)")
         bounds[b] = None if x is None else float(x)
-    if (bounds["min"] is not None and v < bounds["min"]) or \
-            (bounds["max"] is not None and v > bounds["max"]):
-        raise CUnitError(f"{where}: {name} = {v!r}: expected within [{bounds['min']}, "
-                         f"{bounds['max']}]")
+    lo, hi = bounds["min"], bounds["max"]
+    if (lo is not None and v < lo) or (hi is not None and v > hi):
+        expected = (f"within [{lo!r}, {hi!r}]" if lo is not None and hi is not None
+                    else f">= {lo!r}" if lo is not None else f"<= {hi!r}")
+        raise CUnitError(f"{where}: {name} = {v!r}: expected {expected} (its min/max)")
     return {"value": float(v) if typ == "Real" else v, "doc": str(entry.get("doc", "")),
             "unit": str(entry.get("unit", "")), "kind": _KIND_OF_TYPE[typ],
             "choices": tuple(var.get("choices", ())), "min": bounds["min"],

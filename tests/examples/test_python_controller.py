@@ -23,7 +23,8 @@ def test_the_example_builds_validates_and_holds_the_stand_as_standpd(plant_fmu, 
     p = quadcosim("build-unit", str(EXAMPLE), "--out", str(tmp_path / "units"), cwd=tmp_path)
     assert p.returncode == 0, p.stderr
     fmu = tmp_path / "units" / "JointPD.fmu"
-    assert p.stdout.split() == ["FMI", "2.0", str(fmu)]
+    assert p.stdout.splitlines()[0].split() == ["FMI", "2.0", str(fmu)]
+    assert p.stdout.splitlines()[1].split()[2:] == ["linux64", "(Python)"]
     p = quadcosim("validate", str(fmu), "--role", "controller", cwd=ROOT)
     assert p.returncode == 0, p.stdout + p.stderr
     assert "meets the controller contract" in p.stdout
