@@ -3,8 +3,8 @@
  * step (cosim/export/c_unit.py, through describe.c) when it writes modelDescription.xml, so
  * both agree by construction.
  *
- * FMI 2.0 scalars, value reference = position, in this order (the order of the Python
- * controller FMUs, controller/sampled_fmu.py):
+ * FMI 2.0 scalars, value reference = position, in this order (the order the Python
+ * controller FMUs had, kept):
  *   every parameter of law->params (in table order): causality parameter, variability fixed,
  *     initial exact; QC_REAL Real, QC_INTEGER Integer, QC_BOOLEAN Boolean, QC_CHOICE String;
  *   q[1..n_q], dq[1..n_q]: Real inputs; contact[1..n_contact]: Boolean inputs (discrete);

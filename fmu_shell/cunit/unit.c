@@ -52,7 +52,7 @@
 #define FLAG_TERMINATED 1u
 #define FLAG_LAW_READY 2u
 #define FLAG_SET_UP 4u
-/* relative tolerance on the communication step and on the grid (controller/sampled_fmu.py) */
+/* relative tolerance on the communication step and on the grid (docs/controllers-in-c.md) */
 #define STEP_RTOL 1e-9
 
 static const char *const CATEGORY[] = {"logStatusWarning", "logStatusDiscard", "logStatusError",

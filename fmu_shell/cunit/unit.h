@@ -7,8 +7,8 @@
  * allocated by qcu_new, nothing afterwards except an FMU state object (qcu_state_get,
  * qcu_deserialize: one block of the FMU's fixed state size).
  *
- * The unit behaves as the Python controller FMUs do (controller/sampled_fmu.py): the law's
- * sample period Ts must be an integer multiple m of the communication step h (checked at the
+ * The unit behaves as the Python controller FMUs it replaced did (docs/controllers-in-c.md,
+ * "Sampling"): the law's sample period Ts must be an integer multiple m of the communication step h (checked at the
  * first step, relative tolerance 1e-9; h then fixed within 1e-9 h); at every m-th step, at
  * t_k = t0 + k Ts, the law is called with the inputs set for that time and its torques and
  * diagnostics are the outputs until the next sample (zero-order hold; 0 before the first).

@@ -9,9 +9,9 @@ tests/fmus/test_strict_fmu.py and tests/fmu_shell/test_fmu_binary.py do for our 
   choices that are none of the law's, are refused;
 * bad parameter values are refused at ExitInitializationMode naming the parameter (bounds of
   the description, then the law's own checks);
-* sampling as controller/sampled_fmu.py: Ts = m h checked at the first step, torques held
-  between samples, 0 before the first, diagnostics at every sample; a failing law is an Error
-  naming the law and the time.
+* sampling as the Python controller FMUs did (docs/controllers-in-c.md): Ts = m h checked at
+  the first step, torques held between samples, 0 before the first, diagnostics at every
+  sample; a failing law is an Error naming the law and the time.
 """
 
 from __future__ import annotations
@@ -277,8 +277,8 @@ def test_parameters_of_every_kind_reach_the_law(slave2):
 
 
 def reference(steps: int, every: int, period: int, q, dq, contact, u):
-    """QcTestLaw behind a sampled FMU (controller/sampled_fmu.py), in Python: the outputs after
-    each step (T[1], T[2], phase, effort)."""
+    """QcTestLaw behind a sampled FMU (docs/controllers-in-c.md, "Sampling"), in Python: the
+    outputs after each step (T[1], T[2], phase, effort)."""
     out, held, phase, effort = [], (0.0, 0.0, 0, 0.0), 0, 0.0
     for n in range(steps):
         if n % every == 0:
