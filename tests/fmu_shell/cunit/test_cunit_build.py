@@ -261,3 +261,45 @@ def test_second_build_is_skipped_and_the_same(cfmu, tmp_path):
         .st_mtime_ns == stamp
     with zipfile.ZipFile(a) as z1, zipfile.ZipFile(cfmu("QcTestLaw", "2.0")) as z2:
         assert z1.read("modelDescription.xml") == z2.read("modelDescription.xml")
+
+
+# ----------------------------------------------------------------------------- quadcosim build
+
+
+def test_quadcosim_build_makes_the_controllers_from_c_and_names_what_it_skips(
+        monkeypatch, tmp_path, capsys, caplog):
+    """`quadcosim build` builds the controller FMUs from their C laws with a binary for every
+    platform this machine has a compiler for; without the cross compilers it makes the native
+    binary, warns, and prints which platform it left out and which Debian package brings its
+    compiler; each FMU's line gives its size and platforms."""
+    import argparse
+    import logging
+
+    from cosim.cli import commands
+    from cosim.export import builder, toolchains
+
+    native = toolchains.target("x86_64-linux")
+    monkeypatch.setattr(toolchains.Target, "compiler",
+                        lambda self: shutil.which("gcc") if self.name == native.name else None)
+    monkeypatch.setattr(commands, "FMU_SPECS", {"standpd": builder.FMU_SPECS["standpd"]})
+    args = argparse.Namespace(out=tmp_path / "fmu", out3=tmp_path / "fmu3", fmi="both",
+                              force=False)
+    with caplog.at_level(logging.WARNING, logger="cosim.export.builder"):
+        assert commands.cmd_build(args) == 0
+    out = capsys.readouterr().out.splitlines()
+    fmu2, fmu3 = tmp_path / "fmu" / "StandPD.fmu", tmp_path / "fmu3" / "StandPD.fmu"
+    size2 = f"{fmu2.stat().st_size / 1000:.1f}"
+    assert out[0].split() == ["standpd", "FMI", "2.0", str(fmu2), size2, "kB", "linux64", "(C)"]
+    assert out[1] == ("FMI 2.0: no binary for x86_64-windows: no x86_64-w64-mingw32-gcc "
+                      "(apt-get install gcc-mingw-w64-x86-64)")
+    assert out[2].split()[:3] == ["standpd", "FMI", "3.0"] and out[2].endswith("x86_64-linux (C)")
+    assert out[3:] == ["FMI 3.0: no binary for aarch64-linux: no aarch64-linux-gnu-gcc (apt-get "
+                       "install gcc-aarch64-linux-gnu libc6-dev-arm64-cross)",
+                       "FMI 3.0: no binary for x86_64-windows: no x86_64-w64-mingw32-gcc "
+                       "(apt-get install gcc-mingw-w64-x86-64)"]
+    for fmu, folder in ((fmu2, "linux64"), (fmu3, "x86_64-linux")):
+        with zipfile.ZipFile(fmu) as z:
+            assert sorted(n for n in z.namelist() if n.startswith("binaries/")) == \
+                [f"binaries/{folder}/StandPD.so"]
+    assert any("StandPD (FMI 3.0): no binary for aarch64-linux" in r.getMessage()
+               and r.levelno == logging.WARNING for r in caplog.records)
