@@ -372,26 +372,34 @@ static int bind_unit(Handle *h) {
 
 /* ------------------------------------------------------------------ instances */
 
-/* site directories recorded at build time, after the host's own (with their .pth files) */
+/* site directories recorded at build time, after the host's own (with their .pth files);
+ * one already on sys.path is left alone (its .pth files ran when it was added) */
 static int add_site(const char *site) {
     if (!site || !*site) return 0;
-    PyObject *mod = PYNEW(PyImport_ImportModule("site"));
-    if (!mod) return -1;
+    PyObject *path = PySys_GetObject("path"); /* borrowed */
+    if (!path || !PyList_Check(path)) {
+        PyErr_SetString(PyExc_RuntimeError, "sys.path is no list");
+        return -1;
+    }
+    PyObject *mod = NULL;
     int rc = 0;
     for (const char *p = site; rc == 0;) {
         const char *end = strchr(p, ':');
         size_t len = end ? (size_t)(end - p) : strlen(p);
         if (len) {
             PyObject *dir = PYNEW(PyUnicode_DecodeFSDefaultAndSize(p, (Py_ssize_t)len));
-            PyObject *r = dir ? PYNEW(PyObject_CallMethod(mod, "addsitedir", "O", dir)) : NULL;
-            if (!r) rc = -1;
+            int has = dir ? PYINT(PySequence_Contains(path, dir)) : -1;
+            if (has == 0 && !mod) mod = PYNEW(PyImport_ImportModule("site"));
+            PyObject *r = has == 0 && mod ? PYNEW(PyObject_CallMethod(mod, "addsitedir", "O", dir))
+                                          : NULL;
+            if (has < 0 || (has == 0 && !r)) rc = -1;
             Py_XDECREF(r);
             Py_XDECREF(dir);
         }
         if (!end) break;
         p = end + 1;
     }
-    Py_DECREF(mod);
+    Py_XDECREF(mod);
     return rc;
 }
 
@@ -405,6 +413,17 @@ static int put_first(PyObject *dir) {
     int has = PYINT(PySequence_Contains(path, dir));
     if (has < 0) return -1;
     return has ? 0 : PYINT(PyList_Insert(path, 0, dir));
+}
+
+/* a module: the one in sys.modules (PyImport_ImportModule, from a C thread without a Python
+ * frame, leaves a block behind on every call), else imported */
+static PyObject *import(const char *name) {
+    PyObject *key = PYNEW(PyUnicode_FromString(name));
+    if (!key) return NULL;
+    PyObject *mod = PyImport_GetModule(key);
+    Py_DECREF(key);
+    if (mod || PyErr_Occurred()) return mod;
+    return PYNEW(PyImport_ImportModule(name));
 }
 
 /* fmu_shell.host holds the layout this bridge was compiled with against its own */
@@ -446,7 +465,7 @@ static void *create(const char *resources, const char *module, const char *cls,
     step = "putting resources/ first on sys.path";
     if (!(dir = PYNEW(PyUnicode_DecodeFSDefault(resources))) || put_first(dir) != 0) goto fail;
     step = "import fmu_shell.host";
-    if (!(mod = PYNEW(PyImport_ImportModule("fmu_shell.host")))) goto fail;
+    if (!(mod = import("fmu_shell.host"))) goto fail;
     step = "the Python/C interface of resources/fmu_shell";
     if (check_interface(mod) != 0) goto fail;
     step = "import of the FMU's module";
