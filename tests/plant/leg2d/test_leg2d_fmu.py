@@ -63,7 +63,7 @@ def test_a_2d_unit_missing_a_variable_is_told_what_the_2d_contract_lacks(leg2d_f
     report = check_contract(md, "plant")
     assert not report.ok and report.contract == "leg2d"
     msg = report.message("plant", "Leg2DPlant.fmu")
-    assert "does not meet the plant contract (leg2d)" in msg
+    assert "does not meet the plant contract (leg2d, docs/contract.md)" in msg
     assert "missing: contact[1] (Boolean output)" in msg and "q[6]" not in msg
 
 
