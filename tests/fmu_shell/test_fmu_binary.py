@@ -195,6 +195,17 @@ def test_fmpy_simulates_each_fmu_alone(our_fmus):
 
 
 # ----------------------------------------------------------------------------- FMI rules
+@pytest.fixture(scope="session")
+def status_py(status_py):
+    """The QcStatusPy FMU of ``tests/conftest.py``, or (``QUADCOSIM_STATUS_PY_DIR``, set by
+    ``tests/fmu_shell/sanitize/test_binary_sanitizers.py``) a copy with sanitized binaries:
+    then the tests below run under AddressSanitizer and UndefinedBehaviorSanitizer."""
+    where = os.environ.get("QUADCOSIM_STATUS_PY_DIR")
+    if where:
+        return read_model_description(where), where
+    return status_py
+
+
 @pytest.fixture
 def slave(status_py):
     made = []

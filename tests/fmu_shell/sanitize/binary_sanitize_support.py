@@ -252,6 +252,26 @@ def fuzz_vars(u: Unzipped, path: Path) -> Path:
 
 
 # ------------------------------------------------------------------ the units under test
+#: fmi_driver's CONFIG for the stub bridge's unit (stub_bridge.c; FMI 2.0: q[1], q[2] as
+#: value references 8 and 9, FMI 3.0: the array q as 8)
+STUB_CONFIG = """guid {stub}
+category logStatusWarning
+steps 4
+h 0.01
+string_param 4 walker
+real_param 5 1 2.0
+real_in 0 1 1.5
+int_in 6 1 5
+int_in 1 1 0
+real_out 2 1
+real_out 8 2
+int_out 1 1
+int_out 6 1
+bool_out 3 1
+string_out 4
+"""
+
+
 #: the Python test units, by short name
 UNITS = {"status": ROOT / "tests" / "fmus" / "qc_status_py_fmu.py",
          "stand_pd": ROOT / "tests" / "fmus" / "qc_stand_pd_fmu.py",

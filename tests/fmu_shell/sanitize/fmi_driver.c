@@ -8,7 +8,7 @@
  *
  *   fmi_driver path    LIB RESOURCES 2|3 CONFIG   the trace of every call and value (exact bits)
  *   fmi_driver sweep   LIB RESOURCES 2|3 CONFIG [FIRST [LAST [STRIDE]]]
- *   fmi_driver threads LIB RESOURCES 2|3 CONFIG [ROUNDS]
+ *   fmi_driver threads LIB RESOURCES 2|3 CONFIG [ROUNDS [alone-first]]
  *   fmi_driver probe   LIB RESOURCES 2|3 CONFIG race|leak
  *
  * sweep: for N = FIRST, FIRST + STRIDE, ... the library (a build with -DQC_ALLOC_FAIL_TEST)
@@ -19,8 +19,8 @@
  * be as many after a repeated run as before it (no reference leaked). It ends when a whole
  * life runs without reaching N.
  * threads: two instances, made and stepped from two threads at once (the first time before
- * any other instance, so both load the bridge at once), then ROUNDS times more: each thread's
- * trace must be the trace of a run alone.
+ * any other instance, so both load the bridge at once; with alone-first after one run alone),
+ * then ROUNDS times more: each thread's trace must be the trace of a run alone.
  * FMI_DRIVER_REPEAT_EVERY=K repeats (and checks Python's blocks after) only every K-th N;
  * FMI_DRIVER_REPS=R runs every N R times, FMI_DRIVER_VERBOSE=1 prints each N's failure and
  * FMI_DRIVER_TRACEMALLOC=1 what Python holds more after each run (to find a reference leak).
@@ -546,19 +546,22 @@ static void at_once(Job jobs[2], const Lib *l, const Config *c, const char *reso
     for (int i = 0; i < 2; i++) pthread_join(th[i], NULL);
 }
 
-static int threads(const Lib *l, const Config *c, const char *resources, int rounds) {
+static int threads(const Lib *l, const Config *c, const char *resources, int rounds,
+                   int alone_first) {
     pthread_barrier_t barrier;
     pthread_barrier_init(&barrier, NULL, 2);
     Job jobs[2];
     memset(jobs, 0, sizeof jobs);
-    Trace first[2] = {{0}};
-    at_once(jobs, l, c, resources, &barrier); /* before any run alone */
+    Trace first[2] = {{0}}, alone = {0};
+    Run r;
+    if (alone_first && run_once(&r, l, c, resources, "alone", &alone) != 0)
+        die("alone: %s returned %d: %s", r.failed_call, r.failed_status, r.failed_msg);
+    at_once(jobs, l, c, resources, &barrier); /* before any run alone, unless alone_first */
     for (int i = 0; i < 2; i++) {
         first[i] = jobs[i].tr;
         jobs[i].tr = (Trace){0};
     }
-    Trace alone = {0};
-    Run r;
+    alone.len = 0;
     if (run_once(&r, l, c, resources, "alone", &alone) != 0)
         die("alone: %s returned %d: %s", r.failed_call, r.failed_status, r.failed_msg);
     for (int round = 0; round <= rounds; round++) {
@@ -647,7 +650,8 @@ int main(int argc, char **argv) {
         long stride = argc > 8 ? atol(argv[8]) : 1;
         rc = sweep(&l, &c, resources, first < 1 ? 1 : first, last, stride < 1 ? 1 : stride);
     } else if (!strcmp(argv[1], "threads")) {
-        rc = threads(&l, &c, resources, argc > 6 ? atoi(argv[6]) : 3);
+        rc = threads(&l, &c, resources, argc > 6 ? atoi(argv[6]) : 3,
+                     argc > 7 && !strcmp(argv[7], "alone-first"));
     } else if (!strcmp(argv[1], "probe")) {
         rc = probe(&l, &c, resources, argc > 6 ? argv[6] : "race");
     } else {

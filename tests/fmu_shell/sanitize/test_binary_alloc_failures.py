@@ -21,6 +21,7 @@ import re
 import pytest
 from binary_sanitize_support import (
     LONG,
+    STUB_CONFIG,
     driver,
     driver_config,
     need,
@@ -33,23 +34,6 @@ from binary_sanitize_support import (
 )
 
 from cosim.paths import ROOT
-
-STUB_CONFIG = """guid {stub}
-category logStatusWarning
-steps 4
-h 0.01
-string_param 4 walker
-real_param 5 1 2.0
-real_in 0 1 1.5
-int_in 6 1 5
-int_in 1 1 0
-real_out 2 1
-real_out 8 2
-int_out 1 1
-int_out 6 1
-bool_out 3 1
-string_out 4
-"""
 
 
 @pytest.fixture(scope="module")
