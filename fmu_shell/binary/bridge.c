@@ -219,6 +219,14 @@ static void release_tables(QcbTables *t) {
     memset(t, 0, sizeof *t);
 }
 
+/* the same with a Python exception pending: kept aside while the host's allocator runs */
+static void release_tables_in_error(QcbTables *t) {
+    PyObject *type, *value, *tb;
+    PyErr_Fetch(&type, &value, &tb);
+    release_tables(t);
+    PyErr_Restore(type, value, tb);
+}
+
 /* a block of NUL-ended strings: a copy and its index (count items, every one NUL-ended) */
 static int split(const char *blob, Py_ssize_t len, const char *what, char **block,
                  char ***items, size_t *count) {
@@ -349,7 +357,7 @@ static int read_tables(PyObject *obj, QcbTables *t) {
     return 0;
 fail:
     Py_DECREF(r);
-    release_tables(t);
+    release_tables_in_error(t);
     return -1;
 }
 
@@ -506,7 +514,7 @@ static int tables(void *vh, QcbTables *t, const char *fn, QcbLog log, void *ctx)
     Handle *h = vh;
     PyGILState_STATE g = enter();
     int rc = read_tables(h->host, t);
-    if (rc == 0 && (rc = bind_unit(h)) != 0) release_tables(t);
+    if (rc == 0 && (rc = bind_unit(h)) != 0) release_tables_in_error(t);
     if (rc != 0) log_error(log, ctx, fn);
     leave(g);
     return rc == 0 ? QCI_STATUS_OK : ERROR;

@@ -8,9 +8,10 @@
  * The C (bridge.c, instance.c, fmi2.c, fmi3.c) includes this file. The Python side
  * (fmu_shell/host.py) imports fmu_shell/bridge_interface.py, which cosim/export/binary.py
  * generates from this file (`python -m cosim.export.binary` rewrites it; a build refuses a
- * stale one, tests/fmu_shell/test_interface.py checks it). Every `#define QCI_<NAME> <integer>`
- * becomes `<NAME> = <integer>` there, and every `typedef struct { ... } Qci<Name>;` of
- * fixed-width integer members becomes a numpy record type of the same offsets.
+ * stale one; tests/fmu_shell/sanitize/test_binary_interface.py checks it). Every
+ * `#define QCI_<NAME> <integer>` becomes `<NAME> = <integer>` there, and every record below
+ * (a typedef'd struct of fixed-width integer members, one per line) becomes an entry of
+ * RECORDS: its size and each field's offset and size, with C's alignment.
  *
  * At load both sides check each other: MODEL.so refuses a MODEL_python.so of another
  * QCI_VERSION (or other table sizes), the bridge refuses an fmu_shell of another version, and

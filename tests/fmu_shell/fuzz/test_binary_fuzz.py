@@ -1,0 +1,117 @@
+"""The call-sequence fuzzer ``fmi_fuzz.c`` against our Python-backed FMUs under AddressSanitizer
+and UndefinedBehaviorSanitizer (LeakSanitizer at exit, with the interpreter's suppressions).
+
+CI: seeds 1-4 x 3000 calls on QcStatusPy (FMI 2.0 and 3.0: 24 000 calls) and seed 1 x 1500
+calls on QcStandPD (FMI 2.0 and 3.0), each run under a 120 s alarm; no crash, no hang, no
+leak, no broken rule (every illegal call Error with one "illegal call" line, no legal call
+called illegal), no block of the binary's allocator left; and seed 1's digest of every status,
+log line count and value read is the same on the uninstrumented binary. With
+QUADCOSIM_LONG_TESTS=1: seeds 1-40 x 20 000 calls on QcStatusPy, and the plant (FMI 2.0 and
+3.0, seeds 1-3 x 1500 calls).
+"""
+
+from __future__ import annotations
+
+import re
+import subprocess
+
+import pytest
+from binary_sanitize_support import (
+    BUILD,
+    FUZZ,
+    HERE,
+    LONG,
+    c_compiler,
+    fuzz_vars,
+    fuzzer,
+    need,
+    reports,
+    run,
+    sanitizer_supported,
+    unit_copy,
+)
+
+from cosim.export.binary import FMI_HEADERS
+
+SEEDS = range(1, 41) if LONG else range(1, 5)
+CALLS = 20000 if LONG else 3000
+LINE = re.compile(r"fuzz: FMI (\S+) seed (\d+): (\d+) calls \((\d+) illegal, (\d+) legal, "
+                  r"(\d+) may fail; (\d+) steps, (\d+) restores, (\d+) deserialized\), "
+                  r"(\d+) broken rules, (\d+) blocks left, digest (0x[0-9a-f]+)")
+
+
+@pytest.fixture(scope="module")
+def asan() -> None:
+    need(sanitizer_supported("address"), "the C compiler has no AddressSanitizer")
+
+
+def fuzz(unit: str, version: str, seed: int, calls: int, tmp_path, kind: str = "address"):
+    u = unit_copy(unit, version, kind)
+    vars_file = tmp_path / f"{unit}{version}.vars"
+    if not vars_file.exists():
+        fuzz_vars(u, vars_file)
+    env = None if kind == "address" else {"PATH": "/usr/bin:/bin"}
+    p = run([fuzzer(kind), u.library, u.resources, version[0], vars_file, seed, calls, 120],
+            180, env)
+    m = LINE.search(p.stdout)
+    assert m, reports(p)
+    return p, m
+
+
+def clean(p, m) -> None:
+    assert p.returncode == 0, reports(p)
+    assert m.group(10) == "0" and m.group(11) == "0", reports(p)
+    for word in ("AddressSanitizer", "LeakSanitizer", "runtime error:"):
+        assert word not in p.stderr, reports(p)
+
+
+@pytest.mark.parametrize("version", ["2.0", "3.0"])
+def test_fuzzed_call_sequences_on_a_python_unit(asan, version, tmp_path):
+    total = steps = illegal = 0
+    for seed in SEEDS:
+        p, m = fuzz("status", version, seed, CALLS, tmp_path)
+        clean(p, m)
+        total += int(m.group(3))
+        illegal += int(m.group(4))
+        steps += int(m.group(7))
+    assert total >= len(SEEDS) * CALLS
+    assert illegal > total // 10 and steps > len(SEEDS) * 50  # both kinds, and deep ones
+
+
+@pytest.mark.parametrize("version", ["2.0", "3.0"])
+def test_fuzzed_python_controller(asan, version, tmp_path):
+    p, m = fuzz("stand_pd", version, 1, 1500, tmp_path)
+    clean(p, m)
+
+
+@pytest.mark.skipif(not LONG, reason="the plant's instances are slow: QUADCOSIM_LONG_TESTS=1")
+@pytest.mark.parametrize("version", ["2.0", "3.0"])
+def test_fuzzed_plant(asan, version, tmp_path):
+    for seed in (1, 2, 3):
+        p, m = fuzz("plant", version, seed, 1500, tmp_path)
+        clean(p, m)
+
+
+@pytest.mark.parametrize("version", ["2.0", "3.0"])
+def test_sanitized_run_is_bit_identical_to_the_plain_one(asan, version, tmp_path):
+    digests = []
+    for kind in ("address", "none"):
+        p, m = fuzz("status", version, 1, CALLS, tmp_path, kind)
+        clean(p, m)
+        digests.append(m.groups())
+    assert digests[0] == digests[1]
+
+
+def test_the_fuzzer_sees_a_broken_rule(asan, tmp_path):
+    """Built with one rule of its model wrong (inputs not settable in initialization mode),
+    the fuzzer reports the binary's correct answers as broken rules."""
+    exe = BUILD / "fmi_fuzz_mutant"
+    subprocess.run([c_compiler(), "-std=c99", "-O1", "-DFUZZ_MUTANT", "-I", str(FMI_HEADERS),
+                    "-I", str(HERE), "-o", str(exe), str(FUZZ / "fmi_fuzz.c"),
+                    str(HERE / "fmi_lib.c"), "-ldl", "-lm"], check=True)
+    u = unit_copy("status", "2.0", "none")
+    p = run([exe, u.library, u.resources, "2", fuzz_vars(u, tmp_path / "v.vars"), 1, 3000, 120],
+            180, {"PATH": "/usr/bin:/bin"})
+    assert p.returncode == 1, reports(p)
+    assert "an illegal call returned 0 with 0 log lines" in p.stderr
+    assert int(LINE.search(p.stdout).group(10)) > 0
