@@ -22,8 +22,8 @@ from cosim.export.builder import ROOT
 from cosim.viz.progress import ProgressBar
 
 #: every sub-command, in the order ``quadcosim --help`` lists them
-ALL_COMMANDS = ("build", "bench", "run", "plot", "validate", "info", "export-ssp",
-                "run-libcosim", "animate", "eig", "sweep")
+ALL_COMMANDS = ("build", "build-unit", "bench", "run", "plot", "validate", "fix-description",
+                "info", "export-ssp", "run-libcosim", "animate", "eig", "sweep")
 
 
 def quadcosim(*args, env=None, timeout=120) -> subprocess.CompletedProcess:

@@ -182,8 +182,8 @@ def test_reader_errors_name_the_problem(trot_ssp, tmp_path):
         load_ssp(nan_fall)
     interval = _rezip(trot_ssp, tmp_path / "interval.ssp", replace=lambda d: d.replace(
         b'outputInterval="1"', b'outputInterval="0"', 1))
-    with pytest.raises(ConfigError, match=r"org\.quadcosim\.system outputInterval = 0: "
-                                          r"expected an integer >= 1$"):
+    with pytest.raises(ConfigError, match=r"interval\.ssp: output\.interval = 0: expected an "
+                                          r"integer >= 1$"):
         load_ssp(interval)
     p = quadcosim("run", "--system", bad)
     assert p.returncode == 1
