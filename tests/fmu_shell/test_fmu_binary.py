@@ -560,3 +560,151 @@ def test_fmi3_c_host_in_empty_environment_trots_like_fmi2(c_host, trot_dirs, tmp
     p = run_c_host(c_host, wiring(*trot_dirs, tmp_path / "w2.txt"), tmp_path / "two.csv", steps)
     assert p.returncode == 0, p.stderr[-3000:]
     assert (tmp_path / "three.csv").read_bytes() == (tmp_path / "two.csv").read_bytes()
+
+
+# ----------------------------------------------------------------------------- values the
+# binary refuses, and the buffers it may touch
+def test_strings_that_are_not_utf8_are_refused(slave, status_py):
+    from ctypes import c_char_p, c_uint
+
+    s = slave()
+    label = (c_uint * 1)(vr(status_py, "label"))
+    for value, rule in ((b"ab\xffc", "label: the value is not UTF-8 (byte 0xff at offset 2)"),
+                        (b"\xed\xa0\x80", "label: the value is not UTF-8 (byte 0xed at offset 0)"),
+                        (None, "label: the value is NULL")):
+        s.log.clear()
+        s.fmu.reset()
+        assert status(s.fmu.fmi2SetString, s.fmu.component, label, 1,
+                      (c_char_p * 1)(value)) == fmi2Error
+        assert len(s.log) == 1 and s.log[0][2] == (
+            f"illegal call: fmi2SetString in state instantiated: {rule}"), s.log
+    s.fmu.reset()
+    s.fmu.setString([vr(status_py, "label")], ["Grüße %d"])  # UTF-8 passes, with its %
+    _init(s)
+    assert s.fmu.getString([vr(status_py, "label")]) == ["Grüße %d".encode()]
+
+
+def test_log_categories_that_are_not_utf8_are_refused(slave):
+    from ctypes import c_char_p
+
+    s = slave()
+    assert status(s.fmu.fmi2SetDebugLogging, s.fmu.component, 1, 1,
+                  (c_char_p * 1)(b"log\xff")) == fmi2Error
+    assert s.log[-1][2].endswith("log category 0 is not UTF-8 (byte 0xff at offset 3)")
+
+
+def test_instance_names_that_are_not_utf8_are_refused(status_py):
+    from ctypes import byref
+
+    from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+
+    md, d = status_py
+    log = []
+    cb = fmi2CallbackFunctions()
+    cb.logger = fmi2CallbackLoggerTYPE(lambda e, n, st, c, m: log.append((st, m.decode())))
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=d, modelIdentifier="QcStatusPy",
+                    instanceName="x")
+    uri = Path(d, "resources").as_uri().encode()
+    try:
+        for name, why in ((b"bad\xffname", "instanceName is not UTF-8 (byte 0xff at offset 3)"),
+                          (b"", "instanceName is empty")):
+            log.clear()
+            assert fmu.fmi2Instantiate(name, 1, md.guid.encode(), uri, byref(cb), 0, 1) is None
+            assert log == [(fmi2Error, f"fmi2Instantiate: {why}")]
+    finally:
+        fmu.freeLibrary()
+
+
+def test_an_integer_beyond_32_bits_does_not_fit_fmi2(slave, status_py):
+    """mode keeps an int64: one beyond 32 bits is an error of fmi2GetInteger that names it,
+    never cut (FMI 3.0's Int64 passes it whole)."""
+    import gc
+
+    s = slave(name="wide")
+    _init(s)
+    unit = next(o for o in gc.get_objects()
+                if type(o).__name__ == "QcStatusPy" and getattr(o, "instance_name", "") == "wide")
+    unit.values["mode"][0] = 2**40 + 1
+    s.log.clear()
+    assert status(s.fmu.getInteger, [vr(status_py, "mode")]) == fmi2Error
+    assert s.log == [(fmi2Error, "logStatusError", "fmi2GetInteger: mode = 1099511627777 does "
+                      "not fit the 32 bits of an fmi2Integer")]
+
+
+def test_fmu_states_left_are_freed_with_the_instance(slave, status_py):
+    """FMU states the host never frees go with fmi2FreeInstance (FMI: all memory of the
+    instance); a state of one instance is none of another's."""
+    s = slave(name="keeper")
+    _step(s)
+    states = [s.fmu.getFMUstate() for _ in range(3)]
+    s.fmu.serializeFMUstate(states[1])  # an image made and kept with the state
+    other = slave(name="other")
+    _step(other)
+    assert status(other.fmu.setFMUstate, states[0]) == fmi2Error
+    assert "not made by this instance's get or deserialize" in other.log[-1][2]
+    s.free()  # three states left: freed with it (the sanitizer tests see no leak)
+    s.free = lambda: None
+
+
+def test_block_buffers_the_binary_cannot_touch_are_refused():
+    """A block's values must be a C-contiguous, writable array of its type: the binary
+    writes its elements in place (a strided view would put them elsewhere)."""
+    from fmus.qc_status_py_fmu import QcStatusPy
+
+    from fmu_shell import Block
+
+    unit = QcStatusPy(instance_name="b", resources=None)
+    base = np.zeros(6)
+    with pytest.raises(ValueError, match=r"block 'q': buffer of strides \(16,\) \(not "
+                                         "contiguous\\)"):
+        unit.add_block(Block("q", 3, "output"), 0.0, buffer=base[::2])
+    frozen = np.zeros(3)
+    frozen.flags.writeable = False
+    with pytest.raises(ValueError, match=r"block 'r': buffer .*\(read-only\)"):
+        unit.add_block(Block("r", 3, "output"), 0.0, buffer=frozen)
+    with pytest.raises(ValueError, match=r"block 's': buffer of shape \(3,\) and type int64"):
+        unit.add_block(Block("s", 3, "output"), 0.0, buffer=np.zeros(3, dtype=np.int64))
+    unit.add_block(Block("t", 3, "output"), 1.5, buffer=base[1:4])  # a slice is contiguous
+    assert base.tolist() == [0.0, 1.5, 1.5, 1.5, 0.0, 0.0]
+
+
+@pytest.mark.parametrize(("arr", "index", "kind", "why"), [
+    (np.zeros(4)[::2], 0, "Real", r"a 1-dimensional array of strides \(16,\) \(a strided view"),
+    (np.zeros((2, 2)), 0, "Real", "a 2-dimensional array"),
+    (np.zeros(3, dtype=">f8"), 0, "Real", "an array of >f8, not of float64"),
+    (np.zeros(3, dtype=np.int16), 0, "Integer", "an array of <i2, not of int64 or int32"),
+    (np.zeros(3, dtype=np.float64), 0, "Boolean", "an array of <f8, not of bool"),
+    (np.zeros(3), 3, "Real", "element 3 of an array of 3"),
+    ([0.0, 1.0], 0, "Real", "a list, not a numpy array"),
+])
+def test_value_tables_refuse_arrays_the_binary_cannot_touch(arr, index, kind, why):
+    from fmu_shell.host import element_code
+
+    with pytest.raises(ValueError, match=rf"variable 'v': its value is {why}"):
+        element_code(arr, index, kind, "v")
+
+
+def test_an_instance_whose_arrays_the_binary_cannot_touch_fails_to_instantiate(
+        status_py, monkeypatch):
+    from fmu_shell import host
+
+    made = host.SlaveHost.__init__
+
+    def strided(self, *args):
+        made(self, *args)
+        self.slave._slots[0] = (np.zeros(4)[::2], 0)
+
+    monkeypatch.setattr(host.SlaveHost, "__init__", strided)
+    md, d = status_py
+    log = []
+    from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+
+    cb = fmi2CallbackFunctions()
+    cb.logger = fmi2CallbackLoggerTYPE(lambda e, n, st, c, m: log.append(m.decode()))
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=d, modelIdentifier="QcStatusPy",
+                    instanceName="strided")
+    with pytest.raises(Exception, match="instantiate"):
+        fmu.instantiate(callbacks=cb)
+    assert len(log) == 1
+    assert log[0].startswith("fmi2Instantiate: reading the FMU's variables: ValueError: "
+                             "variable 'u': its value is a 1-dimensional array of strides (16,)")

@@ -22,11 +22,12 @@
  * lines and every value read: the same seed gives the same digest with and without
  * sanitizers. Exit status 1 after any broken rule, and after any block of the binary's
  * allocator left once every instance is freed (test builds, qc_test_live). SECONDS (default
- * 120) ends a hang with SIGALRM.
+ * 120) ends a hang with SIGALRM; FMI_FUZZ_TRACE=1 prints every call before it is made.
  *
  * VARS, one item per line (value references as the FMI version numbers them):
  *   guid TOKEN
  *   categories NAME...
+ *   max_step H          (steps longer than H are not made: a unit that cannot take them)
  *   var VR R|I|B|S CAUSALITY VARIABILITY INITIAL COUNT NAME [direct|python|direct32]
  *       (INITIAL: none, exact, approx or calculated; COUNT: FMI 3.0 array elements, else 1;
  *       where the binary sets it: at a direct address (direct32: an Integer kept in 32 bits),
@@ -106,6 +107,7 @@ static unsigned max_vr; /* above every value reference of the unit */
 static char guid[128];
 static char categories[16][64];
 static int ncategories;
+static double max_step = INFINITY;
 
 static int code_of(const char *s, const char *const names[], int n) {
     for (int i = 0; i < n; i++)
@@ -127,6 +129,8 @@ static void read_vars(const char *path) {
         if (sscanf(line, "%31s", kind) != 1) continue;
         if (!strcmp(kind, "guid")) {
             sscanf(line, "guid %127s", guid);
+        } else if (!strcmp(kind, "max_step")) {
+            sscanf(line, "max_step %lf", &max_step);
         } else if (!strcmp(kind, "categories")) {
             char *p = line + strlen("categories");
             int used;
@@ -284,10 +288,13 @@ static int judge(Ins *x, Log before, int status, Verdict v) {
     return status;
 }
 
-#define BEGIN(name)          \
-    fn_name = name;          \
-    calls++;                 \
-    mix(name, strlen(name)); \
+static int tracing; /* FMI_FUZZ_TRACE=1: every call on stderr before it is made */
+#define BEGIN(name)                                                         \
+    fn_name = name;                                                         \
+    calls++;                                                                \
+    if (tracing) fprintf(stderr, "call %ld: %s (state %d, time %.17g)\n", calls, name, \
+                         x->st, x->time);                                   \
+    mix(name, strlen(name));                                                \
     Log before_ = x->log
 
 /* ------------------------------------------------------------------ rules of values */
@@ -696,9 +703,11 @@ static void c_step(Ins *x) {
     double t = guided ? x->time : some_time(x->time);
     static const double H[] = {0.01, 0.001, 0.01, 0.0, -0.01, NAN, INFINITY, 1e300, 5e-324};
     double h = guided || chance(70) ? 0.01 : H[below(sizeof H / sizeof *H)];
+    if (h > max_step && isfinite(h)) h = 0.01;
     double tol = 1e-9 * fmax(1.0, fabs(t));
     int ok = x->st == S_STEP && isfinite(t) && h > 0 && isfinite(h) && isfinite(t + h)
              && fabs(t - x->time) <= tol && t + h <= x->stop + tol;
+    if (tracing) fprintf(stderr, "  t %.17g h %.17g (%s)\n", t, h, ok ? "legal" : "illegal");
     int s;
     if (!v3) {
         BEGIN("fmi2DoStep");
@@ -1118,6 +1127,7 @@ int main(int argc, char **argv) {
     long ncalls = atol(argv[6]);
     alarm(argc > 7 ? (unsigned)atoi(argv[7]) : 120);
     rng = seed * 0x2545f4914f6cdd1dull + 1;
+    tracing = getenv("FMI_FUZZ_TRACE") != NULL;
     const char *resources = argv[2];
     while (calls < ncalls) {
         if (!alive() || (alive() < 2 && chance(1))) {

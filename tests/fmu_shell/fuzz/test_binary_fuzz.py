@@ -45,11 +45,16 @@ def asan() -> None:
     need(sanitizer_supported("address"), "the C compiler has no AddressSanitizer")
 
 
+#: the plant never returns from a step of 1e300 s (no stopTime): it integrates it in steps of
+#: its own (plant/, reported); its fuzzed steps are 1 s at most
+MAX_STEP = {"plant": 1.0}
+
+
 def fuzz(unit: str, version: str, seed: int, calls: int, tmp_path, kind: str = "address"):
     u = unit_copy(unit, version, kind)
     vars_file = tmp_path / f"{unit}{version}.vars"
     if not vars_file.exists():
-        fuzz_vars(u, vars_file)
+        fuzz_vars(u, vars_file, MAX_STEP.get(unit))
     env = None if kind == "address" else {"PATH": "/usr/bin:/bin"}
     p = run([fuzzer(kind), u.library, u.resources, version[0], vars_file, seed, calls, 120],
             180, env)

@@ -227,15 +227,18 @@ def unit_tables(u: Unzipped) -> dict:
     return json.loads(p.stdout.strip().splitlines()[-1])
 
 
-def fuzz_vars(u: Unzipped, path: Path) -> Path:
+def fuzz_vars(u: Unzipped, path: Path, max_step: float | None = None) -> Path:
     """The VARS file of ``fmi_fuzz`` for ``u``: its variables as the binary sees them (FMI
-    2.0: one per scalar; FMI 3.0: one per variable, arrays with their length, and ``time``)."""
+    2.0: one per scalar; FMI 3.0: one per variable, arrays with their length, and ``time``);
+    ``max_step``: no longer step is made."""
     tables = unit_tables(u)
     types = "RIBS"
     caus = ["parameter", "calculatedParameter", "input", "output", "local", "independent"]
     vari = ["constant", "fixed", "tunable", "discrete", "continuous"]
     init = ["none", "exact", "approx", "calculated"]
     lines = [f"guid {u.guid}", "categories " + " ".join(tables["categories"])]
+    if max_step is not None:
+        lines.append(f"max_step {max_step!r}")
     sc = tables["scalars"]
     if u.fmi_version == "2.0":
         items = [(k, k, 1) for k in range(len(sc))]
@@ -301,7 +304,8 @@ def unit_copy(name: str, fmi_version: str, kind: str = "address") -> Unzipped:
 
 def driver_config(u: Unzipped, path: Path) -> Path:
     """The CONFIG of ``fmi_driver`` for a unit: QcStatusPy's label, u, mode, y, flag, gain;
-    the plant's torques in, joint angles and contacts out."""
+    QcWidePy's u, y, wide and (FMI 3.0) echo; the plant's torques in, joint angles and
+    contacts out."""
     md = read_model_description(str(u.root))
     vr = {v.name: v.valueReference for v in md.modelVariables}
     v3 = u.fmi_version == "3.0"
@@ -312,6 +316,13 @@ def driver_config(u: Unzipped, path: Path) -> Path:
                   f"int_in {vr['mode']} 1 0", f"real_out {vr['y']} 1",
                   f"bool_out {vr['flag']} 1", f"real_out {vr['gain']} 1",
                   f"string_out {vr['label']}", "category logStatusWarning"]
+    elif u.model_identifier == "QcWidePy":  # no log categories; Int64 through Python
+        lines += ["steps 4", "h 0.01", f"real_in {vr['u']} 1 1.5", f"real_out {vr['y']} 1",
+                  f"int_out {vr['wide']} 1"]
+        if v3:
+            lines += [f"int_in {vr['wide']} 1 1099511627777", f"int_out {vr['echo']} 1"]
+        else:  # echo (wide + 2**40) never fits an fmi2Integer
+            lines += [f"int_in {vr['wide']} 1 5"]
     elif u.model_identifier == "QuadrupedPlant":
         first = (lambda base: vr[base]) if v3 else (lambda base: vr[f"{base}[1]"])
         lines += ["steps 4", "h 0.001", f"real_in {first('T')} 12 0.0",

@@ -145,14 +145,15 @@ def test_fmi_rules_table_under_asan_from_python(asan):
            "QUADCOSIM_STATUS_PY_DIR": str(u.root)}
     env.pop("CI", None)
     select = ("illegal or every_status or strings or state_save or block_values or "
-              "initialization or ends or log_messages or utf8 or not_fit")
+              "initialization or ends or log_messages or utf8 or not_fit or left_are_freed or "
+              "cannot_touch")
     p = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
                         str(ROOT / "tests" / "fmu_shell" /
                                                  "test_fmu_binary.py"), "-k", select],
                        capture_output=True, text=True, timeout=600, env=env, cwd=str(ROOT))
     clean(p)
     assert " passed" in p.stdout and "failed" not in p.stdout, reports(p)
-    assert int(p.stdout.split(" passed")[0].split()[-1]) >= 27, p.stdout[-500:]
+    assert int(p.stdout.split(" passed")[0].split()[-1]) >= 40, p.stdout[-500:]
 
 
 # ------------------------------------------------------------------ threads
