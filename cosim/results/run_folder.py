@@ -31,6 +31,7 @@ number, so strings in ``results.csv`` would make it unreadable there. Read them 
 from __future__ import annotations
 
 import csv
+import io
 import json
 import os
 import time as _time
@@ -40,6 +41,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numpy.lib import format as npy_format
 
 #: rows buffered before a write
 FLUSH_ROWS = 512
@@ -260,8 +262,6 @@ class CsvRecorder(BlockRecorder):
         self._file.write("".join((fmt % tuple(r)) + "\n" for r in rows))
 
 
-#: room in the .npy header for the row count (digits), so it is rewritten in place
-_NPY_ROW_DIGITS = 20
 #: column type -> the .npy field type (little-endian, 8 bytes each)
 _NPY_TYPES = {"float64": "<f8", "int64": "<i8", "uint64": "<u8"}
 
@@ -272,19 +272,21 @@ class NpyRecorder(BlockRecorder):
     ``numpy.load`` reads it); the header's row count is rewritten after every block."""
 
     def _header(self, rows: int) -> bytes:
+        """NumPy's own .npy 1.0 header (``numpy.lib.format``): it leaves room for the row
+        count to grow, so the header keeps its length and is rewritten in place."""
         descr = [(c, _NPY_TYPES[t]) for c, t in zip(["time", *self.columns], self.dtypes,
                                                       strict=True)]
-        text = ("{'descr': " + repr(descr) + ", 'fortran_order': False, 'shape': ("
-                + str(rows).rjust(_NPY_ROW_DIGITS) + ",), }")
-        # magic (6) + version (2) + length (2) + text + padding + newline: a multiple of 64
-        size = 10 + len(text) + 1
-        text += " " * (-size % 64) + "\n"
-        return b"\x93NUMPY\x01\x00" + len(text).to_bytes(2, "little") + text.encode("latin1")
+        buf = io.BytesIO()
+        npy_format.write_array_header_1_0(buf, {"descr": descr, "fortran_order": False,
+                                                "shape": (rows,)})
+        return buf.getvalue()
 
     def _open(self):
-        if len(self._header(0)) > 10 + 0xFFFF:
+        try:
+            self._header(0)
+        except ValueError:  # numpy: the header is too long for format 1.0
             raise ValueError(f"{self.path}: {len(self.columns)} columns do not fit a .npy "
-                             f"1.0 header; use the csv format")
+                             f"1.0 header; use the csv format") from None
         held = {int(c) for cols, _ in self._bits for c in cols}
         #: integer columns held as values (int32 and bool sources): converted when written
         self._int_values = np.array([c for c, t in enumerate(self.dtypes)
