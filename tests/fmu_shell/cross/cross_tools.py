@@ -21,7 +21,6 @@ import tempfile
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 
-import fmpy
 import numpy as np
 import pytest
 
@@ -30,8 +29,8 @@ from cosim.paths import ROOT
 
 #: the portable hosts' sources
 HOSTS = ROOT / "tests" / "fmus" / "hosts"
-#: FMI 2.0 and 3.0 headers (shipped with FMPy)
-FMI_HEADERS = Path(fmpy.__file__).parent / "c-code"
+#: FMI 2.0 and 3.0 headers
+FMI_HEADERS = ROOT / "fmu_shell" / "include"  # the project's own FMI declarations
 #: the target names, the native one first
 NATIVE = "x86_64-linux"
 CROSS = [t.name for t in ALL_TARGETS if t.name != NATIVE]
