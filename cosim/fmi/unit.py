@@ -58,6 +58,10 @@ class CallStats:
     warnings: dict[str, int] = field(default_factory=dict)
 
 
+#: how pythonfmu's binary reports a Python exception of the unit
+PYTHONFMU_EXCEPTION = "Fatal py exception encountered"
+
+
 class Unit:
     """An FMI 2.0 FMU instance in the co-simulation (FMI 3.0: :class:`cosim.fmi.unit3.Unit3`).
 
@@ -139,8 +143,14 @@ class Unit:
 
     def last_error(self, since: int | None = None) -> str:
         """Discard/Error/Fatal messages the FMU logged since message number ``since``
-        (default: the last one), joined with `` | ``; ``""`` if none."""
-        return self.fmu_log.since(since)
+        (default: the last one), joined with `` | ``; ``""`` if none. A Python exception
+        reported by pythonfmu's own binary (which names no file or line) gets a hint."""
+        text = self.fmu_log.since(since)
+        if PYTHONFMU_EXCEPTION in text:
+            text += (" (pythonfmu's binary names no file or line: `quadcosim build-unit "
+                     "MODULE.py` builds the same FMU class with our binary, whose errors "
+                     "give them)")
+        return text
 
     # ---------------------------------------------------------------- FMI calls
     def call(self, fname: str, *args) -> int:

@@ -66,3 +66,30 @@ def test_a_step_other_than_the_default_experiment_is_said_once(plant_fmu, tmp_pa
     said = [n for n in notes if "DefaultExperiment stepSize 0.001 s differs from the "
             "communication step 0.0005 s" in n]
     assert len(said) == 2 and p.stderr.count("differs from the communication step") == 2
+
+
+def test_a_python_error_in_a_unit_reaches_the_user_with_file_and_line(plant_fmu, tmp_path):
+    """Built with our binary (`quadcosim build-unit`), a pythonfmu class's exception names its
+    file and line; through pythonfmu's own binary (which names neither) the error says how to
+    get them."""
+    source = EXAMPLE.read_text(encoding="utf-8").replace(
+        "class JointPDPlain", "class FailingPD").replace(
+        "        for j in range(12):", "        if current_time > 0.005:\n"
+        "            return 1 / 0\n        for j in range(12):", 1)
+    module = tmp_path / "failing_pd.py"
+    module.write_text(source, encoding="utf-8")
+    line = source.splitlines().index("            return 1 / 0") + 1
+    p = quadcosim("build-unit", str(module), "--out", str(tmp_path / "ours"))
+    assert p.returncode == 0, p.stderr
+    pythonfmu = shutil.which("pythonfmu", path=str(ROOT / ".venv" / "bin")) or "pythonfmu"
+    p = run(pythonfmu, "build", "-f", str(module), "--dest", str(tmp_path / "theirs"),
+            cwd=tmp_path)
+    assert p.returncode == 0, p.stderr
+    for where, expected in (("ours", f"ZeroDivisionError: division by zero (failing_pd.py:"
+                                     f"{line})"),
+                            ("theirs", "pythonfmu's binary names no file or line: `quadcosim "
+                                       "build-unit MODULE.py`")):
+        p = quadcosim("run", "--system", "stand", "--controller",
+                      str(tmp_path / where / "FailingPD.fmu"), "--stop-time", "0.02",
+                      "--no-plots", "--progress", "never", "--out", str(tmp_path / f"run-{where}"))
+        assert p.returncode != 0 and expected in p.stderr, p.stderr
