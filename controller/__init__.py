@@ -13,4 +13,6 @@
 The controllers never import :mod:`plant` or :mod:`cosim`. The Python cores the C laws were
 written from are the tests' recorded reference (``tests/controller/reference/``), not part of
 the product.
+
+Imports: ``params``; never ``plant`` or ``cosim``.
 """

@@ -6,4 +6,6 @@ FMU shell (``fmu_shell/cunit/``, built by :mod:`cosim.export.c_unit`).
 runs the laws from Python (the bench, the return map's tools, the tests). The laws are
 bit-identical to the Python cores they were written from, now the tests' recorded reference
 (``tests/controller/reference/``).
+
+Imports: the standard library and numpy (the binding); the C includes only libm.
 """

@@ -1,1 +1,4 @@
-"""The quadcosim command line."""
+"""The quadcosim command line.
+
+Imports: every layer of ``cosim`` (it is the top one); it computes nothing itself.
+"""

@@ -1,1 +1,4 @@
-"""Other tools: SSP 1.0 export, libcosim as a second master."""
+"""Other tools: SSP 1.0 export, libcosim as a second master.
+
+Imports: ``cosim.run`` and below.
+"""

@@ -2,4 +2,7 @@
 (:mod:`~cosim.master.checks`), the propagation order and algebraic loops
 (:mod:`~cosim.master.graph`), the exchange buffers (:mod:`~cosim.master.exchange`), start
 values and events (:mod:`~cosim.master.values`), snapshots (:mod:`~cosim.master.snapshot`),
-coupling schemes, fall detection, input signals."""
+coupling schemes, fall detection, input signals.
+
+Imports: ``cosim.fmi`` and below; writes no files, knows no robot.
+"""

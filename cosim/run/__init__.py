@@ -1,1 +1,4 @@
-"""One co-simulation from configuration to run folder."""
+"""One co-simulation from configuration to run folder.
+
+Imports: ``cosim.master`` and below; knows no robot.
+"""

@@ -1,1 +1,4 @@
-"""Studies made of many runs: the return-map eigenvalue analysis and gain sweeps."""
+"""Studies made of many runs: the return-map eigenvalue analysis and gain sweeps.
+
+Imports: ``cosim.run`` and below.
+"""

@@ -1,1 +1,4 @@
-"""Developer tools: the benchmark."""
+"""Developer tools: the benchmark.
+
+Imports: ``cosim.run`` and below, the C laws' binding (the bench's core variant).
+"""

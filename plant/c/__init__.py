@@ -9,6 +9,8 @@ compiled at run time. :data:`kernels` is that module; the plants use it through
 
 Importing this package refuses a module that is missing or was built from other sources than
 the ones beside it (``SOURCE_DIGEST``, :mod:`plant.c.source_digest`).
+
+Imports: the standard library (it loads the compiled extension); the C includes only libm.
 """
 
 from __future__ import annotations

@@ -1,1 +1,4 @@
-"""The planar single leg plant (thesis 2.5.1): parameters, contact kernel, core, FMU shell."""
+"""The planar single leg plant (thesis 2.5.1): parameters, contact kernel, core, FMU shell.
+
+Imports: ``plant``, ``params``, ``fmu_shell``; never ``controller`` or ``cosim``.
+"""

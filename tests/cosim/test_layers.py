@@ -63,3 +63,13 @@ def test_the_units_packages_keep_to_themselves():
                 if name.split(".")[0] in banned:
                     wrong.append(f"{path.relative_to(ROOT)}:{line} imports {name}")
     assert wrong == []
+
+
+def test_every_package_says_what_lives_there_and_what_it_may_import():
+    lacking = []
+    for package in ("cosim", "plant", "controller", "params", "fmu_shell"):
+        for init in sorted((ROOT / package).rglob("__init__.py")):
+            doc = ast.get_docstring(ast.parse(init.read_text(encoding="utf-8"))) or ""
+            if len(doc) < 40 or not ("Imports:" in doc or "import" in doc.lower()):
+                lacking.append(str(init.relative_to(ROOT)))
+    assert lacking == []

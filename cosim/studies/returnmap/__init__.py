@@ -5,6 +5,8 @@ Modules: :mod:`.apex` (the map's state and apexes), :mod:`.driver` (evaluating t
 the co-simulation), :mod:`.numerics` (central differences, step choice, ERA),
 :mod:`.options`, :mod:`.analysis` (:func:`analyze`), :mod:`.gains` (the controller's gain
 sets), :mod:`.report` and :mod:`.plots` (what ``quadcosim eig`` prints and draws).
+
+Imports: ``cosim.run`` and below, ``params.contract``.
 """
 
 from cosim.studies.returnmap.analysis import analyze

@@ -17,6 +17,8 @@ The sweep file (:mod:`cosim.config.sweep`) says what to vary and what to measure
 Modules: :mod:`.spec` (checks against the system and the metrics), :mod:`.evaluate` (one
 point, in a worker), :mod:`.search` (grid, random, refine), :mod:`.store` (the JSON-lines
 results table and resuming), :mod:`.runner` (the Dask cluster), :mod:`.summary`.
+
+Imports: ``cosim.run`` and below, Dask.
 """
 
 from cosim.studies.sweep.runner import LOCAL_DASHBOARD, HardExitPlugin, run_sweep
