@@ -245,45 +245,19 @@ static void swing(const S *s, const Kin *k, const double *q, const double *dq, d
 
 static double sample_period(const void *params) { return ((const P *)params)->control_sample_period; }
 
-static int check_link(const char *name, double com, double length, char *err, size_t errlen)
-{
-    char a[40], b[40];
-    if (com > length) {
-        qc_format_double(a, sizeof a, com);
-        qc_format_double(b, sizeof b, length);
-        return qc_fail(err, errlen, "robot.%s_com = %s: the CoG must lie on the link, expected "
-                       "<= robot.%s_length = %s m", name, a, name, b);
-    }
-    return QC_LAW_OK;
-}
-
 /* the cross-checks of controller/params.py (LegChain, Stance) and controller/hopper/params.py
  * (HopperParams), in the order the Python schema runs them */
 static int cross_checks(const P *p, char *err, size_t errlen)
 {
-    char a[40], b[40], c[40];
+    char a[40], b[40];
     double reach;
-    if (check_link("hip", p->robot_hip_com, p->robot_hip_length, err, errlen)
-        || check_link("thigh", p->robot_thigh_com, p->robot_thigh_length, err, errlen)
-        || check_link("shank", p->robot_shank_com, p->robot_shank_length, err, errlen)) {
+    if (qc_check_leg_chain(p->robot_hip_com, p->robot_hip_length, p->robot_thigh_com,
+                           p->robot_thigh_length, p->robot_shank_com, p->robot_shank_length, err,
+                           errlen)
+        || qc_check_stance(p->stance_t_initial, p->stance_t_min, p->stance_t_max,
+                           p->stance_filter, err, errlen)
+        || qc_check_swing_torque(p->swing_torque_limit, p->limits_torque, err, errlen)) {
         return QC_LAW_ERROR;
-    }
-    if (!(p->stance_t_min <= p->stance_t_initial && p->stance_t_initial <= p->stance_t_max)) {
-        qc_format_double(a, sizeof a, p->stance_t_initial);
-        qc_format_double(b, sizeof b, p->stance_t_min);
-        qc_format_double(c, sizeof c, p->stance_t_max);
-        return qc_fail(err, errlen, "stance.t_initial = %s s: expected within [stance.t_min, "
-                       "stance.t_max] = [%s, %s] s", a, b, c);
-    }
-    if (p->stance_filter == 0.0) {
-        return qc_fail(err, errlen, "stance.filter = 0.0: the stance time would never be "
-                       "measured; expected (0, 1]");
-    }
-    if (p->swing_torque_limit > p->limits_torque) {
-        qc_format_double(a, sizeof a, p->swing_torque_limit);
-        qc_format_double(b, sizeof b, p->limits_torque);
-        return qc_fail(err, errlen, "swing.torque_limit = %s N m: expected <= limits.torque = "
-                       "%s N m", a, b);
     }
     reach = p->robot_thigh_length + p->robot_shank_length;
     if (p->placement_touchdown_height >= reach) {
@@ -364,14 +338,8 @@ static int step(void *state, double t, const double *q, const double *dq, const 
     Kin k;
     double dt, vx_des = command[0], apex_des = command[1], r[2], length, tau[N_JOINTS];
     int on_ground = contact[0] != 0, lost, j;
-    char ta[40], tb[40];
-    if (!s->ready) {
-        return qc_fail(err, errlen, "Hopper step() before reset()");
-    }
-    if (!(t >= s->t_prev)) {
-        qc_format_double(ta, sizeof ta, t);
-        qc_format_double(tb, sizeof tb, s->t_prev);
-        return qc_fail(err, errlen, "step(t=%s) after t=%s: time must not decrease", ta, tb);
+    if (qc_check_step_time("Hopper", s->ready, t, s->t_prev, err, errlen)) {
+        return QC_LAW_ERROR;
     }
     dt = t - s->t_prev;
     s->t_prev = t;
@@ -419,19 +387,10 @@ static int step(void *state, double t, const double *q, const double *dq, const 
     return QC_LAW_OK;
 }
 
-static int flag(const char *name, int32_t v, char *err, size_t errlen)
-{
-    if (v != 0 && v != 1) {
-        return qc_fail(err, errlen, "state: %s = %ld, expected 0 or 1", name, (long)v);
-    }
-    return QC_LAW_OK;
-}
-
 static int check_state(const void *state, const void *params, char *err, size_t errlen)
 {
     const S *s = (const S *)state;
     S fresh;
-    const char *differs;
     const double *reals[] = {&s->t_prev, &s->t_event, &s->bias, &s->integral, &s->offset,
                              &s->z_max, &s->r0};
     static const char *const NAMES[] = {"t_prev", "t_event", "bias", "integral", "offset",
@@ -441,21 +400,12 @@ static int check_state(const void *state, const void *params, char *err, size_t 
     if (init(&fresh, params, err, errlen)) {
         return QC_LAW_ERROR;
     }
-    differs = qc_first_difference(PARAMS, QC_COUNT(PARAMS), &s->p, &fresh.p);
-    if (differs != NULL) {
-        return qc_fail(err, errlen, "state: made with another value of %s than these parameters",
-                       differs);
-    }
-    if (memcmp(&s->d, &fresh.d, sizeof s->d) != 0) {
-        return qc_fail(err, errlen, "state: its derived constants (derived.*) are not those of "
-                       "its parameters");
-    }
-    if (s->phase < 0 || s->phase >= N_PHASES) {
-        return qc_fail(err, errlen, "state: phase = %ld, expected 0..%d", (long)s->phase,
-                       N_PHASES - 1);
-    }
-    if (flag("ready", s->ready, err, errlen) || flag("has_apex_com", s->has_apex_com, err, errlen)
-        || flag("after_liftoff", s->after_liftoff, err, errlen)) {
+    if (qc_check_state_params(PARAMS, QC_COUNT(PARAMS), &s->p, &fresh.p, 0, err, errlen)
+        || qc_check_derived(&s->d, &fresh.d, sizeof s->d, err, errlen)
+        || qc_check_phase(s->phase, N_PHASES, err, errlen)
+        || qc_check_flag("ready", s->ready, err, errlen)
+        || qc_check_flag("has_apex_com", s->has_apex_com, err, errlen)
+        || qc_check_flag("after_liftoff", s->after_liftoff, err, errlen)) {
         return QC_LAW_ERROR;
     }
     /* what a step reads must be finite */
@@ -469,9 +419,8 @@ static int check_state(const void *state, const void *params, char *err, size_t 
         qc_format_double(a, sizeof a, s->apex_com);
         return qc_fail(err, errlen, "state: apex_com = %s, expected a finite number", a);
     }
-    if (!(s->stance_time > 0.0 && qc_finite(s->stance_time))) {
-        qc_format_double(a, sizeof a, s->stance_time);
-        return qc_fail(err, errlen, "state: stance_time = %s s, expected a finite time > 0", a);
+    if (qc_check_stance_time(s->stance_time, err, errlen)) {
+        return QC_LAW_ERROR;
     }
     if (!qc_finite(s->apex) || !qc_finite(s->thrust)) {
         return qc_fail(err, errlen, "state: apex and thrust must be finite");

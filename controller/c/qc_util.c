@@ -241,3 +241,118 @@ int qc_check_table(const QcParam *table, const QcCheck *checks, int32_t n, const
     }
     return QC_LAW_OK;
 }
+
+static int check_link(const char *name, double com, double length, char *err, size_t errlen)
+{
+    char a[40], b[40];
+    if (com > length) {
+        qc_format_double(a, sizeof a, com);
+        qc_format_double(b, sizeof b, length);
+        return qc_fail(err, errlen, "robot.%s_com = %s: the CoG must lie on the link, expected "
+                       "<= robot.%s_length = %s m", name, a, name, b);
+    }
+    return QC_LAW_OK;
+}
+
+int qc_check_leg_chain(double hip_com, double hip_length, double thigh_com, double thigh_length,
+                       double shank_com, double shank_length, char *err, size_t errlen)
+{
+    if (check_link("hip", hip_com, hip_length, err, errlen)
+        || check_link("thigh", thigh_com, thigh_length, err, errlen)
+        || check_link("shank", shank_com, shank_length, err, errlen)) {
+        return QC_LAW_ERROR;
+    }
+    return QC_LAW_OK;
+}
+
+int qc_check_stance(double t_initial, double t_min, double t_max, double filter, char *err,
+                    size_t errlen)
+{
+    char a[40], b[40], c[40];
+    if (!(t_min <= t_initial && t_initial <= t_max)) {
+        qc_format_double(a, sizeof a, t_initial);
+        qc_format_double(b, sizeof b, t_min);
+        qc_format_double(c, sizeof c, t_max);
+        return qc_fail(err, errlen, "stance.t_initial = %s s: expected within [stance.t_min, "
+                       "stance.t_max] = [%s, %s] s", a, b, c);
+    }
+    if (filter == 0.0) {
+        return qc_fail(err, errlen, "stance.filter = 0.0: the stance time would never be "
+                       "measured; expected (0, 1]");
+    }
+    return QC_LAW_OK;
+}
+
+int qc_check_swing_torque(double swing_limit, double limit, char *err, size_t errlen)
+{
+    char a[40], b[40];
+    if (swing_limit > limit) {
+        qc_format_double(a, sizeof a, swing_limit);
+        qc_format_double(b, sizeof b, limit);
+        return qc_fail(err, errlen, "swing.torque_limit = %s N m: expected <= limits.torque = "
+                       "%s N m", a, b);
+    }
+    return QC_LAW_OK;
+}
+
+int qc_check_step_time(const char *law, int32_t ready, double t, double t_prev, char *err,
+                       size_t errlen)
+{
+    char a[40], b[40];
+    if (!ready) {
+        return qc_fail(err, errlen, "%s step() before reset()", law);
+    }
+    if (!(t >= t_prev)) {
+        qc_format_double(a, sizeof a, t);
+        qc_format_double(b, sizeof b, t_prev);
+        return qc_fail(err, errlen, "step(t=%s) after t=%s: time must not decrease", a, b);
+    }
+    return QC_LAW_OK;
+}
+
+int qc_check_flag(const char *name, int32_t v, char *err, size_t errlen)
+{
+    if (v != 0 && v != 1) {
+        return qc_fail(err, errlen, "state: %s = %ld, expected 0 or 1", name, (long)v);
+    }
+    return QC_LAW_OK;
+}
+
+int qc_check_state_params(const QcParam *table, int32_t n, const void *held, const void *fresh,
+                          int pad_differs, char *err, size_t errlen)
+{
+    const char *differs = qc_first_difference(table, n, held, fresh);
+    if (differs != NULL || pad_differs) {
+        return qc_fail(err, errlen, "state: made with another value of %s than these parameters",
+                       differs != NULL ? differs : "the padding");
+    }
+    return QC_LAW_OK;
+}
+
+int qc_check_derived(const void *held, const void *fresh, size_t size, char *err, size_t errlen)
+{
+    if (memcmp(held, fresh, size) != 0) {
+        return qc_fail(err, errlen, "state: its derived constants (derived.*) are not those of "
+                       "its parameters");
+    }
+    return QC_LAW_OK;
+}
+
+int qc_check_phase(int32_t phase, int n_phases, char *err, size_t errlen)
+{
+    if (phase < 0 || phase >= n_phases) {
+        return qc_fail(err, errlen, "state: phase = %ld, expected 0..%d", (long)phase,
+                       n_phases - 1);
+    }
+    return QC_LAW_OK;
+}
+
+int qc_check_stance_time(double stance_time, char *err, size_t errlen)
+{
+    char a[40];
+    if (!(stance_time > 0.0 && qc_finite(stance_time))) {
+        qc_format_double(a, sizeof a, stance_time);
+        return qc_fail(err, errlen, "state: stance_time = %s s, expected a finite time > 0", a);
+    }
+    return QC_LAW_OK;
+}

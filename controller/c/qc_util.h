@@ -87,4 +87,32 @@ const char *qc_first_difference(const QcParam *table, int32_t n, const void *a, 
     X(REAL, m[8], name "[9]", c, unit) X(REAL, m[9], name "[10]", c, unit)                   \
     X(REAL, m[10], name "[11]", c, unit) X(REAL, m[11], name "[12]", c, unit)
 
+/* --- checks the laws share (the same Python schema, the same messages) --- */
+
+/* controller/params.py LegChain: robot.<link>_com <= robot.<link>_length for the hip, the
+ * thigh and the shank, in that order */
+int qc_check_leg_chain(double hip_com, double hip_length, double thigh_com, double thigh_length,
+                       double shank_com, double shank_length, char *err, size_t errlen);
+/* controller/params.py Stance: t_min <= t_initial <= t_max, filter != 0 */
+int qc_check_stance(double t_initial, double t_min, double t_max, double filter, char *err,
+                    size_t errlen);
+/* swing.torque_limit <= limits.torque */
+int qc_check_swing_torque(double swing_limit, double limit, char *err, size_t errlen);
+/* a step may come only after reset() (ready) and not before the last step's time t_prev;
+ * law names the law in the message */
+int qc_check_step_time(const char *law, int32_t ready, double t, double t_prev, char *err,
+                       size_t errlen);
+/* a state's flag member `name` holds 0 or 1 */
+int qc_check_flag(const char *name, int32_t v, char *err, size_t errlen);
+/* a state's copy of the parameters (`held`) equals those a fresh init made (`fresh`); a
+ * nonzero pad_differs reports the block's padding when every entry is equal */
+int qc_check_state_params(const QcParam *table, int32_t n, const void *held, const void *fresh,
+                          int pad_differs, char *err, size_t errlen);
+/* a state's derived constants (size bytes) equal those a fresh init made */
+int qc_check_derived(const void *held, const void *fresh, size_t size, char *err, size_t errlen);
+/* a state's phase lies in 0..n_phases-1 */
+int qc_check_phase(int32_t phase, int n_phases, char *err, size_t errlen);
+/* a state's stance_time is a finite time > 0 */
+int qc_check_stance_time(double stance_time, char *err, size_t errlen);
+
 #endif

@@ -440,39 +440,18 @@ static void prepare_target(S *s, const Kin *k, int i, double beta, double dx, do
 
 static double sample_period(const void *params) { return ((const P *)params)->control_sample_period; }
 
-static int check_link(const char *name, double com, double length, char *err, size_t errlen)
-{
-    char a[40], b[40];
-    if (com > length) {
-        qc_format_double(a, sizeof a, com);
-        qc_format_double(b, sizeof b, length);
-        return qc_fail(err, errlen, "robot.%s_com = %s: the CoG must lie on the link, expected "
-                       "<= robot.%s_length = %s m", name, a, name, b);
-    }
-    return QC_LAW_OK;
-}
-
 /* the cross-checks of controller/params.py (__post_init__ of LegChain, Stance, Guards,
  * RaibertParams), in the order the Python schema runs them */
 static int cross_checks(const P *p, char *err, size_t errlen)
 {
-    char a[40], b[40], c[40];
+    char a[40], b[40];
     double bound, reach;
-    if (check_link("hip", p->robot_hip_com, p->robot_hip_length, err, errlen)
-        || check_link("thigh", p->robot_thigh_com, p->robot_thigh_length, err, errlen)
-        || check_link("shank", p->robot_shank_com, p->robot_shank_length, err, errlen)) {
+    if (qc_check_leg_chain(p->robot_hip_com, p->robot_hip_length, p->robot_thigh_com,
+                           p->robot_thigh_length, p->robot_shank_com, p->robot_shank_length, err,
+                           errlen)
+        || qc_check_stance(p->stance_t_initial, p->stance_t_min, p->stance_t_max,
+                           p->stance_filter, err, errlen)) {
         return QC_LAW_ERROR;
-    }
-    if (!(p->stance_t_min <= p->stance_t_initial && p->stance_t_initial <= p->stance_t_max)) {
-        qc_format_double(a, sizeof a, p->stance_t_initial);
-        qc_format_double(b, sizeof b, p->stance_t_min);
-        qc_format_double(c, sizeof c, p->stance_t_max);
-        return qc_fail(err, errlen, "stance.t_initial = %s s: expected within [stance.t_min, "
-                       "stance.t_max] = [%s, %s] s", a, b, c);
-    }
-    if (p->stance_filter == 0.0) {
-        return qc_fail(err, errlen, "stance.filter = 0.0: the stance time would never be "
-                       "measured; expected (0, 1]");
     }
     if (p->guards_knee_liftoff >= p->guards_knee_touchdown) {
         qc_format_double(a, sizeof a, p->guards_knee_liftoff);
@@ -481,11 +460,8 @@ static int cross_checks(const P *p, char *err, size_t errlen)
                        "guards.knee_touchdown = %s rad (hysteresis between eqs. 3.9 and 3.10)",
                        a, b);
     }
-    if (p->swing_torque_limit > p->limits_torque) {
-        qc_format_double(a, sizeof a, p->swing_torque_limit);
-        qc_format_double(b, sizeof b, p->limits_torque);
-        return qc_fail(err, errlen, "swing.torque_limit = %s N m: expected <= limits.torque = "
-                       "%s N m", a, b);
+    if (qc_check_swing_torque(p->swing_torque_limit, p->limits_torque, err, errlen)) {
+        return QC_LAW_ERROR;
     }
     /* eq. 3.19 must not flip the sign of the leg force that guard 3.9 tests */
     bound = p->energy_c * p->energy_max_error;
@@ -651,14 +627,8 @@ static int step(void *state, double t, const double *q, const double *dq, const 
     double beta = 0.0, dx = 0.0, dy = 0.0, tau[N_JOINTS], lim;
     int32_t touched[PAIR], cpair[PAIR];
     int have_forces = 0, i, j, m, prepare;
-    char ta[40], tb[40];
-    if (!s->ready) {
-        return qc_fail(err, errlen, "RaibertController step() before reset()");
-    }
-    if (!(t >= s->t_prev)) {
-        qc_format_double(ta, sizeof ta, t);
-        qc_format_double(tb, sizeof tb, s->t_prev);
-        return qc_fail(err, errlen, "step(t=%s) after t=%s: time must not decrease", ta, tb);
+    if (qc_check_step_time("RaibertController", s->ready, t, s->t_prev, err, errlen)) {
+        return QC_LAW_ERROR;
     }
     dt = t - s->t_prev;
     s->t_prev = t;
@@ -763,14 +733,6 @@ static int step(void *state, double t, const double *q, const double *dq, const 
     return QC_LAW_OK;
 }
 
-static int flag(const char *name, int32_t v, char *err, size_t errlen)
-{
-    if (v != 0 && v != 1) {
-        return qc_fail(err, errlen, "state: %s = %ld, expected 0 or 1", name, (long)v);
-    }
-    return QC_LAW_OK;
-}
-
 static int finite(const char *name, const double *v, int n, char *err, size_t errlen)
 {
     char a[40];
@@ -789,33 +751,23 @@ static int check_state(const void *state, const void *params, char *err, size_t 
 {
     const S *s = (const S *)state;
     S fresh;
-    const char *differs;
     int i;
-    char a[40];
     if (init(&fresh, params, err, errlen)) {
         return QC_LAW_ERROR;
     }
-    differs = qc_first_difference(PARAMS, QC_COUNT(PARAMS), &s->p, &fresh.p);
-    if (differs != NULL || s->p.pad_ != 0) {
-        return qc_fail(err, errlen, "state: made with another value of %s than these parameters",
-                       differs != NULL ? differs : "the padding");
-    }
-    if (memcmp(&s->d, &fresh.d, sizeof s->d) != 0) {
-        return qc_fail(err, errlen, "state: its derived constants (derived.*) are not those of "
-                       "its parameters");
-    }
-    if (s->phase < 0 || s->phase >= N_PHASES) {
-        return qc_fail(err, errlen, "state: phase = %ld, expected 0..%d", (long)s->phase,
-                       N_PHASES - 1);
-    }
-    if (flag("ready", s->ready, err, errlen) || flag("has_energy_ref", s->has_energy_ref, err, errlen)
-        || flag("measure_stance", s->measure_stance, err, errlen)) {
+    if (qc_check_state_params(PARAMS, QC_COUNT(PARAMS), &s->p, &fresh.p, s->p.pad_ != 0, err,
+                              errlen)
+        || qc_check_derived(&s->d, &fresh.d, sizeof s->d, err, errlen)
+        || qc_check_phase(s->phase, N_PHASES, err, errlen)
+        || qc_check_flag("ready", s->ready, err, errlen)
+        || qc_check_flag("has_energy_ref", s->has_energy_ref, err, errlen)
+        || qc_check_flag("measure_stance", s->measure_stance, err, errlen)) {
         return QC_LAW_ERROR;
     }
     for (i = 0; i < N_LEGS; i++) {
-        if (flag("touched[]", s->touched[i], err, errlen)
-            || flag("had_contact[]", s->had_contact[i], err, errlen)
-            || flag("ik_clamped[]", s->ik_clamped[i], err, errlen)) {
+        if (qc_check_flag("touched[]", s->touched[i], err, errlen)
+            || qc_check_flag("had_contact[]", s->had_contact[i], err, errlen)
+            || qc_check_flag("ik_clamped[]", s->ik_clamped[i], err, errlen)) {
             return QC_LAW_ERROR;
         }
     }
@@ -834,11 +786,7 @@ static int check_state(const void *state, const void *params, char *err, size_t 
     if (s->has_energy_ref && !qc_finite(s->energy_ref)) {
         return finite("energy_ref", &s->energy_ref, 1, err, errlen);
     }
-    if (!(s->stance_time > 0.0 && qc_finite(s->stance_time))) {
-        qc_format_double(a, sizeof a, s->stance_time);
-        return qc_fail(err, errlen, "state: stance_time = %s s, expected a finite time > 0", a);
-    }
-    return QC_LAW_OK;
+    return qc_check_stance_time(s->stance_time, err, errlen);
 }
 
 static const QcLaw LAW = {

@@ -69,17 +69,11 @@ static int step(void *state, double t, const double *q, const double *dq, const 
     QcStandPDState *s = (QcStandPDState *)state;
     const P *p = &s->p;
     int j;
-    char a[40], b[40];
     (void)contact; /* accepted and ignored */
     (void)command;
     (void)diag;
-    if (!s->ready) {
-        return qc_fail(err, errlen, "StandPD step() before reset()");
-    }
-    if (!(t >= s->t_prev)) {
-        qc_format_double(a, sizeof a, t);
-        qc_format_double(b, sizeof b, s->t_prev);
-        return qc_fail(err, errlen, "step(t=%s) after t=%s: time must not decrease", a, b);
+    if (qc_check_step_time("StandPD", s->ready, t, s->t_prev, err, errlen)) {
+        return QC_LAW_ERROR;
     }
     s->t_prev = t;
     for (j = 0; j < QC_STANDPD_N_JOINTS; j++) {
@@ -93,18 +87,11 @@ static int check_state(const void *state, const void *params, char *err, size_t 
 {
     const QcStandPDState *s = (const QcStandPDState *)state;
     QcStandPDState fresh;
-    const char *differs;
     char a[40];
-    if (init(&fresh, params, err, errlen)) {
+    if (init(&fresh, params, err, errlen)
+        || qc_check_state_params(PARAMS, QC_COUNT(PARAMS), &s->p, &fresh.p, 0, err, errlen)
+        || qc_check_flag("ready", s->ready, err, errlen)) {
         return QC_LAW_ERROR;
-    }
-    differs = qc_first_difference(PARAMS, QC_COUNT(PARAMS), &s->p, &fresh.p);
-    if (differs != NULL) {
-        return qc_fail(err, errlen, "state: made with another value of %s than these parameters",
-                       differs);
-    }
-    if (s->ready != 0 && s->ready != 1) {
-        return qc_fail(err, errlen, "state: ready = %ld, expected 0 or 1", (long)s->ready);
     }
     if (s->ready && !qc_finite(s->t_prev)) {
         qc_format_double(a, sizeof a, s->t_prev);
