@@ -510,6 +510,28 @@ def _restore(cls: type[CLaw], params: Any, state: bytes) -> CLaw:
     return obj
 
 
+def _real(name: str, doc: str) -> property:
+    """A read-only property: the state's real member ``name`` as a float."""
+    return property(lambda self: float(self._field(name)), doc=doc)
+
+
+class _PhasedLaw(CLaw):
+    """A law with a phase (``PHASE_NAMES``) and a measured stance time in its state."""
+
+    PHASE_NAMES: tuple[str, ...] = ()
+
+    @property
+    def phase(self) -> int:
+        """The current phase, an index into ``PHASE_NAMES``."""
+        return int(self._field("phase"))
+
+    @property
+    def phase_name(self) -> str:
+        return self.PHASE_NAMES[self.phase]
+
+    stance_time = _real("stance_time", "Estimate of the stance duration T_st (s), §3.2.3.")
+
+
 class StandPD(CLaw):
     """StandPD, joint PD holding the stand, in C (``standpd.c``)."""
 
@@ -517,7 +539,7 @@ class StandPD(CLaw):
     STATE_FIELDS = "qc_standpd_state_fields"
 
 
-class RaibertController(CLaw):
+class RaibertController(_PhasedLaw):
     """The sampled Raibert trot controller of thesis ch. 3 in C (``raibert.c``)."""
 
     SYMBOL = "qc_raibert_law"
@@ -538,24 +560,8 @@ class RaibertController(CLaw):
                                                 int(phase), err, ERR_LEN):
             raise LawError(err.value.decode())
 
-    @property
-    def phase(self) -> int:
-        """0 stanceFLRR, 1 flightFLRR, 2 stanceFRRL, 3 flightFRRL."""
-        return int(self._field("phase"))
-
-    @property
-    def phase_name(self) -> str:
-        return self.PHASE_NAMES[self.phase]
-
-    @property
-    def stance_time(self) -> float:
-        """Estimate of the stance duration T_st (s), §3.2.3."""
-        return float(self._field("stance_time"))
-
-    @property
-    def energy_error(self) -> float:
-        """Bounded energy error dE of eq. 3.19 of the current stance (J)."""
-        return float(self._field("energy_error"))
+    energy_error = _real("energy_error",
+                         "Bounded energy error dE of eq. 3.19 of the current stance (J).")
 
     @property
     def virtual_force(self) -> np.ndarray:
@@ -589,10 +595,8 @@ class RaibertController(CLaw):
         """Velocity of the whole-robot CoM at the last sample, world frame, shape (3,) (m/s)."""
         return self._vector("v_com", 3)
 
-    @property
-    def yaw_correction(self) -> float:
-        """Foot rotation angle beta of eq. 3.6 at the last preparing sample (rad)."""
-        return float(self._field("beta"))
+    yaw_correction = _real(
+        "beta", "Foot rotation angle beta of eq. 3.6 at the last preparing sample (rad).")
 
 
 @dataclass(frozen=True)
@@ -608,41 +612,16 @@ class HopperKinematics:
     sin_p: float
 
 
-class Hopper(CLaw):
+class Hopper(_PhasedLaw):
     """The planar Raibert hopper (thesis 3.1.1) in C (``hopper.c``)."""
 
     SYMBOL = "qc_hopper_law"
     STATE_FIELDS = "qc_hopper_state_fields"
     PHASE_NAMES = ("flight", "compression", "thrust")
 
-    @property
-    def phase(self) -> int:
-        """0 flight, 1 compression, 2 thrust."""
-        return int(self._field("phase"))
-
-    @property
-    def phase_name(self) -> str:
-        return self.PHASE_NAMES[self.phase]
-
-    @property
-    def stance_time(self) -> float:
-        """Estimate of the stance duration T_st (s), §3.2.3."""
-        return float(self._field("stance_time"))
-
-    @property
-    def apex(self) -> float:
-        """Body CoG height at the apex of the last flight begun by a lift-off (m)."""
-        return float(self._field("apex"))
-
-    @property
-    def thrust(self) -> float:
-        """Axial thrust of the current stance (N), 0 outside the thrust phase."""
-        return float(self._field("thrust"))
-
-    @property
-    def apex_bias(self) -> float:
-        """The integrated apex correction added to the CoM apex target (m)."""
-        return float(self._field("bias"))
+    apex = _real("apex", "Body CoG height at the apex of the last flight begun by a lift-off (m).")
+    thrust = _real("thrust", "Axial thrust of the current stance (N), 0 outside the thrust phase.")
+    apex_bias = _real("bias", "The integrated apex correction added to the CoM apex target (m).")
 
     def kinematics(self, q: Sequence[float], dq: Sequence[float]) -> HopperKinematics:
         """CoM, its velocity and the foot (world) and the foot Jacobian (body frame)."""
