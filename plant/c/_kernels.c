@@ -271,6 +271,15 @@ static PyObject *done(call_t *c, PyObject *result)
 #define DOUBLE_IN(var, i, name) \
     double var; \
     if (double_arg(&c, args[i], name, &var) != 0) return bail(&c)
+#define BOOL_ARG(var, i, name) \
+    int var; \
+    if (bool_arg(&c, args[i], name, &var) != 0) return bail(&c)
+/* call a kernel; a status other than PK_OK raises about argument arg (which may name it st) */
+#define RUN(call, arg) \
+    do { \
+        pk_status st = (call); \
+        if (st != PK_OK) return failed(&c, st, arg); \
+    } while (0)
 #define BEGIN(name, n) \
     call_t c; \
     c.fn = name; \
@@ -281,16 +290,12 @@ static PyObject *done(call_t *c, PyObject *result)
 static PyObject *k_terrain(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
     double out[4];
-    pk_status st;
     BEGIN("terrain", 3);
     {
         GROUND_IN(gv, n_gv, 0, "gv");
         DOUBLE_IN(x, 1, "x");
         DOUBLE_IN(y, 2, "y");
-        st = pkq_terrain(gv, (size_t)n_gv, x, y, out);
-        if (st != PK_OK) {
-            return failed(&c, st, "gv");
-        }
+        RUN(pkq_terrain(gv, (size_t)n_gv, x, y, out), "gv");
     }
     return done(&c, Py_BuildValue("(dddd)", out[0], out[1], out[2], out[3]));
 }
@@ -298,17 +303,13 @@ static PyObject *k_terrain(PyObject *self, PyObject *const *args, Py_ssize_t nar
 static PyObject *k_gap(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
     double g;
-    pk_status st;
     BEGIN("gap", 4);
     {
         GROUND_IN(gv, n_gv, 0, "gv");
         DOUBLE_IN(x, 1, "x");
         DOUBLE_IN(y, 2, "y");
         DOUBLE_IN(z, 3, "z");
-        st = pkq_gap(gv, (size_t)n_gv, x, y, z, &g);
-        if (st != PK_OK) {
-            return failed(&c, st, "gv");
-        }
+        RUN(pkq_gap(gv, (size_t)n_gv, x, y, z, &g), "gv");
     }
     return done(&c, PyFloat_FromDouble(g));
 }
@@ -316,8 +317,7 @@ static PyObject *k_gap(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 static PyObject *k_foot_force(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
     double g;
-    int anchored, slipping;
-    pk_status st;
+    int slipping;
     BEGIN("foot_force", 8);
     {
         GROUND_IN(gv, n_gv, 0, "gv");
@@ -327,14 +327,10 @@ static PyObject *k_foot_force(PyObject *self, PyObject *const *args, Py_ssize_t 
         F64_IN(anchor, 4, "anchor", 3);
         F64_OUT(f, 6, "f", 3);
         F64_OUT(v_slip, 7, "v_slip", 3);
-        if (bool_arg(&c, args[5], "anchored", &anchored) != 0) {
-            return bail(&c);
-        }
-        st = pkq_foot_force(gv, (size_t)n_gv, contact, p, v, anchor, anchored, f, v_slip, &g,
-                            &slipping);
-        if (st != PK_OK) {
-            return failed(&c, st, "gv");
-        }
+        BOOL_ARG(anchored, 5, "anchored");
+        RUN(pkq_foot_force(gv, (size_t)n_gv, contact, p, v, anchor, anchored, f, v_slip, &g,
+                           &slipping),
+            "gv");
     }
     return done(&c, Py_BuildValue("(dO)", g, slipping ? Py_True : Py_False));
 }
@@ -342,24 +338,19 @@ static PyObject *k_foot_force(PyObject *self, PyObject *const *args, Py_ssize_t 
 static PyObject *k_touchdown_point(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
     double s;
-    pk_status st;
     BEGIN("touchdown_point", 4);
     {
         GROUND_IN(gv, n_gv, 0, "gv");
         F64_IN(prev, 1, "prev", 3);
         F64_IN(pos, 2, "pos", 3);
         F64_OUT(anchor, 3, "anchor", 3);
-        st = pkq_touchdown_point(gv, (size_t)n_gv, prev, pos, anchor, &s);
-        if (st != PK_OK) {
-            return failed(&c, st, "gv");
-        }
+        RUN(pkq_touchdown_point(gv, (size_t)n_gv, prev, pos, anchor, &s), "gv");
     }
     return done(&c, PyFloat_FromDouble(s));
 }
 
 static PyObject *k_slide_anchor(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
-    pk_status st;
     BEGIN("slide_anchor", 5);
     {
         GROUND_IN(gv, n_gv, 0, "gv");
@@ -367,10 +358,7 @@ static PyObject *k_slide_anchor(PyObject *self, PyObject *const *args, Py_ssize_
         F64_IN(p, 2, "p", 3);
         F64_IN(f, 3, "f", 3);
         F64_OUT(anchor, 4, "anchor", 3);
-        st = pkq_slide_anchor(gv, (size_t)n_gv, contact, p, f, anchor);
-        if (st != PK_OK) {
-            return failed(&c, st, "gv");
-        }
+        RUN(pkq_slide_anchor(gv, (size_t)n_gv, contact, p, f, anchor), "gv");
     }
     return done(&c, Py_NewRef(Py_None));
 }
@@ -390,7 +378,6 @@ static PyObject *k_foot_jacobians(PyObject *self, PyObject *const *args, Py_ssiz
 
 static PyObject *k_packed_forces(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
-    pk_status st;
     BEGIN("packed_forces", 7);
     {
         COORDS_IN(qt, 0, "qt", PK_Q_N_COORDS);
@@ -400,10 +387,7 @@ static PyObject *k_packed_forces(PyObject *self, PyObject *const *args, Py_ssize
         F64_IN(anchors, 4, "anchors", 3 * PK_Q_N_LEGS);
         BOOL_IN(anchored, 5, "anchored", PK_Q_N_LEGS);
         F64_OUT(out, 6, "out", PK_Q_OUT_SIZE);
-        st = pkq_packed_forces(qt, qt_t, par, (size_t)n_par, inp, anchors, anchored, out);
-        if (st != PK_OK) {
-            return failed(&c, st, "par");
-        }
+        RUN(pkq_packed_forces(qt, qt_t, par, (size_t)n_par, inp, anchors, anchored, out), "par");
     }
     return done(&c, Py_NewRef(Py_None));
 }
@@ -411,7 +395,6 @@ static PyObject *k_packed_forces(PyObject *self, PyObject *const *args, Py_ssize
 static PyObject *k_latch_anchors(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
     int changed;
-    pk_status st;
     BEGIN("latch_anchors", 6);
     {
         GROUND_IN(gv, n_gv, 0, "ground");
@@ -420,10 +403,8 @@ static PyObject *k_latch_anchors(PyObject *self, PyObject *const *args, Py_ssize
         F64_OUT(prev, 3, "prev", 3 * PK_Q_N_LEGS);
         F64_OUT(anchors, 4, "anchors", 3 * PK_Q_N_LEGS);
         BOOL_OUT(anchored, 5, "anchored", PK_Q_N_LEGS);
-        st = pkq_latch_anchors(gv, (size_t)n_gv, pos, gaps, prev, anchors, anchored, &changed);
-        if (st != PK_OK) {
-            return failed(&c, st, "ground");
-        }
+        RUN(pkq_latch_anchors(gv, (size_t)n_gv, pos, gaps, prev, anchors, anchored, &changed),
+            "ground");
     }
     return done(&c, PyBool_FromLong(changed));
 }
@@ -431,7 +412,6 @@ static PyObject *k_latch_anchors(PyObject *self, PyObject *const *args, Py_ssize
 static PyObject *k_slide_anchors(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
     int moved;
-    pk_status st;
     BEGIN("slide_anchors", 5);
     {
         GROUND_IN(gv, n_gv, 0, "ground");
@@ -439,10 +419,8 @@ static PyObject *k_slide_anchors(PyObject *self, PyObject *const *args, Py_ssize
         F64_IN(out, 2, "out", PK_Q_OUT_SIZE);
         F64_OUT(anchors, 3, "anchors", 3 * PK_Q_N_LEGS);
         BOOL_IN(anchored, 4, "anchored", PK_Q_N_LEGS);
-        st = pkq_slide_anchors(gv, (size_t)n_gv, contact, out, anchors, anchored, &moved);
-        if (st != PK_OK) {
-            return failed(&c, st, "ground");
-        }
+        RUN(pkq_slide_anchors(gv, (size_t)n_gv, contact, out, anchors, anchored, &moved),
+            "ground");
     }
     return done(&c, PyBool_FromLong(moved));
 }
@@ -450,17 +428,13 @@ static PyObject *k_slide_anchors(PyObject *self, PyObject *const *args, Py_ssize
 static PyObject *k_touchdown_fraction(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
     double s;
-    pk_status st;
     BEGIN("touchdown_fraction", 4);
     {
         GROUND_IN(gv, n_gv, 0, "ground");
         F64_IN(prev, 1, "prev", 3 * PK_Q_N_LEGS);
         F64_IN(gaps, 2, "gaps", PK_Q_N_LEGS);
         BOOL_IN(anchored, 3, "anchored", PK_Q_N_LEGS);
-        st = pkq_touchdown_fraction(gv, (size_t)n_gv, prev, gaps, anchored, &s);
-        if (st != PK_OK) {
-            return failed(&c, st, "ground");
-        }
+        RUN(pkq_touchdown_fraction(gv, (size_t)n_gv, prev, gaps, anchored, &s), "ground");
     }
     return done(&c, PyFloat_FromDouble(s));
 }
@@ -468,8 +442,6 @@ static PyObject *k_touchdown_fraction(PyObject *self, PyObject *const *args, Py_
 static PyObject *k_finish_step(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
     double result;
-    int split;
-    pk_status st;
     BEGIN("finish_step", 11);
     {
         COORDS_IN(qt, 0, "qt", PK_Q_N_COORDS);
@@ -482,14 +454,10 @@ static PyObject *k_finish_step(PyObject *self, PyObject *const *args, Py_ssize_t
         DOUBLE_IN(max_position, 7, "max_position");
         DOUBLE_IN(max_velocity, 8, "max_velocity");
         F64_OUT(out, 9, "out", PK_Q_OUT_SIZE);
-        if (bool_arg(&c, args[10], "split", &split) != 0) {
-            return bail(&c);
-        }
-        st = pkq_finish_step(qt, qt_t, par, (size_t)n_par, inp, anchors, anchored, prev,
-                             max_position, max_velocity, out, split, &result);
-        if (st != PK_OK) {
-            return failed(&c, st, "par");
-        }
+        BOOL_ARG(split, 10, "split");
+        RUN(pkq_finish_step(qt, qt_t, par, (size_t)n_par, inp, anchors, anchored, prev,
+                            max_position, max_velocity, out, split, &result),
+            "par");
     }
     return done(&c, PyFloat_FromDouble(result));
 }
@@ -518,7 +486,6 @@ static PyObject *k_state_is_sane(PyObject *self, PyObject *const *args, Py_ssize
     double qt[MAX_COORDS], qt_t[MAX_COORDS], max_position, max_velocity;
     Py_ssize_t n, n_t;
     int sane;
-    pk_status st;
     BEGIN("state_is_sane", 4);
     if (coords_arg(&c, args[0], "qt", -1, qt, &n) != 0
         || coords_arg(&c, args[1], "qt_t", n, qt_t, &n_t) != 0
@@ -526,10 +493,7 @@ static PyObject *k_state_is_sane(PyObject *self, PyObject *const *args, Py_ssize
         || double_arg(&c, args[3], "max_velocity", &max_velocity) != 0) {
         return bail(&c);
     }
-    st = pk_state_is_sane(qt, qt_t, (size_t)n, max_position, max_velocity, &sane);
-    if (st != PK_OK) {
-        return failed(&c, st, "qt");
-    }
+    RUN(pk_state_is_sane(qt, qt_t, (size_t)n, max_position, max_velocity, &sane), "qt");
     return done(&c, PyBool_FromLong(sane));
 }
 
@@ -540,7 +504,6 @@ static PyObject *k_leg2d_foot_jacobian(PyObject *self, PyObject *const *args, Py
     double qt[MAX_COORDS];
     Py_ssize_t n;
     long pitch_col;
-    pk_status st;
     BEGIN("leg2d_foot_jacobian", 5);
     if (coords_arg(&c, args[0], "qt", -1, qt, &n) != 0
         || long_arg(&c, args[2], "pitch_col", &pitch_col) != 0) {
@@ -550,10 +513,8 @@ static PyObject *k_leg2d_foot_jacobian(PyObject *self, PyObject *const *args, Py
         F64_IN(geom, 1, "geom", PK_L_GEOM_SIZE);
         F64_OUT(pos, 3, "pos", 2);
         F64_OUT(jac, 4, "jac", 2 * n);
-        st = pkl_foot_jacobian(qt, (size_t)n, geom, pitch_col, pos, jac);
-        if (st != PK_OK) {
-            return failed(&c, st, st == PK_E_COORDS ? "qt" : "pitch_col");
-        }
+        RUN(pkl_foot_jacobian(qt, (size_t)n, geom, pitch_col, pos, jac),
+            st == PK_E_COORDS ? "qt" : "pitch_col");
     }
     return done(&c, Py_NewRef(Py_None));
 }
@@ -564,7 +525,6 @@ static PyObject *k_leg2d_generalized_forces(PyObject *self, PyObject *const *arg
     double qt[MAX_COORDS], qt_t[MAX_COORDS], joint_damping;
     Py_ssize_t n;
     long pitch_col;
-    pk_status st;
     BEGIN("leg2d_generalized_forces", 14);
     if (coords_arg(&c, args[0], "qt", -1, qt, &n) != 0
         || coords_arg(&c, args[1], "qt_t", n, qt_t, NULL) != 0
@@ -583,12 +543,10 @@ static PyObject *k_leg2d_generalized_forces(PyObject *self, PyObject *const *arg
         F64_OUT(out_pos, 11, "out_pos", 2);
         F64_OUT(out_vel, 12, "out_vel", 2);
         F64_OUT(out_grf, 13, "out_grf", 2);
-        st = pkl_generalized_forces(qt, qt_t, (size_t)n, geom, pitch_col, contact, anchor,
-                                    anchored, torques, joint_damping, jac, out_q, out_pos,
-                                    out_vel, out_grf);
-        if (st != PK_OK) {
-            return failed(&c, st, st == PK_E_COORDS ? "qt" : "pitch_col");
-        }
+        RUN(pkl_generalized_forces(qt, qt_t, (size_t)n, geom, pitch_col, contact, anchor,
+                                   anchored, torques, joint_damping, jac, out_q, out_pos,
+                                   out_vel, out_grf),
+            st == PK_E_COORDS ? "qt" : "pitch_col");
     }
     return done(&c, Py_NewRef(Py_None));
 }
