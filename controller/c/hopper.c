@@ -30,21 +30,8 @@ typedef QcHopperState S;
  * (controller/hopper/params.py HopperParams): kind, member, FMI name, check, unit */
 #define HOPPER_PARAMS(X)                                                                      \
     X(REAL, control_sample_period, "control.sample_period", POSITIVE, "s")                    \
-    X(REAL, robot_body_mass, "robot.body_mass", POSITIVE, "kg")                               \
-    X(REAL, robot_hip_mass, "robot.hip_mass", POSITIVE, "kg")                                 \
-    X(REAL, robot_hip_length, "robot.hip_length", POSITIVE, "m")                              \
-    X(REAL, robot_hip_com, "robot.hip_com", NONNEGATIVE, "m")                                 \
-    X(REAL, robot_thigh_mass, "robot.thigh_mass", POSITIVE, "kg")                             \
-    X(REAL, robot_thigh_length, "robot.thigh_length", POSITIVE, "m")                          \
-    X(REAL, robot_thigh_com, "robot.thigh_com", NONNEGATIVE, "m")                             \
-    X(REAL, robot_shank_mass, "robot.shank_mass", POSITIVE, "kg")                             \
-    X(REAL, robot_shank_length, "robot.shank_length", POSITIVE, "m")                          \
-    X(REAL, robot_shank_com, "robot.shank_com", NONNEGATIVE, "m")                             \
-    X(REAL, robot_gravity, "robot.gravity", POSITIVE, "m/s^2")                                \
-    X(REAL, stance_t_initial, "stance.t_initial", POSITIVE, "s")                              \
-    X(REAL, stance_filter, "stance.filter", UNIT_INTERVAL, "-")                               \
-    X(REAL, stance_t_min, "stance.t_min", POSITIVE, "s")                                      \
-    X(REAL, stance_t_max, "stance.t_max", POSITIVE, "s")                                      \
+    QC_LEG_CHAIN_PARAMS(X)                                                                    \
+    QC_STANCE_PARAMS(X)                                                                       \
     X(REAL, guards_min_stance, "guards.min_stance", NONNEGATIVE, "s")                         \
     X(REAL, guards_min_flight, "guards.min_flight", NONNEGATIVE, "s")                         \
     X(REAL, virtual_leg_stiffness, "virtual_leg.stiffness", POSITIVE, "N/m")                  \
@@ -64,10 +51,7 @@ typedef QcHopperState S;
     X(REAL, gains_d_pitch, "gains.d_pitch", NONNEGATIVE, "N m s/rad")                         \
     X(REAL, limits_torque, "limits.torque", POSITIVE, "N m")
 
-#define ENTRY(kind, m, name, c, unit) QC_ENTRY_##kind(P, m, name, c)
-#define CHECK(kind, m, name, c, unit) QC_CHECK_##kind(c, unit)
-static const QcParam PARAMS[] = {HOPPER_PARAMS(ENTRY)};
-static const QcCheck CHECKS[] = {HOPPER_PARAMS(CHECK)};
+QC_PARAM_TABLES(HOPPER_PARAMS);
 
 #define SREAL(m, name) {name, QC_REAL, offsetof(S, m), NULL, 0},
 #define SINT(m, name) {name, QC_INTEGER, offsetof(S, m), NULL, 0},

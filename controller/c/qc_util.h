@@ -115,4 +115,32 @@ int qc_check_phase(int32_t phase, int n_phases, char *err, size_t errlen);
 /* a state's stance_time is a finite time > 0 */
 int qc_check_stance_time(double stance_time, char *err, size_t errlen);
 
+/* the parameter entries two laws share because they share the Python schema
+ * (controller/params.py LegChain with the body mass and gravity, Stance), in its order */
+#define QC_LEG_CHAIN_PARAMS(X)                                                                \
+    X(REAL, robot_body_mass, "robot.body_mass", POSITIVE, "kg")                               \
+    X(REAL, robot_hip_mass, "robot.hip_mass", POSITIVE, "kg")                                 \
+    X(REAL, robot_hip_length, "robot.hip_length", POSITIVE, "m")                              \
+    X(REAL, robot_hip_com, "robot.hip_com", NONNEGATIVE, "m")                                 \
+    X(REAL, robot_thigh_mass, "robot.thigh_mass", POSITIVE, "kg")                             \
+    X(REAL, robot_thigh_length, "robot.thigh_length", POSITIVE, "m")                          \
+    X(REAL, robot_thigh_com, "robot.thigh_com", NONNEGATIVE, "m")                             \
+    X(REAL, robot_shank_mass, "robot.shank_mass", POSITIVE, "kg")                             \
+    X(REAL, robot_shank_length, "robot.shank_length", POSITIVE, "m")                          \
+    X(REAL, robot_shank_com, "robot.shank_com", NONNEGATIVE, "m")                             \
+    X(REAL, robot_gravity, "robot.gravity", POSITIVE, "m/s^2")
+#define QC_STANCE_PARAMS(X)                                                                   \
+    X(REAL, stance_t_initial, "stance.t_initial", POSITIVE, "s")                              \
+    X(REAL, stance_filter, "stance.filter", UNIT_INTERVAL, "-")                               \
+    X(REAL, stance_t_min, "stance.t_min", POSITIVE, "s")                                      \
+    X(REAL, stance_t_max, "stance.t_max", POSITIVE, "s")
+
+/* a law's PARAMS and CHECKS tables from its one list (a macro of X, see above) of the
+ * members of its parameter struct P */
+#define QC_TABLE_ENTRY(kind, m, name, c, unit) QC_ENTRY_##kind(P, m, name, c)
+#define QC_TABLE_CHECK(kind, m, name, c, unit) QC_CHECK_##kind(c, unit)
+#define QC_PARAM_TABLES(LIST)                                \
+    static const QcParam PARAMS[] = {LIST(QC_TABLE_ENTRY)}; \
+    static const QcCheck CHECKS[] = {LIST(QC_TABLE_CHECK)}
+
 #endif

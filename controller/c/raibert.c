@@ -60,23 +60,10 @@ typedef QcRaibertParams P;
 #define RAIBERT_PARAMS(X)                                                                     \
     X(REAL, control_sample_period, "control.sample_period", POSITIVE, "s")                    \
     X(CHOICE, control_gain_set, "control.gain_set", GAIN_SETS, "-")                           \
-    X(REAL, robot_body_mass, "robot.body_mass", POSITIVE, "kg")                               \
-    X(REAL, robot_hip_mass, "robot.hip_mass", POSITIVE, "kg")                                 \
-    X(REAL, robot_hip_length, "robot.hip_length", POSITIVE, "m")                              \
-    X(REAL, robot_hip_com, "robot.hip_com", NONNEGATIVE, "m")                                 \
-    X(REAL, robot_thigh_mass, "robot.thigh_mass", POSITIVE, "kg")                             \
-    X(REAL, robot_thigh_length, "robot.thigh_length", POSITIVE, "m")                          \
-    X(REAL, robot_thigh_com, "robot.thigh_com", NONNEGATIVE, "m")                             \
-    X(REAL, robot_shank_mass, "robot.shank_mass", POSITIVE, "kg")                             \
-    X(REAL, robot_shank_length, "robot.shank_length", POSITIVE, "m")                          \
-    X(REAL, robot_shank_com, "robot.shank_com", NONNEGATIVE, "m")                             \
-    X(REAL, robot_gravity, "robot.gravity", POSITIVE, "m/s^2")                                \
+    QC_LEG_CHAIN_PARAMS(X)                                                                    \
     X(REAL, robot_body_length, "robot.body_length", POSITIVE, "m")                            \
     X(REAL, robot_body_width, "robot.body_width", POSITIVE, "m")                              \
-    X(REAL, stance_t_initial, "stance.t_initial", POSITIVE, "s")                              \
-    X(REAL, stance_filter, "stance.filter", UNIT_INTERVAL, "-")                               \
-    X(REAL, stance_t_min, "stance.t_min", POSITIVE, "s")                                      \
-    X(REAL, stance_t_max, "stance.t_max", POSITIVE, "s")                                      \
+    QC_STANCE_PARAMS(X)                                                                       \
     X(REAL, guards_knee_liftoff, "guards.knee_liftoff", POSITIVE, "rad")                      \
     X(REAL, guards_knee_touchdown, "guards.knee_touchdown", POSITIVE, "rad")                  \
     X(REAL, guards_min_stance, "guards.min_stance", NONNEGATIVE, "s")                         \
@@ -108,10 +95,7 @@ typedef QcRaibertParams P;
     X(REAL, limits_torque, "limits.torque", POSITIVE, "N m")                                  \
     GAINS(X, 0, "empirical") GAINS(X, 1, "optimized") GAINS(X, 2, "tuned")
 
-#define ENTRY(kind, m, name, c, unit) QC_ENTRY_##kind(P, m, name, c)
-#define CHECK(kind, m, name, c, unit) QC_CHECK_##kind(c, unit)
-static const QcParam PARAMS[] = {RAIBERT_PARAMS(ENTRY)};
-static const QcCheck CHECKS[] = {RAIBERT_PARAMS(CHECK)};
+QC_PARAM_TABLES(RAIBERT_PARAMS);
 
 typedef QcRaibertState S;
 #define SREAL(m, name) {name, QC_REAL, offsetof(S, m), NULL, 0},

@@ -23,10 +23,7 @@ typedef QcStandPDParams P;
     QC_VEC3(X, gains_kd, "gains.kd", NONNEGATIVE, "N m s/rad")                            \
     X(REAL, gains_torque_limit, "gains.torque_limit", POSITIVE, "N m")
 
-#define ENTRY(kind, m, name, c, unit) QC_ENTRY_##kind(P, m, name, c)
-#define CHECK(kind, m, name, c, unit) QC_CHECK_##kind(c, unit)
-static const QcParam PARAMS[] = {STANDPD_PARAMS(ENTRY)};
-static const QcCheck CHECKS[] = {STANDPD_PARAMS(CHECK)};
+QC_PARAM_TABLES(STANDPD_PARAMS);
 
 /* the state's own members (beyond the parameters' copy), by name: for the binding */
 static const QcParam STATE_FIELDS[] = {
