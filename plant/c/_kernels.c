@@ -184,6 +184,14 @@ static int coords_arg(call_t *c, PyObject *obj, const char *name, Py_ssize_t n, 
     return 0;
 }
 
+/* TypeError: argument name of the call must be what (a bool, ...), not obj's type; -1 */
+static int type_error(const call_t *c, PyObject *obj, const char *name, const char *what)
+{
+    PyErr_Format(PyExc_TypeError, "%s(): argument '%s' must be %s, not %.100s", c->fn, name,
+                 what, Py_TYPE(obj)->tp_name);
+    return -1;
+}
+
 static int double_arg(const call_t *c, PyObject *obj, const char *name, double *out)
 {
     if (PyFloat_CheckExact(obj)) {
@@ -193,9 +201,7 @@ static int double_arg(const call_t *c, PyObject *obj, const char *name, double *
     *out = PyFloat_AsDouble(obj);
     if (*out == -1.0 && PyErr_Occurred()) {
         PyErr_Clear();
-        PyErr_Format(PyExc_TypeError, "%s(): argument '%s' must be a real number, not %.100s",
-                     c->fn, name, Py_TYPE(obj)->tp_name);
-        return -1;
+        return type_error(c, obj, name, "a real number");
     }
     return 0;
 }
@@ -203,9 +209,7 @@ static int double_arg(const call_t *c, PyObject *obj, const char *name, double *
 static int bool_arg(const call_t *c, PyObject *obj, const char *name, int *out)
 {
     if (!PyBool_Check(obj)) {
-        PyErr_Format(PyExc_TypeError, "%s(): argument '%s' must be a bool, not %.100s", c->fn,
-                     name, Py_TYPE(obj)->tp_name);
-        return -1;
+        return type_error(c, obj, name, "a bool");
     }
     *out = obj == Py_True;
     return 0;
@@ -214,9 +218,7 @@ static int bool_arg(const call_t *c, PyObject *obj, const char *name, int *out)
 static int long_arg(const call_t *c, PyObject *obj, const char *name, long *out)
 {
     if (!PyLong_Check(obj)) {
-        PyErr_Format(PyExc_TypeError, "%s(): argument '%s' must be an int, not %.100s", c->fn,
-                     name, Py_TYPE(obj)->tp_name);
-        return -1;
+        return type_error(c, obj, name, "an int");
     }
     *out = PyLong_AsLong(obj);
     return *out == -1 && PyErr_Occurred() ? -1 : 0;
