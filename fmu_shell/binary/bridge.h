@@ -100,5 +100,6 @@ typedef struct {
 /* the one symbol the bridge exports */
 typedef const QcbApi *(*QcbEntry)(void);
 #define QCB_ENTRY "qcb_api"
+const QcbApi *qcb_api(void);
 
 #endif

@@ -86,7 +86,7 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType,
     in->sink = sink;
     if (functions) {
         self->logger = functions->logger;
-        in->logger = (void *)functions->logger;
+        in->has_logger = functions->logger != NULL;
         in->env = functions->componentEnvironment;
     }
     in->logging_on = loggingOn != fmi2False;

@@ -83,7 +83,7 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
     in->inputs_when_instantiated = 1; /* FMI 3.0 (and FMPy) set inputs' start values there */
     in->sink = sink;
     self->log = logMessage;
-    in->logger = (void *)logMessage;
+    in->has_logger = logMessage != NULL;
     in->env = instanceEnvironment;
     in->logging_on = loggingOn;
     in->state = ST_INSTANTIATED;

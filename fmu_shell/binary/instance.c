@@ -40,7 +40,7 @@ static int wanted(const Inst *in, int status, const char *category) {
 }
 
 void inst_emit(Inst *in, int status, const char *category, const char *message) {
-    if (in->logger && wanted(in, status, category)) in->sink(in, status, category, message);
+    if (in->has_logger && wanted(in, status, category)) in->sink(in, status, category, message);
 }
 
 void bridge_log(void *ctx, int status, const char *category, const char *message) {

@@ -78,7 +78,7 @@ struct Inst {
     int inputs_when_instantiated;   /* FMI 3.0: inputs may be set in Instantiated */
     Sink sink;
     void *env;    /* the host's environment pointer */
-    void *logger; /* the host's logger function */
+    int has_logger; /* the host gave a logger function */
     int logging_on;
     unsigned char *category_on; /* per category of the tables, when categories were named */
     int categories_named;

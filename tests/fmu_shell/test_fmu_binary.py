@@ -6,7 +6,13 @@
 * the FMU names what is missing when its Python is gone, and refuses a Python host of another
   version;
 * the FMI 2.0 state machine: illegal calls return fmi2Error and are logged; every status from
-  the Python side; FMU state get/set/serialize; log categories; reset.
+  the Python side; FMU state get/set/serialize; log categories; reset;
+* values the binary refuses (strings and names not UTF-8, Integers beyond 32 bits for FMI 2.0)
+  and the arrays it may touch (contiguous, writable, of the variable's type; by name);
+* the sources compile as C99 without warnings, also in their test builds.
+
+The sanitizer, allocation-failure, thread, interface and fuzz tests of the binary are in
+``tests/fmu_shell/sanitize/`` and ``tests/fmu_shell/fuzz/``.
 """
 
 from __future__ import annotations
@@ -37,7 +43,7 @@ from fmus import SOURCES, NoCompilerError, build_c_program
 from fmus.fmi_slave import LoggedSlave, status
 
 from cosim.config.load import load_system
-from cosim.export.builder import FMU_SPECS, build_fmu
+from cosim.export.builder import FMU_SPECS, FmuSpec, build_fmu
 from cosim.paths import DEFAULT_FMU3_DIR
 from cosim.results.run_folder import read_run
 from cosim.run.runner import RunRequest, run
@@ -57,7 +63,16 @@ def c_host() -> Path:
 
 @pytest.fixture(scope="module")
 def our_fmus() -> dict[str, Path]:
-    return {name: build_fmu(spec) for name, spec in FMU_SPECS.items()}
+    """The project's FMUs of Python units (the C-law controllers have a shell of their own,
+    tests/fmu_shell/cunit/)."""
+    return {name: build_fmu(spec) for name, spec in FMU_SPECS.items()
+            if isinstance(spec, FmuSpec)}
+
+
+@pytest.fixture(scope="module")
+def controller_fmu() -> Path:
+    """The Raibert controller as ``quadcosim build`` makes it (a C law)."""
+    return build_fmu(FMU_SPECS["raibert"])
 
 
 def unzip(fmu: Path, where: Path) -> Path:
@@ -107,10 +122,10 @@ def test_binaries_have_no_python_symbols_and_only_linux64(our_fmus, tmp_path):
 
 # ----------------------------------------------------------------------------- a C host
 @pytest.fixture(scope="module")
-def trot_dirs(our_fmus, tmp_path_factory) -> tuple[Path, Path]:
+def trot_dirs(our_fmus, controller_fmu, tmp_path_factory) -> tuple[Path, Path]:
     root = tmp_path_factory.mktemp("trot")
     return (unzip(our_fmus["plant"], root / "plant"),
-            unzip(our_fmus["raibert"], root / "controller"))
+            unzip(controller_fmu, root / "controller"))
 
 
 @pytest.fixture(scope="module")
@@ -150,7 +165,7 @@ def _single_unit_wiring(fmu_dir: Path, path: Path) -> Path:
 
 
 def test_missing_python_fails_instantiate_with_one_line(c_host, our_fmus, tmp_path):
-    d = unzip(our_fmus["standpd"], tmp_path / "standpd")
+    d = unzip(our_fmus["leg2d"], tmp_path / "leg2d")
     cfg = d / "resources" / "python.cfg"
     gone = "/nonexistent/lib/libpython3.11.so.1.0"
     cfg.write_text("\n".join(f"libpython={gone}" if line.startswith("libpython=") else line
@@ -164,7 +179,7 @@ def test_missing_python_fails_instantiate_with_one_line(c_host, our_fmus, tmp_pa
 
 
 def test_python_host_of_another_version_is_refused(our_fmus, tmp_path):
-    d = unzip(our_fmus["standpd"], tmp_path / "standpd")
+    d = unzip(our_fmus["leg2d"], tmp_path / "leg2d")
     cfg = d / "resources" / "python.cfg"
     cfg.write_text(cfg.read_text().replace("version=3.11", "version=3.10"))
     md = read_model_description(str(d))
@@ -447,15 +462,21 @@ class _Touch:
         return (os.system, (f"touch {self.path}",))
 
 
-def test_plant_and_controller_states_serialize_and_continue_bit_identically(trot_dirs):
-    """A serialized state of the plant and of the compiled Raibert controller, restored into
-    fresh instances, continues bit for bit."""
+@pytest.fixture(scope="module")
+def python_unit_dirs(our_fmus, tmp_path_factory) -> tuple[Path, Path]:
+    root = tmp_path_factory.mktemp("units")
+    return (unzip(our_fmus["plant"], root / "plant"), unzip(our_fmus["leg2d"], root / "leg2d"))
+
+
+def test_plant_states_serialize_and_continue_bit_identically(python_unit_dirs):
+    """A serialized state of the quadruped and of the 2D leg, restored into fresh instances,
+    continues bit for bit."""
     units = []
-    for d in trot_dirs:
+    for d in python_unit_dirs:
         md = read_model_description(str(d))
         units.append((md, LoggedSlave(md, str(d), md.coSimulation.modelIdentifier,
                                       md.coSimulation.modelIdentifier)))
-    dirs = list(trot_dirs)
+    dirs = list(python_unit_dirs)
     mds = [md for md, _ in units]
     try:
         for _, s in units:
@@ -486,7 +507,7 @@ def test_plant_and_controller_states_serialize_and_continue_bit_identically(trot
         units += [(None, f) for f in fresh]
         assert advance(fresh, 50) == first
         # a state made from the model description alone (header, GUID, then a pickle that
-        # would run a command) is refused by the plant and the controller alike; nothing runs
+        # would run a command) is refused by both plants alike; nothing runs
         marker = Path(str(dirs[0])).parent / "pickle-ran"
         for (_, s), image in zip(units, images, strict=False):
             evil = pickle.dumps({"core": _Touch(str(marker))})
@@ -524,14 +545,20 @@ def test_block_values_are_copied_without_calling_python(slave, status_py):
 
 
 def test_binary_sources_compile_without_warnings():
+    """C99 against the project's FMI headers, strict warnings as errors: both APIs, the bridge,
+    and the test builds (allocation hook, stub bridge)."""
     import sysconfig
 
     from cosim.export.binary import COMMON, FMI_HEADERS, SOURCES, c_compiler
 
-    flags = ["-fsyntax-only", "-Wall", "-Wextra", "-Werror", "-Wno-unused-parameter",
-             "-I", str(FMI_HEADERS), "-I", str(SOURCES)]
-    subprocess.run([c_compiler(), *flags, '-DMODEL_IDENTIFIER="X"', '-DFMU_GUID="{g}"',
-                    str(SOURCES / "fmi2.c"), *map(str, COMMON)], check=True)
+    flags = ["-std=c99", "-fsyntax-only", "-Wall", "-Wextra", "-Wshadow", "-Wstrict-prototypes",
+             "-Wmissing-prototypes", "-Werror", "-Wno-unused-parameter", "-I", str(FMI_HEADERS),
+             "-I", str(SOURCES), '-DMODEL_IDENTIFIER="X"', '-DFMU_GUID="{g}"']
+    stub = Path(__file__).parent / "sanitize" / "stub_bridge.c"
+    for api in ("fmi2.c", "fmi3.c"):
+        for extra in ([], ["-DQC_ALLOC_FAIL_TEST"], ["-DQC_LINKED_BRIDGE", str(stub)]):
+            subprocess.run([c_compiler(), *flags, *extra, str(SOURCES / api), *map(str, COMMON)],
+                           check=True)
     subprocess.run([c_compiler(), *flags, "-I", sysconfig.get_paths()["include"],
                     str(SOURCES / "bridge.c")], check=True)
 

@@ -111,12 +111,15 @@ int main(int argc, char **argv) {
             if (nlinks == MAX_LINKS) die("too many links", line);
             if (sscanf(line, "link %c %63s %u %63s %u %zu", &t, from, &fv, to, &tv, &n) != 6)
                 die("bad link line", line);
+            if (n == 0 || n > 64) die("a link of 1..64 values only", line);
             links[nlinks++] = (Link){t, unit_index(from), unit_index(to), fv, tv, n};
         } else if (!strcmp(kind, "watch")) {
             char u[64];
             unsigned vr;
             if (sscanf(line, "watch %63s %u %zu %zu", u, &vr, &watch_n, &watch_index) != 4)
                 die("bad watch line", line);
+            if (watch_n == 0 || watch_n > 64 || watch_index >= watch_n)
+                die("a watch of 1..64 values and an index among them only", line);
             watch_unit = unit_index(u);
             watch_vr = vr;
         }

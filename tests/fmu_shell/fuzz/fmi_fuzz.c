@@ -182,6 +182,7 @@ typedef struct {
 
 typedef struct {
     int lines, illegal, errors;
+    char last[512]; /* the last line, for a report */
 } Log;
 
 #define MAX_SNAPS 16
@@ -222,6 +223,7 @@ static int v3;
 static Lib L;
 
 static void record(Log *l, int status, const char *message) {
+    snprintf(l->last, sizeof l->last, "%.500s", message ? message : "(NULL)");
     l->lines++;
     if (status >= 3) l->errors++;
     if (message && !strncmp(message, "illegal call: ", 14)) l->illegal++;
@@ -458,7 +460,8 @@ static void instantiate(Ins *x, const char *resources) {
                       x->inst ? "an instance" : "NULL", lines);
     } else {
         n_legal++;
-        if (!x->inst) violation("instantiate failed with good arguments (%d lines)", lines);
+        if (!x->inst)
+            violation("instantiate failed with good arguments (%d lines: %s)", lines, x->log.last);
     }
     if (x->inst) {
         x->st = S_INSTANTIATED;

@@ -50,11 +50,19 @@ def asan() -> None:
 MAX_STEP = {"plant": 1.0}
 
 
-def fuzz(unit: str, version: str, seed: int, calls: int, tmp_path, kind: str = "address"):
-    u = unit_copy(unit, version, kind)
-    vars_file = tmp_path / f"{unit}{version}.vars"
-    if not vars_file.exists():
-        fuzz_vars(u, vars_file, MAX_STEP.get(unit))
+class Target:
+    """A unit's binary as the fuzzer drives it (made once per test: the FMU is not looked at
+    again between seeds)."""
+
+    def __init__(self, unit: str, version: str, tmp_path, kind: str = "address") -> None:
+        self.u = unit_copy(unit, version, kind)
+        self.vars = fuzz_vars(self.u, tmp_path / f"{unit}{version}{kind}.vars",
+                              MAX_STEP.get(unit))
+        self.version, self.kind = version, kind
+
+
+def fuzz(t: Target, seed: int, calls: int):
+    u, kind, version, vars_file = t.u, t.kind, t.version, t.vars
     env = None if kind == "address" else {"PATH": "/usr/bin:/bin"}
     p = run([fuzzer(kind), u.library, u.resources, version[0], vars_file, seed, calls, 120],
             180, env)
@@ -73,8 +81,9 @@ def clean(p, m) -> None:
 @pytest.mark.parametrize("version", ["2.0", "3.0"])
 def test_fuzzed_call_sequences_on_a_python_unit(asan, version, tmp_path):
     total = steps = illegal = 0
+    target = Target("status", version, tmp_path)
     for seed in SEEDS:
-        p, m = fuzz("status", version, seed, CALLS, tmp_path)
+        p, m = fuzz(target, seed, CALLS)
         clean(p, m)
         total += int(m.group(3))
         illegal += int(m.group(4))
@@ -85,15 +94,16 @@ def test_fuzzed_call_sequences_on_a_python_unit(asan, version, tmp_path):
 
 @pytest.mark.parametrize("version", ["2.0", "3.0"])
 def test_fuzzed_python_controller(asan, version, tmp_path):
-    p, m = fuzz("stand_pd", version, 1, 1500, tmp_path)
+    p, m = fuzz(Target("stand_pd", version, tmp_path), 1, 1500)
     clean(p, m)
 
 
 @pytest.mark.skipif(not LONG, reason="the plant's instances are slow: QUADCOSIM_LONG_TESTS=1")
 @pytest.mark.parametrize("version", ["2.0", "3.0"])
 def test_fuzzed_plant(asan, version, tmp_path):
+    target = Target("plant", version, tmp_path)
     for seed in (1, 2, 3):
-        p, m = fuzz("plant", version, seed, 1500, tmp_path)
+        p, m = fuzz(target, seed, 1500)
         clean(p, m)
 
 
@@ -101,7 +111,7 @@ def test_fuzzed_plant(asan, version, tmp_path):
 def test_sanitized_run_is_bit_identical_to_the_plain_one(asan, version, tmp_path):
     digests = []
     for kind in ("address", "none"):
-        p, m = fuzz("status", version, 1, CALLS, tmp_path, kind)
+        p, m = fuzz(Target("status", version, tmp_path, kind), 1, CALLS)
         clean(p, m)
         digests.append(m.groups())
     assert digests[0] == digests[1]

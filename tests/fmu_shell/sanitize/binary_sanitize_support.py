@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import shutil
 import subprocess
 import zipfile
 from dataclasses import dataclass
@@ -114,7 +115,8 @@ def sanitized_copy(fmu: Path, where: Path, flags: tuple[str, ...] = SANITIZE_FLA
     key = _digest(fmu, *_sources(), " ".join(flags))
     if stamp.exists() and stamp.read_text() == key:
         return out
-    where.mkdir(parents=True, exist_ok=True)
+    shutil.rmtree(where, ignore_errors=True)  # nothing of an older extraction stays
+    where.mkdir(parents=True)
     with zipfile.ZipFile(fmu) as z:
         z.extractall(where)
     build_binaries(out.model_identifier, md.guid, out.library.parent, version, flags)

@@ -108,3 +108,14 @@ def test_suppressions_name_the_interpreter_only():
     for rule in rules:
         assert not any(name in rule or rule in name for name in ours), rule
         assert not re.search(r"fmi|qc_|bridge|instance|MODEL|_python", rule), rule
+
+
+def test_our_c_allocates_through_one_function():
+    """Every allocation of the binary's C goes through qc_alloc.h (the bridge through the
+    allocator MODEL.so lends it), so the sweeps above reach every one of them."""
+    raw = re.compile(r"(?<![\w>.])(malloc|calloc|realloc|strdup|strndup|free)\s*\(")
+    for src in sorted((ROOT / "fmu_shell" / "binary").glob("*.c")):
+        if src.name == "qc_alloc.c":
+            continue
+        code = re.sub(r"/\*.*?\*/", "", src.read_text(), flags=re.S)
+        assert not raw.findall(code), (src.name, raw.findall(code))
