@@ -1,9 +1,9 @@
 """A signal during initialization (tests/cosim/cli/test_commands.py covers signals while stepping).
 
 Initialization can take seconds (FMU instantiation, starting Python in the plant); a Ctrl-C or
-SIGTERM then must end the run as *interrupted* with a summary that says so, not as an FMU that returned
-Fatal (a KeyboardInterrupt raised inside an FMU's Python code) nor as a killed process whose
-summary still says "running".
+SIGTERM then must end the run as *interrupted* with a summary that says so, not as an FMU that
+returned Fatal (a KeyboardInterrupt raised inside an FMU's Python code) nor as a killed process
+whose summary still says "running".
 """
 
 from __future__ import annotations
