@@ -15,8 +15,16 @@ and in ``resources/python.cfg`` the interpreter the FMU was built with (:func:`p
 its version, shared libpython, home, executable and site directories. A host without Python
 gets that interpreter; a Python host must run that version.
 
-Only Linux x86-64 binaries are built (the machine's C compiler); no other platform's folder is
-shipped, so a host elsewhere is told by the FMU's ``binaries/`` what it lacks.
+Only Linux x86-64 binaries are built (the machine's C compiler, ``$CC`` if set, C99 against the
+project's FMI headers in ``fmu_shell/include/``); no other platform's folder is shipped, so a
+host elsewhere is told by the FMU's ``binaries/`` what it lacks.
+
+The Python/C interface of the two libraries and ``fmu_shell/host.py`` is defined once, in
+``fmu_shell/binary/qc_interface.h``; :func:`write_interface_module` (``python -m
+cosim.export.binary``) generates ``fmu_shell/bridge_interface.py`` from it, and
+:func:`build_binaries` refuses to build while that module is stale. Tests build the binary
+again with :data:`SANITIZE_FLAGS` (AddressSanitizer, UndefinedBehaviorSanitizer and the
+allocation-failure hook of ``qc_alloc.h``; ``tests/fmu_shell/sanitize/``).
 """
 
 from __future__ import annotations
