@@ -45,9 +45,16 @@ def test_validation_and_platform(fmu3):
         assert md.fmiVersion == "3.0" and md.coSimulation is not None
         with zipfile.ZipFile(fmu) as z:
             binaries = sorted(n for n in z.namelist() if n.startswith("binaries/"))
+            python = "resources/python.cfg" in z.namelist()
         ident = md.coSimulation.modelIdentifier
-        assert binaries == [f"binaries/x86_64-linux/{ident}.so",
-                            f"binaries/x86_64-linux/{ident}_python.so"]
+        if python:  # a Python-backed unit: our binary and its bridge, this platform only
+            assert binaries == [f"binaries/x86_64-linux/{ident}.so",
+                                f"binaries/x86_64-linux/{ident}_python.so"], name
+        else:  # a C unit: one library per platform built (x86-64 Linux always)
+            assert f"binaries/x86_64-linux/{ident}.so" in binaries, name
+            assert set(binaries) <= {f"binaries/x86_64-linux/{ident}.so",
+                                     f"binaries/aarch64-linux/{ident}.so",
+                                     f"binaries/x86_64-windows/{ident}.dll"}, name
         assert fmu.name == fmu3[name].name and fmu.parent.name == "fmu3"
 
 
@@ -126,7 +133,9 @@ def _status(fn, *args):
 
 
 def test_fmi3_rules_are_kept(fmu3, tmp_path):
-    s, vr, log = _instantiated(fmu3, tmp_path)
+    """Our Python-backed binary's FMI 3.0 rules (the plant; the C units' own are in
+    tests/fmu_shell/cunit/)."""
+    s, vr, log = _instantiated(fmu3, tmp_path, "plant")
     try:
         assert _status(s.doStep, 0.0, 1e-3) == fmi3Error
         assert log[-1][1] == "logStatusError"
