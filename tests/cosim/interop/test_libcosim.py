@@ -137,7 +137,7 @@ def test_jittered_1ms_step_differs_by_round_off_only(plant_fmu, test_fmus, tmp_p
 
 def test_our_sampled_controller_runs_libcosims_jittered_1ms_step(plant_fmu, tmp_path):
     """With h = 1 ms libcosim passes 0.0009999999999999992 s from t = 8 ms on; StandPD
-    (controller/sampled_fmu.py) accepts a step equal to h within round-off and its results
+    (its C shell, fmu_shell/cunit/unit.c) accepts a step equal to h within round-off and its results
     match ours to round-off, like QcStandPD's above."""
     p, theirs, summary = run_libcosim_cli(tmp_path, "stand", 1.0, 1e-3)
     assert p.returncode == 0 and summary["status"] == "completed", p.stderr
