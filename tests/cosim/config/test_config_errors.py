@@ -100,8 +100,10 @@ def test_wrong_type_in_a_parameter_file(plant_fmu, tmp_path):
      "{f}: events[0]: missing key(s) time"),
     ('system = "stand"\n[fall]\nmin_height = "low"\n',
      "{f}: fall.min_height = 'low': expected a finite number"),
-    ('system = "stand"\n[fall]\nheight = 0.1\n',
-     "{f}: [fall]: unknown key(s) height; expected enabled, max_tilt, min_height, stop, unit"),
+    ('system = "stand"\n[fall]\naltitude = 0.1\n',
+     "{f}: [fall]: unknown key(s) altitude; expected enabled, height, max_tilt, min_height, "
+     "stop, tilts, unit"),
+    ('system = "stand"\n[fall]\nheight = 0.1\n', "{f}: fall.height = 0.1: expected a string"),
     ('system = "stand"\nstop_time = 0.1\n[set]\n"plant.body.mass" = "heavy"\n',
      "unit 'plant': start value (from scenario {f}: [set]) body.mass = 'heavy': expected a "
      "number (Real)"),
