@@ -31,6 +31,9 @@ from plant.c import kernels as _k
 #: the state is considered diverged beyond these bounds (m, m/s): no walking robot gets there
 MAX_ABS_POSITION = 1.0e3
 MAX_ABS_VELOCITY = 1.0e3
+#: the most inner steps one communication step may take (1e7 at 1 ms: 10,000 s simulated in
+#: one call, minutes of wall time): a huge step is refused, not a call that never returns
+MAX_INNER_STEPS = 1e7
 #: relative tolerance for "the communication step is an integer multiple of the inner step"
 STEP_MULTIPLE_RTOL = 1.0e-9
 
@@ -143,6 +146,10 @@ class TreePlant:
         h_in = self.inner_step
         if not (math.isfinite(h) and h > 0.0):
             raise PlantError(f"communication step h = {h!r} s: expected a finite number > 0")
+        if h / h_in > MAX_INNER_STEPS:  # a host must get its call back in finite time
+            raise PlantError(
+                f"communication step h = {h!r} s is {h / h_in:.3g} inner steps of "
+                f"{h_in!r} s; a step may hold at most {MAX_INNER_STEPS:.0e}")
         n = round(h / h_in)
         if n < 1 or abs(n * h_in - h) > STEP_MULTIPLE_RTOL * h:
             raise PlantError(

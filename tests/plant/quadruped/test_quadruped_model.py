@@ -250,3 +250,16 @@ def test_an_inner_step_with_a_touchdown_is_split_at_the_crossing():
     assert len(ends) == 3 and ends[0] == ends[2] == pytest.approx(t0 + h)  # tried, then 2 parts
     assert t_cross < ends[1] < t_cross + 0.1 * h  # just after the crossing, inside the step
     assert plant.anchors[plant.contact].shape[0] >= 1  # the touchdown point is stored
+
+
+def test_a_huge_step_is_refused_not_a_call_that_never_returns():
+    from plant.quadruped.params import load_mech
+    from plant.tree_plant import MAX_INNER_STEPS, PlantError
+
+    plant = QuadrupedPlant(load_mech())
+    with pytest.raises(PlantError, match=r"h = 1e\+300 s is 1e\+303 inner steps of 0.001 s; a "
+                                         r"step may hold at most 1e\+07"):
+        plant.step(1e300)
+    assert MAX_INNER_STEPS * plant.inner_step >= 1e4  # 10,000 s in one call still allowed
+    plant.step(1e-3)
+    assert plant.time == 1e-3
