@@ -1,6 +1,6 @@
 """The documentation cannot go stale unnoticed: README.md stays a front page (at most 250
 lines), every command in its shell blocks exists with the options it uses, every page it links
-exists, and no file of the project cites an outside document by the word SPEC."""
+exists, and no file of the project cites an outside document by that word (spelled apart below)."""
 
 from __future__ import annotations
 
