@@ -18,7 +18,8 @@ Torques ``T`` in R^12 follow the joint order of ``q[6:18]``.
 
 :class:`Contract` is the contract of one robot as data (its vector lengths, the names the
 master's fall monitor and the figures read); :data:`QUADRUPED` is built from this module's
-layout, ``params.contract_leg2d.LEG2D`` from the planar leg's, and :data:`CONTRACTS` names both:
+layout, ``params.contract_leg2d.LEG2D`` from the planar leg's, and
+:func:`params.contracts.contracts` names both:
 the master and the analysis take what they need from a :class:`Contract`, so a third robot is one
 more instance, not new code there.
 
@@ -258,10 +259,3 @@ QUADRUPED = Contract("quadruped", COORDINATE_NAMES, N_JOINTS, N_LEGS,
                      forward=BASE_Q_NAMES["x"], grf_z=GRF_Z_NAMES,
                      controller_io=CONTROLLER_IO, commands=COMMANDS)
 assert QUADRUPED.plant == PLANT_CONTRACT and QUADRUPED.controller == CONTROLLER_CONTRACT
-
-
-def contracts() -> dict[str, Contract]:
-    """Every robot's contract by name (the quadruped's first: it is checked first)."""
-    from params.contract_leg2d import LEG2D  # the planar leg's layout lives there
-
-    return {QUADRUPED.name: QUADRUPED, LEG2D.name: LEG2D}

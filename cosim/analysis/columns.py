@@ -14,7 +14,8 @@ from __future__ import annotations
 from collections.abc import Iterable, Mapping
 from typing import TYPE_CHECKING, Any
 
-from params.contract import Contract, contracts, vector_names
+from params.contract import Contract, vector_names
+from params.contracts import contracts
 
 if TYPE_CHECKING:
     from cosim.results.run_folder import RunData

@@ -469,7 +469,7 @@ def contract_of(law: CLaw, info: dict[str, Any]) -> Any:
     """The robot contract (:class:`params.contract.Contract`) whose vector lengths the law has
     (``n_q``, ``n_contact``, ``n_torque``): ``law.contract`` if given, else one of
     :func:`params.contract.contracts`; or :class:`CUnitError` naming both."""
-    from params.contract import contracts
+    from params.contracts import contracts
 
     sizes = (info["n_q"], info["n_contact"], info["n_torque"])
     known = contracts() if law.contract is None else {law.contract.name: law.contract}
