@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from setuptools import Extension, setup
+from setuptools import Extension, find_packages, setup
 from setuptools.command.build_ext import build_ext
 
 HERE = Path(__file__).resolve().parent
@@ -69,7 +69,7 @@ class PlantKernels(Extension):
 
     def __init__(self) -> None:
         super().__init__(
-            "plant.c._kernels",
+            "quadcosim.plant.c._kernels",
             sources=sorted(str(p.relative_to(HERE)) for p in (HERE / PLANT_C_DIR).glob("*.c")),
             depends=sorted(str(p.relative_to(HERE)) for p in (HERE / PLANT_C_DIR).glob("*.h")),
             include_dirs=[str(PLANT_C_DIR)],
@@ -96,10 +96,30 @@ class BuildExtensions(BuildPlainLibrary):
         return build_ext.build_extension(self, ext)
 
 
+# ------------------------------------------------------------------------------------------
+# One top-level package, quadcosim: the checkout's folders are its subpackages (quadcosim/ holds
+# only the package's own __init__), and every data file the project reads at run time ships
+# inside it (C sources the builders compile, parameters, systems, scenarios, sweeps, terrain).
+TOP_FOLDERS = ("plant", "controller", "cosim", "params", "fmu_shell")
+PACKAGE_DIR = {"quadcosim": "quadcosim", **{f"quadcosim.{f}": f for f in TOP_FOLDERS}}
+PACKAGES = ["quadcosim"] + [f"quadcosim.{f}" + (f".{p}" if p else "")
+                            for f in TOP_FOLDERS for p in ["", *find_packages(f)]]
+PACKAGE_DATA = {
+    "quadcosim.params": ["*.toml", "scenarios/*.toml", "systems/*.toml", "sweeps/*.toml",
+                         "terrain/*.toml", "terrain/*.csv"],
+    "quadcosim.controller.c": ["*.h", "*.c", "*.md"],
+    "quadcosim.plant.c": ["*.h", "*.c"],
+    "quadcosim.cosim.master": ["*.c"],
+    "quadcosim.fmu_shell": ["binary/*.c", "binary/*.h", "cunit/*.c", "cunit/*.h", "include/*.h"],
+}
+
 setup(
+    packages=PACKAGES,
+    package_dir=PACKAGE_DIR,
+    package_data=PACKAGE_DATA,
     ext_modules=[
         Extension(
-            "controller.c._qclaws",
+            "quadcosim.controller.c._qclaws",
             sources=sorted(str(p.relative_to(HERE)) for p in (HERE / C_DIR).glob("*.c")),
             depends=sorted(str(p.relative_to(HERE)) for p in (HERE / C_DIR).glob("*.h")),
             include_dirs=[str(C_DIR)],

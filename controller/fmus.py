@@ -24,7 +24,7 @@ FMU_C_LAWS: dict[str, dict] = {
         "source": "c/raibert.c",
         "getter": "qc_raibert_law",
         "parameters": "params/raibert.toml",
-        "schema": "controller.params:RaibertParams",
+        "schema": "quadcosim.controller.params:RaibertParams",
         "default_experiment": {"startTime": 0.0, "stopTime": 10.0, "stepSize": 1e-3},
     },
     "standpd": {
@@ -32,7 +32,7 @@ FMU_C_LAWS: dict[str, dict] = {
         "source": "c/standpd.c",
         "getter": "qc_standpd_law",
         "parameters": "params/standpd.toml",
-        "schema": "controller.params:StandPDParams",
+        "schema": "quadcosim.controller.params:StandPDParams",
         "default_experiment": {"startTime": 0.0, "stopTime": 10.0, "stepSize": 1e-3},
     },
     "hopper": {
@@ -40,7 +40,7 @@ FMU_C_LAWS: dict[str, dict] = {
         "source": "c/hopper.c",
         "getter": "qc_hopper_law",
         "parameters": "params/hopper.toml",
-        "schema": "controller.hopper.params:HopperParams",
+        "schema": "quadcosim.controller.hopper.params:HopperParams",
         "default_experiment": {"startTime": 0.0, "stopTime": 10.0, "stepSize": 1e-3},
     },
 }

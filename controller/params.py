@@ -24,9 +24,10 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-import params as _params
-from params import PARAMS_DIR, ParameterError, param
-from params.contract import LEG_SIGNS, N_JOINTS
+from quadcosim.params import PARAMS_DIR, ParameterError, param
+from quadcosim.params.contract import LEG_SIGNS, N_JOINTS
+
+from quadcosim import params as _params
 
 DEFAULT_RAIBERT_FILE = PARAMS_DIR / "raibert.toml"
 DEFAULT_STANDPD_FILE = PARAMS_DIR / "standpd.toml"

@@ -1,7 +1,7 @@
-"""``python -m cosim`` is the ``quadcosim`` command."""
+"""``python -m quadcosim.cosim`` is the ``quadcosim`` command (so is ``python -m quadcosim``)."""
 
 import sys
 
-from cosim.cli.main import main
+from quadcosim.cosim.cli.main import main
 
 sys.exit(main())

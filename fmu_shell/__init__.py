@@ -7,6 +7,6 @@ Imports: the standard library, numpy, pythonfmu and ``params``; never ``cosim``,
 ``controller`` (it ships in every FMU).
 """
 
-from fmu_shell.blocks import Block, BlockSlave
+from quadcosim.fmu_shell.blocks import Block, BlockSlave
 
 __all__ = ["Block", "BlockSlave"]

@@ -24,7 +24,7 @@ from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability
 from pythonfmu.enums import Fmi2Initial, Fmi2Status
 from pythonfmu.variables import Boolean, Integer, Real, String
 
-import params as _params
+from quadcosim import params as _params
 
 
 @dataclass(frozen=True)

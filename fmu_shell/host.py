@@ -35,7 +35,7 @@ import sys
 import traceback
 from typing import Any
 
-from fmu_shell import bridge_interface as qci
+from quadcosim.fmu_shell import bridge_interface as qci
 
 #: the Python/C interface version this side speaks (``QCI_VERSION``)
 INTERFACE_VERSION = qci.VERSION
@@ -371,7 +371,7 @@ class SlaveHost:
 
     def serialize(self, state: Any) -> bytes:
         """The unit's state as bytes of :mod:`fmu_shell.state_codec` (numbers, never code)."""
-        from fmu_shell.state_codec import encode
+        from quadcosim.fmu_shell.state_codec import encode
 
         return encode(state)
 
@@ -380,7 +380,7 @@ class SlaveHost:
         now (so that restoring it cannot hand the unit an array of another shape); anything
         else raises :class:`fmu_shell.state_codec.StateFormatError`, which the binary reports
         as an error of the call."""
-        from fmu_shell.state_codec import StateFormatError, conform, decode
+        from quadcosim.fmu_shell.state_codec import StateFormatError, conform, decode
 
         value = decode(data)
         try:

@@ -28,7 +28,7 @@ The names are the quadruped's (docs/contract.md) with shorter vectors (``q[1..5]
 
 from __future__ import annotations
 
-from params.contract import Contract, Described, vector_names
+from quadcosim.params.contract import Contract, Described, vector_names
 
 COORDINATE_NAMES: tuple[str, ...] = ("x", "z", "pitch", "hip", "knee")
 X, Z, PITCH, HIP, KNEE = range(len(COORDINATE_NAMES))

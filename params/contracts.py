@@ -4,8 +4,8 @@ modules only."""
 
 from __future__ import annotations
 
-from params.contract import QUADRUPED, Contract
-from params.contract_leg2d import LEG2D
+from quadcosim.params.contract import QUADRUPED, Contract
+from quadcosim.params.contract_leg2d import LEG2D
 
 
 def contracts() -> dict[str, Contract]:

@@ -21,8 +21,8 @@ from __future__ import annotations
 
 from dataclasses import asdict
 
-import plant.c  # noqa: F401 - the compiled kernels: an FMU build without them fails here
-from fmu_shell import BlockSlave
+import quadcosim.plant.c  # noqa: F401 - the compiled kernels: an FMU build without them fails here
+from quadcosim.fmu_shell import BlockSlave
 
 #: no output depends directly on an input (state-space plant without feedthrough)
 OUTPUT_DEPENDENCIES: dict[str, list[str]] = {}

@@ -25,8 +25,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-
-from plant.c import kernels as _k
+from quadcosim.plant.c import kernels as _k
 
 #: the state is considered diverged beyond these bounds (m, m/s): no walking robot gets there
 MAX_ABS_POSITION = 1.0e3
@@ -65,7 +64,9 @@ class TreePlant:
 
         ``add_sensors(mbs, tree)`` may add sensors before the system is assembled.
         """
-        from plant.exudyn_module import exudyn  # lazy: the module is chosen at the first plant
+        from quadcosim.plant.exudyn_module import (
+            exudyn,  # lazy: the module is chosen at the first plant
+        )
 
         exu = exudyn()
 

@@ -12,9 +12,8 @@ from pathlib import Path
 import pytest
 from fmus import BUILD_DIR, SOURCES, NoCompilerError, build_c_fmu
 from fmus.known_map import known_matrix
-
-from cosim.export.builder import FMU_SPECS, FmuSpec, build_fmu
-from plant.quadruped.params import load_mech
+from quadcosim.cosim.export.builder import FMU_SPECS, FmuSpec, build_fmu
+from quadcosim.plant.quadruped.params import load_mech
 
 #: short name -> script of the pythonfmu test FMUs
 PY_TEST_FMUS = {

@@ -25,16 +25,15 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-
-from controller.params import Terrain
-from cosim.analysis.scenario_metrics import signal
-from cosim.config.load import load_system
-from cosim.config.scenario import load_scenario
-from cosim.export.builder import FMU_SPECS, ROOT, build_fmu
-from cosim.results.run_folder import RunData, read_run
-from cosim.run.runner import RunRequest, run
-from cosim.viz.plots import plot_runs
-from params.contract import BASE_Q_NAMES
+from quadcosim.controller.params import Terrain
+from quadcosim.cosim.analysis.scenario_metrics import signal
+from quadcosim.cosim.config.load import load_system
+from quadcosim.cosim.config.scenario import load_scenario
+from quadcosim.cosim.export.builder import FMU_SPECS, ROOT, build_fmu
+from quadcosim.cosim.results.run_folder import RunData, read_run
+from quadcosim.cosim.run.runner import RunRequest, run
+from quadcosim.cosim.viz.plots import plot_runs
+from quadcosim.params.contract import BASE_Q_NAMES
 
 ARTIFACTS = ROOT / "build" / "test-artifacts" / "scenarios"
 #: stride period of the tuned trot in place (s, between FL touchdowns): measured, pinned by

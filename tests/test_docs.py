@@ -11,8 +11,7 @@ import sys
 from functools import cache
 
 import pytest
-
-from cosim.paths import ROOT
+from quadcosim.cosim.paths import ROOT
 
 README = ROOT / "README.md"
 MAX_README_LINES = 250
@@ -32,7 +31,7 @@ def shell_lines() -> list[str]:
 
 @cache
 def help_text(command: str) -> str:
-    p = subprocess.run([sys.executable, "-m", "cosim", command, "--help"], cwd=ROOT,
+    p = subprocess.run([sys.executable, "-m", "quadcosim", command, "--help"], cwd=ROOT,
                        capture_output=True, text=True, timeout=120)
     assert p.returncode == 0, f"quadcosim {command} --help: {p.stderr}"
     return p.stdout

@@ -44,9 +44,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from quadcosim.params import ParameterError
 
-import params as _params
-from params import ParameterError
+from quadcosim import params as _params
 
 #: the interface version this binding is written against (QC_LAW_API_VERSION of qc_law.h)
 API_VERSION = 1

@@ -12,10 +12,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-import params as _params
-from controller.params import LegChain, Placement, Stance, VirtualLeg
-from params import PARAMS_DIR, ParameterError, param
-from params.contract_leg2d import N_JOINTS
+from quadcosim.controller.params import LegChain, Placement, Stance, VirtualLeg
+from quadcosim.params import PARAMS_DIR, ParameterError, param
+from quadcosim.params.contract_leg2d import N_JOINTS
+
+from quadcosim import params as _params
 
 DEFAULT_HOPPER_FILE = PARAMS_DIR / "hopper.toml"
 

@@ -8,14 +8,13 @@ from collections.abc import Mapping
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-
-from cosim.analysis.columns import run_contract
-from cosim.analysis.registry import register_metric
-from cosim.analysis.settle import BASIC_SETTLE_TIME, settle_time_option
-from params.contract import vector_names
+from quadcosim.cosim.analysis.columns import run_contract
+from quadcosim.cosim.analysis.registry import register_metric
+from quadcosim.cosim.analysis.settle import BASIC_SETTLE_TIME, settle_time_option
+from quadcosim.params.contract import vector_names
 
 if TYPE_CHECKING:
-    from cosim.results.run_folder import RunData
+    from quadcosim.cosim.results.run_folder import RunData
 
 
 @register_metric("basic")

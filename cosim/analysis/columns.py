@@ -14,11 +14,11 @@ from __future__ import annotations
 from collections.abc import Iterable, Mapping
 from typing import TYPE_CHECKING, Any
 
-from params.contract import Contract, vector_names
-from params.contracts import contracts
+from quadcosim.params.contract import Contract, vector_names
+from quadcosim.params.contracts import contracts
 
 if TYPE_CHECKING:
-    from cosim.results.run_folder import RunData
+    from quadcosim.cosim.results.run_folder import RunData
 
 #: recorded columns by FMI name: a structured array (``RunData.results``) or a dict of arrays
 Columns = Mapping[str, Any]

@@ -17,8 +17,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-
-from params.contract import BASE_DQ_NAMES, BASE_Q_NAMES
+from quadcosim.params.contract import BASE_DQ_NAMES, BASE_Q_NAMES
 
 
 def heading_velocity(vx, vy, yaw):

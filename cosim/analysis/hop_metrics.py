@@ -19,14 +19,13 @@ from itertools import pairwise
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-
-from cosim.analysis.columns import run_contract
-from cosim.analysis.registry import register_metric
-from cosim.analysis.settle import HOP_SETTLE_TIME, settle_time_option
-from params.contract_leg2d import CONTACT_NAMES, LEG2D, Q_NAMES, X, Z
+from quadcosim.cosim.analysis.columns import run_contract
+from quadcosim.cosim.analysis.registry import register_metric
+from quadcosim.cosim.analysis.settle import HOP_SETTLE_TIME, settle_time_option
+from quadcosim.params.contract_leg2d import CONTACT_NAMES, LEG2D, Q_NAMES, X, Z
 
 if TYPE_CHECKING:
-    from cosim.results.run_folder import RunData
+    from quadcosim.cosim.results.run_folder import RunData
 
 #: columns of the 2D contract the metrics read
 X_COLUMN, Z_COLUMN, CONTACT_COLUMN = Q_NAMES[X], Q_NAMES[Z], CONTACT_NAMES[0]

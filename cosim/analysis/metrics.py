@@ -13,11 +13,11 @@ import logging
 from collections.abc import Mapping
 from typing import TYPE_CHECKING, Any
 
-from cosim.analysis import basic, hop_metrics, scenario_metrics
-from cosim.analysis.registry import METRICS
+from quadcosim.cosim.analysis import basic, hop_metrics, scenario_metrics
+from quadcosim.cosim.analysis.registry import METRICS
 
 if TYPE_CHECKING:
-    from cosim.results.run_folder import RunData
+    from quadcosim.cosim.results.run_folder import RunData
 
 log = logging.getLogger(__name__)
 

@@ -11,7 +11,7 @@ from collections.abc import Callable, Mapping
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
-    from cosim.results.run_folder import RunData
+    from quadcosim.cosim.results.run_folder import RunData
 
 MetricFn = Callable[["RunData", Mapping[str, Any]], dict[str, Any]]
 #: name -> function(run, options) -> {metric: value}

@@ -72,12 +72,11 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-
-from cosim.analysis.columns import Columns, column_names
-from cosim.analysis.frames import body_heading_velocity, heading_error
-from cosim.analysis.registry import register_metric, registrar
-from cosim.analysis.settle import DEFAULT_SETTLE_TIME, settle_time_option
-from params.contract import BASE_Q_NAMES, F_EXT_NAMES, FL, FR, contact_name
+from quadcosim.cosim.analysis.columns import Columns, column_names
+from quadcosim.cosim.analysis.frames import body_heading_velocity, heading_error
+from quadcosim.cosim.analysis.registry import register_metric, registrar
+from quadcosim.cosim.analysis.settle import DEFAULT_SETTLE_TIME, settle_time_option
+from quadcosim.params.contract import BASE_Q_NAMES, F_EXT_NAMES, FL, FR, contact_name
 
 log = logging.getLogger(__name__)
 

@@ -15,29 +15,28 @@ from datetime import datetime
 from pathlib import Path
 
 from fmpy.validation import validate_fmu
-
-from cosim.analysis.scenario_metrics import format_targets
-from cosim.cli.registry import UserError, command
-from cosim.config.files import parse_set
-from cosim.config.load import load_system
-from cosim.config.scenario import load_scenario
-from cosim.config.system import DEFAULT_SYSTEM, OUTPUT_FORMATS, SystemConfig
-from cosim.export.builder import FMU_SPECS, CUnitSpec, build_fmu, skipped_platforms
-from cosim.fmi.contract_check import CONTRACTS, check_contract, compact
-from cosim.fmi.fmu_file import feedthrough_outputs, fmu_platforms, load_description
-from cosim.interop.libcosim import run_libcosim, write_results
-from cosim.interop.ssp import export_ssp
-from cosim.master.core import DEFAULT_STOP_TIME
-from cosim.master.inputs import InputTable
-from cosim.master.schemes import SCHEMES
-from cosim.paths import DEFAULT_FMU3_DIR, DEFAULT_FMU_DIR, RESULTS_DIR
-from cosim.results.run_folder import read_run
-from cosim.run.runner import RunFailedError, RunRequest, default_run_dir, run
-from cosim.studies import returnmap as rm
-from cosim.tools import bench
-from cosim.viz import animate
-from cosim.viz.plots import plot_runs
-from cosim.viz.progress import ProgressBar
+from quadcosim.cosim.analysis.scenario_metrics import format_targets
+from quadcosim.cosim.cli.registry import UserError, command
+from quadcosim.cosim.config.files import parse_set
+from quadcosim.cosim.config.load import load_system
+from quadcosim.cosim.config.scenario import load_scenario
+from quadcosim.cosim.config.system import DEFAULT_SYSTEM, OUTPUT_FORMATS, SystemConfig
+from quadcosim.cosim.export.builder import FMU_SPECS, CUnitSpec, build_fmu, skipped_platforms
+from quadcosim.cosim.fmi.contract_check import CONTRACTS, check_contract, compact
+from quadcosim.cosim.fmi.fmu_file import feedthrough_outputs, fmu_platforms, load_description
+from quadcosim.cosim.interop.libcosim import run_libcosim, write_results
+from quadcosim.cosim.interop.ssp import export_ssp
+from quadcosim.cosim.master.core import DEFAULT_STOP_TIME
+from quadcosim.cosim.master.inputs import InputTable
+from quadcosim.cosim.master.schemes import SCHEMES
+from quadcosim.cosim.paths import DEFAULT_FMU3_DIR, DEFAULT_FMU_DIR, RESULTS_DIR
+from quadcosim.cosim.results.run_folder import read_run
+from quadcosim.cosim.run.runner import RunFailedError, RunRequest, default_run_dir, run
+from quadcosim.cosim.studies import returnmap as rm
+from quadcosim.cosim.tools import bench
+from quadcosim.cosim.viz import animate
+from quadcosim.cosim.viz.plots import plot_runs
+from quadcosim.cosim.viz.progress import ProgressBar
 
 log = logging.getLogger("quadcosim")
 
@@ -116,7 +115,7 @@ def _setup_build_unit(p: argparse.ArgumentParser) -> None:
 def cmd_build_unit(args: argparse.Namespace) -> int:
     """One line ``FMI VERSION  PATH``, then size, platforms and kind; for a C law each
     platform this machine cannot build and the Debian package that brings its compiler."""
-    from cosim.export.builder import BuildError, build_unit
+    from quadcosim.cosim.export.builder import BuildError, build_unit
 
     try:
         path = build_unit(args.source, args.out, args.fmi, args.force, args.params)
@@ -357,7 +356,7 @@ def _setup_validate(p: argparse.ArgumentParser) -> None:
 @command("validate", "check an FMU: FMPy's validation (and with --role the unit contract)",
          _setup_validate)
 def cmd_validate(args: argparse.Namespace) -> int:
-    from cosim.fmi.repair import classify, repair_fmu
+    from quadcosim.cosim.fmi.repair import classify, repair_fmu
 
     if args.fix:
         repair_fmu(args.fmu, args.fmu)
@@ -391,7 +390,7 @@ def _setup_fix(p: argparse.ArgumentParser) -> None:
 @command("fix-description", "repair the departures from FMI 2.0 that validate tolerates "
          "(e.g. pythonfmu's missing InitialUnknowns)", _setup_fix)
 def cmd_fix_description(args: argparse.Namespace) -> int:
-    from cosim.fmi.repair import repair_fmu
+    from quadcosim.cosim.fmi.repair import repair_fmu
 
     out = repair_fmu(args.fmu, args.out or args.fmu)
     print(f"{out}: model description repaired")
@@ -636,7 +635,7 @@ def _setup_sweep(p: argparse.ArgumentParser) -> None:
          _setup_sweep)
 def cmd_sweep(args: argparse.Namespace) -> int:
     # lazy: cosim.studies.sweep imports dask.distributed (~0.3 s), which only this command uses
-    from cosim.studies.sweep import format_summary, load_sweep, run_sweep
+    from quadcosim.cosim.studies.sweep import format_summary, load_sweep, run_sweep
 
     if args.workers is not None and args.workers < 1:
         raise UserError(f"--workers {args.workers}: expected >= 1")

@@ -1,4 +1,4 @@
-"""The ``quadcosim`` command line (also ``python -m cosim``).
+"""The ``quadcosim`` command line (also ``python -m quadcosim``).
 
 Each sub-command is a function ``cmd_NAME(args) -> int`` registered with ``@command``
 (:mod:`cosim.cli.registry`) in :mod:`cosim.cli.commands`; ``main`` parses the arguments, runs
@@ -11,8 +11,8 @@ import argparse
 import logging
 import sys
 
-from cosim.cli import commands  # noqa: F401  (importing it registers the sub-commands)
-from cosim.cli.registry import COMMANDS, UserError
+from quadcosim.cosim.cli import commands  # noqa: F401  (importing it registers the sub-commands)
+from quadcosim.cosim.cli.registry import COMMANDS, UserError
 
 
 def make_parser() -> argparse.ArgumentParser:

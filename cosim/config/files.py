@@ -13,7 +13,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from cosim.errors import ConfigError
+from quadcosim.cosim.errors import ConfigError
 
 
 def find_file(name_or_path: str | Path, folder: Path, what: str) -> Path:

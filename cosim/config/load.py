@@ -5,9 +5,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from cosim.config.files import read_toml
-from cosim.config.ssp import load_ssp
-from cosim.config.system import SystemConfig, find_system, system_from_dict
+from quadcosim.cosim.config.files import read_toml
+from quadcosim.cosim.config.ssp import load_ssp
+from quadcosim.cosim.config.system import SystemConfig, find_system, system_from_dict
 
 
 def load_system(path: str | Path) -> SystemConfig:

@@ -37,7 +37,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from cosim.config.files import (
+from quadcosim.cosim.config.files import (
     check_keys,
     find_file,
     names,
@@ -47,9 +47,9 @@ from cosim.config.files import (
     table,
     tables,
 )
-from cosim.config.system import SystemConfig, fall_settings
-from cosim.errors import ConfigError
-from cosim.paths import SCENARIOS_DIR
+from quadcosim.cosim.config.system import SystemConfig, fall_settings
+from quadcosim.cosim.errors import ConfigError
+from quadcosim.cosim.paths import SCENARIOS_DIR
 
 _KEYS = {"description", "system", "stop_time", "step", "metrics", "metric_options", "set",
          "events", "ramps", "fall", "extra", "name"}

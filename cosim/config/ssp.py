@@ -30,11 +30,10 @@ from xml.etree import ElementTree as ET
 
 import fmpy
 from lxml import etree
-
-from cosim.cache import extract
-from cosim.config.system import SystemConfig, system_from_dict
-from cosim.errors import ConfigError
-from cosim.paths import file_sha256
+from quadcosim.cosim.cache import extract
+from quadcosim.cosim.config.system import SystemConfig, system_from_dict
+from quadcosim.cosim.errors import ConfigError
+from quadcosim.cosim.paths import file_sha256
 
 log = logging.getLogger(__name__)
 

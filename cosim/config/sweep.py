@@ -44,7 +44,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from cosim.config.files import (
+from quadcosim.cosim.config.files import (
     check_keys,
     find_file,
     integer,
@@ -53,8 +53,8 @@ from cosim.config.files import (
     split_target,
     table,
 )
-from cosim.errors import ConfigError
-from cosim.paths import ROOT
+from quadcosim.cosim.errors import ConfigError
+from quadcosim.cosim.paths import ROOT
 
 SWEEPS_DIR = ROOT / "params" / "sweeps"
 METHODS = ("grid", "random", "refine", "points")

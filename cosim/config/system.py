@@ -56,7 +56,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from cosim.config.files import (
+from quadcosim.cosim.config.files import (
     boolean,
     check_keys,
     find_file,
@@ -68,8 +68,8 @@ from cosim.config.files import (
     table,
     tables,
 )
-from cosim.errors import ConfigError
-from cosim.paths import ROOT, SYSTEMS_DIR, fmu_dir
+from quadcosim.cosim.errors import ConfigError
+from quadcosim.cosim.paths import ROOT, SYSTEMS_DIR, fmu_dir
 
 #: results file formats (cosim.results.run_folder.RESULT_FORMATS writes them)
 OUTPUT_FORMATS = ("csv", "npy")

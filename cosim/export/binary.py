@@ -39,7 +39,7 @@ import sys
 import sysconfig
 from pathlib import Path
 
-from cosim.paths import ROOT
+from quadcosim.cosim.paths import ROOT
 
 #: the C sources of the binary
 SOURCES = ROOT / "fmu_shell" / "binary"
@@ -189,7 +189,7 @@ def interface_module_text(header: str) -> str:
             raise BinaryError(f"{INTERFACE_HEADER.name}: {name} is {size} bytes but its _SIZE "
                               f"says {declared}")
     lines = ['"""The Python/C interface of our FMU binary: generated from',
-             "``fmu_shell/binary/qc_interface.h`` by ``python -m cosim.export.binary``; do not "
+             "``fmu_shell/binary/qc_interface.h`` by ``python -m quadcosim.cosim.export.binary``; do not "
              "edit.", "", "Every ``#define QCI_<NAME>`` of the header is ``<NAME>`` here; "
              ":data:`RECORDS` holds its", "records: name -> ``(size, ((field, offset, bytes), "
              "...))``.", '"""', ""]
@@ -209,7 +209,7 @@ def check_interface_module() -> None:
     have = INTERFACE_MODULE.read_text() if INTERFACE_MODULE.is_file() else ""
     if have != want:
         raise BinaryError(f"{INTERFACE_MODULE} is not generated from the current "
-                          f"{INTERFACE_HEADER}: run `python -m cosim.export.binary`")
+                          f"{INTERFACE_HEADER}: run `python -m quadcosim.cosim.export.binary`")
 
 
 def write_interface_module() -> Path:

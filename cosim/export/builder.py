@@ -26,8 +26,8 @@ output lists the inputs it depends on directly (taken from the FMU module's
 is an initial unknown, and the ``CoSimulation`` capabilities say what our binary does
 (FMU state get/set and serialization where the unit supports it).
 
-Each Python FMU ships in ``resources/`` its script module, the packages it imports
-(``plant``, always ``params``) and the FMU-side runtime ``fmu_shell``. The host needs
+Each Python FMU ships in ``resources/`` its script module and, under ``resources/quadcosim/``,
+the packages it imports (``plant``, always ``params``) and the FMU-side runtime ``fmu_shell``. The host needs
 nothing prepared: see README "Running our FMUs elsewhere".
 
 A build is skipped when the FMU exists and the SHA-256 of everything that goes into it is the
@@ -49,15 +49,16 @@ from pathlib import Path
 from xml.etree import ElementTree as ET
 
 from pythonfmu.builder import FmuBuilder
-
-from cosim.export import binary
-from cosim.export.fmi3_description import fmi3_description
-from cosim.paths import DEFAULT_FMU3_DIR, DEFAULT_FMU_DIR, ROOT
+from quadcosim.cosim.export import binary
+from quadcosim.cosim.export.fmi3_description import fmi3_description
+from quadcosim.cosim.paths import DEFAULT_FMU3_DIR, DEFAULT_FMU_DIR, ROOT
 
 log = logging.getLogger(__name__)
 
 #: the FMU-side runtime package shipped in every FMU (``import fmu_shell`` in the FMU scripts)
 SHELL_PACKAGE = ROOT / "fmu_shell"
+#: ``resources/quadcosim/__init__.py`` of a Python FMU: the packages it ships live under it
+PACKAGE_INIT = '"""The quadcosim packages this FMU runs on (its resources/)."""\n'
 
 
 class BuildError(RuntimeError):
@@ -258,12 +259,13 @@ def _stage(spec: FmuSpec) -> tuple[str, dict[str, bytes], str, str]:
     fmu_state = bool(_module_attr(spec.script, "CAN_GET_AND_SET_STATE", False))
     with tempfile.TemporaryDirectory(prefix="quadcosim_build_") as tmp:
         tmp = Path(tmp)
-        project = []
+        top = tmp / "src" / "quadcosim"  # the project's packages, under its one top-level name
+        top.mkdir(parents=True)
+        (top / "__init__.py").write_text(PACKAGE_INIT)
         for pkg in (SHELL_PACKAGE, *spec.packages):
-            clean = tmp / "src" / pkg.name
-            shutil.copytree(pkg, clean, ignore=shutil.ignore_patterns(
-                "__pycache__", spec.script.name, "binary"))
-            project.append(clean)
+            shutil.copytree(pkg, top / pkg.name, ignore=shutil.ignore_patterns(
+                "__pycache__", spec.script.name, "binary", "cunit", "include", "*.c", "*.h"))
+        project = [top]
         script = tmp / "src" / spec.script.name
         if not script.exists():
             script.parent.mkdir(parents=True, exist_ok=True)  # a spec without packages
@@ -289,7 +291,7 @@ def _build_c_unit(spec: CUnitSpec, dest_dir: Path, force: bool, fmi_version: str
     """A C law's FMU with a binary for every platform this machine can build
     (:func:`cosim.export.toolchains.unit_targets`); each one it cannot is logged as a warning
     naming the Debian package that brings its compiler."""
-    from cosim.export import c_unit, toolchains  # the C side, imported when asked for
+    from quadcosim.cosim.export import c_unit, toolchains  # the C side, imported when asked for
 
     targets, skipped = toolchains.unit_targets(fmi_version)
     if not targets:
@@ -310,7 +312,7 @@ def skipped_platforms(spec: FmuSpec | CUnitSpec, fmi_version: str) -> list[str]:
     this machine only)."""
     if not isinstance(spec, CUnitSpec):
         return []
-    from cosim.export import toolchains
+    from quadcosim.cosim.export import toolchains
 
     return toolchains.skipped(fmi_version)
 
@@ -344,7 +346,7 @@ def build_unit(source: Path, dest_dir: Path, fmi_version: str = "2.0",
     if not source.is_file():
         raise BuildError(f"{source}: no such file")
     if source.suffix == ".c":
-        from cosim.export import c_unit
+        from quadcosim.cosim.export import c_unit
 
         try:
             law = c_unit.law_from_source(source, parameters)

@@ -61,8 +61,9 @@ from pathlib import Path
 from typing import Any
 from xml.etree import ElementTree as ET
 
-import params as _params
-from cosim.paths import ROOT
+from quadcosim.cosim.paths import ROOT
+
+from quadcosim import params as _params
 
 log = logging.getLogger(__name__)
 
@@ -145,7 +146,7 @@ LAW_TABLE = ROOT / "controller" / "fmus.py"
 
 
 def _project_laws() -> dict[str, CLaw]:
-    from controller.fmus import FMU_C_LAWS  # plain data: the laws' table
+    from quadcosim.controller.fmus import FMU_C_LAWS  # plain data: the laws' table
 
     out = {}
     for entry in FMU_C_LAWS.values():
@@ -469,7 +470,7 @@ def contract_of(law: CLaw, info: dict[str, Any]) -> Any:
     """The robot contract (:class:`params.contract.Contract`) whose vector lengths the law has
     (``n_q``, ``n_contact``, ``n_torque``): ``law.contract`` if given, else one of
     :func:`params.contract.contracts`; or :class:`CUnitError` naming both."""
-    from params.contracts import contracts
+    from quadcosim.params.contracts import contracts
 
     sizes = (info["n_q"], info["n_contact"], info["n_torque"])
     known = contracts() if law.contract is None else {law.contract.name: law.contract}
@@ -832,8 +833,8 @@ def _guid(parts: Sequence[bytes]) -> str:
 
 
 def _digest_inputs(law: CLaw, schema: Any, fmi_version: str, targets: Sequence[Target]) -> str:
-    import params.contract as contract
-    import params.contract_leg2d as contract_leg2d
+    import quadcosim.params.contract as contract
+    import quadcosim.params.contract_leg2d as contract_leg2d
 
     files = [Path(__file__), SHELL_DIR / "describe.c", *law_sources(law),
              *_shell_sources(fmi_version), LAW_DIR / "qc_law.h", law.parameters, LAW_TABLE]

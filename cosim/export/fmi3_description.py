@@ -21,7 +21,7 @@ from __future__ import annotations
 
 from xml.etree import ElementTree as ET
 
-from fmu_shell.host import (
+from quadcosim.fmu_shell.host import (
     CAUSALITY_CODES,
     INITIAL_CODES,
     TYPE_CODES,

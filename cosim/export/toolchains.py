@@ -286,7 +286,7 @@ def unit_targets(fmi_version: str) -> tuple[list, list[str]]:
     ``c_unit.compile_binary`` adds its own ``-std=c99 -O2 -ffp-contract=off`` and the
     shared-library flags; each target adds what it needs beyond them (:meth:`Target.link_flags`).
     """
-    from cosim.export import c_unit  # the C-law builder; imported only when asked for
+    from quadcosim.cosim.export import c_unit  # the C-law builder; imported only when asked for
 
     made = [c_unit.Target(t.compiler() or "", t.folder(fmi_version), t.link_flags())
             for t in targets(fmi_version)]

@@ -18,7 +18,7 @@ import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from cosim.errors import ConfigError
+from quadcosim.cosim.errors import ConfigError
 
 #: the functions every FMI 2.0 co-simulation binary exports (FMI 2.0.x, sections 2.1 and 4.2)
 FMI2_FUNCTIONS = (

@@ -15,8 +15,8 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
-from params.contract import QUADRUPED, Contract
-from params.contracts import contracts
+from quadcosim.params.contract import QUADRUPED, Contract
+from quadcosim.params.contracts import contracts
 
 if TYPE_CHECKING:
     from fmpy.model_description import ModelDescription

@@ -28,7 +28,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
-from cosim.errors import ConfigError
+from quadcosim.cosim.errors import ConfigError
 
 #: FMI 3.0 type -> the master's type of its elements: the FMI 2.0 type whose connections,
 #: start values and checks it shares (Binary has none in FMI 2.0: it is its own)

@@ -16,11 +16,10 @@ from typing import TYPE_CHECKING
 
 from fmpy import extract as unzip_fmu
 from fmpy import read_model_description
-
-from cosim.cache import Extraction, extract
-from cosim.errors import ConfigError
-from cosim.fmi.fmi3_view import element_view
-from cosim.paths import file_sha256
+from quadcosim.cosim.cache import Extraction, extract
+from quadcosim.cosim.errors import ConfigError
+from quadcosim.cosim.fmi.fmi3_view import element_view
+from quadcosim.cosim.paths import file_sha256
 
 if TYPE_CHECKING:
     from fmpy.model_description import ModelDescription, ScalarVariable

@@ -23,8 +23,7 @@ from fmpy.fmi2 import (
     fmi2CallbackLoggerTYPE,
 )
 from fmpy.logging import addLoggerProxy
-
-from cosim.errors import STATUS_NAMES
+from quadcosim.cosim.errors import STATUS_NAMES
 
 #: FMU log status -> Python logging level
 _LEVELS = (logging.DEBUG, logging.WARNING, logging.WARNING, logging.ERROR, logging.CRITICAL,

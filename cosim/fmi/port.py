@@ -15,12 +15,11 @@ import time as _time
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-
-from cosim.fmi.binding import C_TYPES
-from cosim.fmi.fmu_file import CALL_KIND, start_value
+from quadcosim.cosim.fmi.binding import C_TYPES
+from quadcosim.cosim.fmi.fmu_file import CALL_KIND, start_value
 
 if TYPE_CHECKING:
-    from cosim.fmi.unit import Unit
+    from quadcosim.cosim.fmi.unit import Unit
 
 #: the kinds of exchange buffers, in the order the master makes them
 KINDS = ("Real", "Integer", "UInt64", "Boolean", "String", "Binary")

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
-from cosim.errors import ConfigError
+from quadcosim.cosim.errors import ConfigError
 
 
 @dataclass(frozen=True)

@@ -28,14 +28,18 @@ from typing import TYPE_CHECKING
 
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave, fmi2Boolean, fmi2Real
-
-from cosim.cache import Extraction
-from cosim.errors import ConfigError, FmuCallError
-from cosim.fmi.binary_check import binary_path, check_binary
-from cosim.fmi.binding import C_TYPES, Binding
-from cosim.fmi.fmu_file import CALL_KIND, feedthrough_outputs, load_description, open_extraction
-from cosim.fmi.fmu_log import FmuLog, make_callbacks
-from cosim.paths import file_sha256
+from quadcosim.cosim.cache import Extraction
+from quadcosim.cosim.errors import ConfigError, FmuCallError
+from quadcosim.cosim.fmi.binary_check import binary_path, check_binary
+from quadcosim.cosim.fmi.binding import C_TYPES, Binding
+from quadcosim.cosim.fmi.fmu_file import (
+    CALL_KIND,
+    feedthrough_outputs,
+    load_description,
+    open_extraction,
+)
+from quadcosim.cosim.fmi.fmu_log import FmuLog, make_callbacks
+from quadcosim.cosim.paths import file_sha256
 
 if TYPE_CHECKING:
     from fmpy.model_description import ScalarVariable

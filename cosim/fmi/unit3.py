@@ -30,12 +30,11 @@ from typing import Any
 
 import numpy as np
 from fmpy.fmi3 import FMU3Slave, fmi3Binary, fmi3Boolean, fmi3Float64
-
-from cosim.errors import ConfigError, CosimError, FmuCallError
-from cosim.fmi.fmi3_view import CALL_TYPE3, Element
-from cosim.fmi.fmu_file import load_description, start_value
-from cosim.fmi.port import VALUE_DTYPES
-from cosim.fmi.unit import Unit
+from quadcosim.cosim.errors import ConfigError, CosimError, FmuCallError
+from quadcosim.cosim.fmi.fmi3_view import CALL_TYPE3, Element
+from quadcosim.cosim.fmi.fmu_file import load_description, start_value
+from quadcosim.cosim.fmi.port import VALUE_DTYPES
+from quadcosim.cosim.fmi.unit import Unit
 
 #: FMI 3.0 type -> ctypes type of its values (Binary: a pointer to its bytes)
 C_TYPES3 = {"Float64": ctypes.c_double, "Float32": ctypes.c_float, "Int8": ctypes.c_int8,

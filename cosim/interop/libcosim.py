@@ -60,13 +60,12 @@ from typing import Any
 
 import numpy as np
 from numpy.lib.recfunctions import repack_fields
-
-from cosim.config.system import SystemConfig
-from cosim.errors import ConfigError, CosimError
-from cosim.master.core import Master
-from cosim.master.exchange import column_names, free_inputs, short_units
-from cosim.master.values import convert_start
-from cosim.results.run_folder import RESULTS_FILE, SUMMARY_FILE, write_json
+from quadcosim.cosim.config.system import SystemConfig
+from quadcosim.cosim.errors import ConfigError, CosimError
+from quadcosim.cosim.master.core import Master
+from quadcosim.cosim.master.exchange import column_names, free_inputs, short_units
+from quadcosim.cosim.master.values import convert_start
+from quadcosim.cosim.results.run_folder import RESULTS_FILE, SUMMARY_FILE, write_json
 
 log = logging.getLogger(__name__)
 

@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any
 from xml.etree import ElementTree as ET
 
-from cosim.config.ssp import (
+from quadcosim.cosim.config.ssp import (
     FMU_MIME,
     OSP_ANNOTATION,
     QC_ANNOTATION,
@@ -28,9 +28,9 @@ from cosim.config.ssp import (
     _q,
     _typed,
 )
-from cosim.config.system import SystemConfig, UnitConfig
-from cosim.errors import ConfigError
-from cosim.master.core import Master
+from quadcosim.cosim.config.system import SystemConfig, UnitConfig
+from quadcosim.cosim.errors import ConfigError
+from quadcosim.cosim.master.core import Master
 
 log = logging.getLogger(__name__)
 

@@ -15,17 +15,16 @@ import math
 from collections.abc import Iterable, Sequence
 from typing import TYPE_CHECKING, Any
 
-from cosim.config.system import Connection, SystemConfig
-from cosim.errors import ConfigError, ContractError
-from cosim.fmi.contract_check import CONTRACTS, check_contract, compact
-from cosim.fmi.fmu_file import CALL_KIND
-from cosim.master.values import convert_start
+from quadcosim.cosim.config.system import Connection, SystemConfig
+from quadcosim.cosim.errors import ConfigError, ContractError
+from quadcosim.cosim.fmi.contract_check import CONTRACTS, check_contract, compact
+from quadcosim.cosim.fmi.fmu_file import CALL_KIND
+from quadcosim.cosim.master.values import convert_start
 
 if TYPE_CHECKING:
     from fmpy.model_description import ScalarVariable
-
-    from cosim.config.scenario import InputEvent
-    from cosim.fmi.unit import Unit
+    from quadcosim.cosim.config.scenario import InputEvent
+    from quadcosim.cosim.fmi.unit import Unit
 
 #: parameters that are sample periods: must be an integer multiple of the step (``Ts`` is the
 #: generic name; our controllers ship ``control.sample_period`` from params/*.toml)

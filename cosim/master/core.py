@@ -33,16 +33,15 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-
-from cosim.config.scenario import InputEvent
-from cosim.config.system import Connection, SystemConfig
-from cosim.errors import ConfigError, CosimError
-from cosim.fmi.port import Port, value_kind
-from cosim.fmi.unit import Unit
-from cosim.fmi.unit3 import open_unit
-from cosim.master import checks
-from cosim.master.engine import Engine
-from cosim.master.exchange import (
+from quadcosim.cosim.config.scenario import InputEvent
+from quadcosim.cosim.config.system import Connection, SystemConfig
+from quadcosim.cosim.errors import ConfigError, CosimError
+from quadcosim.cosim.fmi.port import Port, value_kind
+from quadcosim.cosim.fmi.unit import Unit
+from quadcosim.cosim.fmi.unit3 import open_unit
+from quadcosim.cosim.master import checks
+from quadcosim.cosim.master.engine import Engine
+from quadcosim.cosim.master.exchange import (
     NUMERIC_KINDS,
     FreeInputs,
     Gather,
@@ -58,17 +57,17 @@ from cosim.master.exchange import (
     recorded_variables,
     short_units,
 )
-from cosim.master.graph import dependencies, propagation_actions, settle
-from cosim.master.interrupts import install_stop_handler
-from cosim.master.schemes import make_scheme
-from cosim.master.snapshot import (
+from quadcosim.cosim.master.graph import dependencies, propagation_actions, settle
+from quadcosim.cosim.master.interrupts import install_stop_handler
+from quadcosim.cosim.master.schemes import make_scheme
+from quadcosim.cosim.master.snapshot import (
     MasterSnapshot,
     free_fmu_states,
     get_fmu_states,
     set_fmu_states,
 )
-from cosim.master.values import convert_start
-from cosim.results.run_folder import column_dtype
+from quadcosim.cosim.master.values import convert_start
+from quadcosim.cosim.results.run_folder import column_dtype
 
 log = logging.getLogger(__name__)
 

@@ -40,15 +40,14 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-
-from cosim.errors import CosimError
-from cosim.export.binary import BinaryError, c_compiler
-from cosim.fmi.fmu_log import FmuLog
-from cosim.master.exchange import non_finite_outputs
-from cosim.paths import ROOT
+from quadcosim.cosim.errors import CosimError
+from quadcosim.cosim.export.binary import BinaryError, c_compiler
+from quadcosim.cosim.fmi.fmu_log import FmuLog
+from quadcosim.cosim.master.exchange import non_finite_outputs
+from quadcosim.cosim.paths import ROOT
 
 if TYPE_CHECKING:
-    from cosim.fmi.unit import Unit
+    from quadcosim.cosim.fmi.unit import Unit
 
 log = logging.getLogger(__name__)
 

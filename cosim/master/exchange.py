@@ -23,17 +23,16 @@ from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING
 
 import numpy as np
-
-from cosim.errors import ConfigError, CosimError
-from cosim.fmi.binding import C_TYPES
-from cosim.fmi.fmu_file import start_value
-from cosim.fmi.port import KINDS, VALUE_DTYPES, Port, value_kind
-from cosim.fmi.unit3 import Port3, Unit3
-from cosim.master.values import convert_start, fmi_type, value_range
+from quadcosim.cosim.errors import ConfigError, CosimError
+from quadcosim.cosim.fmi.binding import C_TYPES
+from quadcosim.cosim.fmi.fmu_file import start_value
+from quadcosim.cosim.fmi.port import KINDS, VALUE_DTYPES, Port, value_kind
+from quadcosim.cosim.fmi.unit3 import Port3, Unit3
+from quadcosim.cosim.master.values import convert_start, fmi_type, value_range
 
 if TYPE_CHECKING:
-    from cosim.config.system import Connection, SystemConfig
-    from cosim.fmi.unit import Unit
+    from quadcosim.cosim.config.system import Connection, SystemConfig
+    from quadcosim.cosim.fmi.unit import Unit
 
 
 #: the kinds recorded in results.csv / results.npy

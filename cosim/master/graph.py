@@ -13,14 +13,13 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
-
-from cosim.errors import CosimError
-from cosim.fmi.contract_check import compact
+from quadcosim.cosim.errors import CosimError
+from quadcosim.cosim.fmi.contract_check import compact
 
 if TYPE_CHECKING:
-    from cosim.config.system import Connection
-    from cosim.fmi.port import Port
-    from cosim.fmi.unit import Unit
+    from quadcosim.cosim.config.system import Connection
+    from quadcosim.cosim.fmi.port import Port
+    from quadcosim.cosim.fmi.unit import Unit
 
 #: Gauss-Seidel sweeps allowed in initialization and algebraic loops
 MAX_FIXED_POINT_ITERATIONS = 100

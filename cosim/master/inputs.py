@@ -31,10 +31,9 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-
-from cosim.errors import ConfigError
-from cosim.fmi.port import value_kind
-from cosim.master.values import (
+from quadcosim.cosim.errors import ConfigError
+from quadcosim.cosim.fmi.port import value_kind
+from quadcosim.cosim.master.values import (
     FLOAT32_MAX,
     check_string,
     fmi_type,
@@ -44,8 +43,8 @@ from cosim.master.values import (
 )
 
 if TYPE_CHECKING:
-    from cosim.fmi.unit import Unit
-    from cosim.master.core import Master
+    from quadcosim.cosim.fmi.unit import Unit
+    from quadcosim.cosim.master.core import Master
 
 #: two sample times closer than this (relative, at least 1e-12 s) are the same time
 TIME_RTOL = 1e-9

@@ -10,13 +10,12 @@ from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-
-from cosim.config.system import FallConfig
-from cosim.errors import ConfigError
-from cosim.fmi.contract_check import unit_contract
+from quadcosim.cosim.config.system import FallConfig
+from quadcosim.cosim.errors import ConfigError
+from quadcosim.cosim.fmi.contract_check import unit_contract
 
 if TYPE_CHECKING:
-    from cosim.master.core import Master
+    from quadcosim.cosim.master.core import Master
 
 log = logging.getLogger(__name__)
 

@@ -34,7 +34,7 @@ from __future__ import annotations
 
 from typing import Any, ClassVar, Protocol
 
-from cosim.errors import ConfigError
+from quadcosim.cosim.errors import ConfigError
 
 
 class Master(Protocol):

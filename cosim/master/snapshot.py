@@ -14,11 +14,10 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from fmpy.fmi2 import fmi2FMUstate
-
-from cosim.errors import CosimError
+from quadcosim.cosim.errors import CosimError
 
 if TYPE_CHECKING:
-    from cosim.fmi.unit import Unit
+    from quadcosim.cosim.fmi.unit import Unit
 
 log = logging.getLogger(__name__)
 

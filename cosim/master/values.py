@@ -17,8 +17,7 @@ import math
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-
-from cosim.errors import ConfigError
+from quadcosim.cosim.errors import ConfigError
 
 if TYPE_CHECKING:
     from fmpy.model_description import ScalarVariable

@@ -26,16 +26,16 @@ from datetime import datetime
 from pathlib import Path
 from typing import Any
 
-from cosim.analysis.metrics import compute_metrics
-from cosim.config.scenario import Scenario
-from cosim.config.system import SystemConfig
-from cosim.errors import CosimError, FmuCallError
-from cosim.fmi.contract_check import CONTRACTS, unit_contract
-from cosim.master.core import Master, RunOutcome
-from cosim.master.interrupts import install_stop_handler
-from cosim.master.monitors import FallMonitor
-from cosim.paths import RESULTS_DIR
-from cosim.results.run_folder import (
+from quadcosim.cosim.analysis.metrics import compute_metrics
+from quadcosim.cosim.config.scenario import Scenario
+from quadcosim.cosim.config.system import SystemConfig
+from quadcosim.cosim.errors import CosimError, FmuCallError
+from quadcosim.cosim.fmi.contract_check import CONTRACTS, unit_contract
+from quadcosim.cosim.master.core import Master, RunOutcome
+from quadcosim.cosim.master.interrupts import install_stop_handler
+from quadcosim.cosim.master.monitors import FallMonitor
+from quadcosim.cosim.paths import RESULTS_DIR
+from quadcosim.cosim.results.run_folder import (
     SUMMARY_FILE,
     SYSTEM_FILE,
     make_recorder,
@@ -320,7 +320,7 @@ def _post(result: RunResult, request: RunRequest) -> None:
     data.summary = result.summary
     if request.plots:
         try:
-            from cosim.viz.plots import plot_runs
+            from quadcosim.cosim.viz.plots import plot_runs
 
             result.summary["figures"] = [p.name for p in plot_runs([data], result.run_dir)]
         except Exception as exc:  # a figure must never cost the results

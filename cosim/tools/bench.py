@@ -59,14 +59,14 @@ from pathlib import Path
 
 import fmpy
 import numpy as np
+from quadcosim.cosim.config.load import load_system
+from quadcosim.cosim.export.builder import FMU_SPECS, build_fmu
+from quadcosim.cosim.fmi.port import Port
+from quadcosim.cosim.fmi.unit import Unit
+from quadcosim.cosim.run.runner import RunRequest, run
+from quadcosim.params.contract import CONTACT_NAMES, DQ_NAMES, Q_NAMES, T_NAMES
 
-import params
-from cosim.config.load import load_system
-from cosim.export.builder import FMU_SPECS, build_fmu
-from cosim.fmi.port import Port
-from cosim.fmi.unit import Unit
-from cosim.run.runner import RunRequest, run
-from params.contract import CONTACT_NAMES, DQ_NAMES, Q_NAMES, T_NAMES
+from quadcosim import params
 
 #: the accuracy guard: max body-height deviation allowed over GUARD_TIME against the reference
 GUARD_TOLERANCE = 1e-4  # m
@@ -113,7 +113,10 @@ class BenchResult:
 
 def machine() -> dict[str, str]:
     """What the numbers were measured on."""
-    from plant.exudyn_module import compiled_module_name, exudyn  # lazy: see "Imports" above
+    from quadcosim.plant.exudyn_module import (  # lazy: see "Imports" above
+        compiled_module_name,
+        exudyn,
+    )
 
     cpu = platform.processor() or ""
     try:
@@ -132,7 +135,7 @@ def machine() -> dict[str, str]:
 def _load_mech(overrides: dict | None = None):
     """The plant's mechanical parameters (with ``overrides``, e.g. ``{"integrator.inner_step":
     1e-4}``)."""
-    from plant.quadruped.params import load_mech  # lazy: see "Imports" above
+    from quadcosim.plant.quadruped.params import load_mech  # lazy: see "Imports" above
 
     mech = load_mech()
     return params.replace(mech, overrides) if overrides else mech
@@ -140,15 +143,15 @@ def _load_mech(overrides: dict | None = None):
 
 def _plant(mech=None):
     """A plant core (default parameters unless ``mech``)."""
-    from plant.quadruped.model import QuadrupedPlant  # lazy: see "Imports" above
+    from quadcosim.plant.quadruped.model import QuadrupedPlant  # lazy: see "Imports" above
 
     return QuadrupedPlant(mech if mech is not None else _load_mech())
 
 
 def _controller(job: str):
     """The job's controller law in C (through the binding), reset at the nominal state."""
-    from controller import params as cp  # lazy: see "Imports" above
-    from controller.c import binding
+    from quadcosim.controller import params as cp  # lazy: see "Imports" above
+    from quadcosim.controller.c import binding
 
     q0 = np.array(_load_mech().initial.q)
     if job == "stand":
@@ -186,7 +189,7 @@ def bench_core(job: str, sim_time: float, h: float) -> tuple[float, dict[str, fl
 def bench_contact_kernel() -> float:
     """Cost of one evaluation of the contact kernel (us), the call the plant makes at each of
     the 4 RK4 stages of a step, at the nominal standing state."""
-    from plant.quadruped import contact as kc  # lazy: see "Imports" above
+    from quadcosim.plant.quadruped import contact as kc  # lazy: see "Imports" above
 
     plant = _plant()
     args = (np.asarray(plant._qt), np.asarray(plant._qt_t), plant._par, plant._inp,
@@ -302,7 +305,7 @@ def _controller_build(job: str, variant: str) -> str:
     if variant.startswith("full"):
         system = load_system("stand" if job == "stand" else "trot")
         return f"C FMU ({system.unit_with_role('controller').fmu})"
-    from controller.c import binding
+    from quadcosim.controller.c import binding
 
     return f"C binding ({binding.library().path})"
 
@@ -365,7 +368,7 @@ def bench_c_raibert_step(h: float = 1e-3, seconds: float = 1.0,
     from the same reset, in one C loop (:func:`controller.c.binding.run`, the cost the C FMU
     pays per sample) and through the binding's ``step`` (one ctypes call per sample, the
     ``core`` variant's controller); best of ``repeats`` each."""
-    from controller.c import binding
+    from quadcosim.controller.c import binding
 
     plant = _plant()
     ctrl = _controller("trot")

@@ -28,12 +28,11 @@ from pathlib import Path
 
 import numpy as np
 from PIL import Image
-
-from cosim.results.run_folder import read_run
-from cosim.viz.exudyn_viewer import replay
-from cosim.viz.mpl_frames import KEY_COLORS, LAYOUTS, Camera, FrameRenderer, RenderConfig
-from cosim.viz.progress import ProgressBar
-from cosim.viz.scene import AnimateError, Frames, Track, frame_times, load_track, sample
+from quadcosim.cosim.results.run_folder import read_run
+from quadcosim.cosim.viz.exudyn_viewer import replay
+from quadcosim.cosim.viz.mpl_frames import KEY_COLORS, LAYOUTS, Camera, FrameRenderer, RenderConfig
+from quadcosim.cosim.viz.progress import ProgressBar
+from quadcosim.cosim.viz.scene import AnimateError, Frames, Track, frame_times, load_track, sample
 
 log = logging.getLogger(__name__)
 

@@ -23,8 +23,7 @@ import time as _time
 from collections.abc import Sequence
 
 import numpy as np
-
-from cosim.viz.mpl_frames import (
+from quadcosim.cosim.viz.mpl_frames import (
     FOOT_CONTACT_COLOR,
     FOOT_SWING_COLOR,
     GRF_COLOR,
@@ -32,8 +31,8 @@ from cosim.viz.mpl_frames import (
     RUN_COLORS,
     RenderConfig,
 )
-from cosim.viz.scene import Frames, rotation_matrices
-from params.contract import ATTITUDE, POSITION
+from quadcosim.cosim.viz.scene import Frames, rotation_matrices
+from quadcosim.params.contract import ATTITUDE, POSITION
 
 log = logging.getLogger(__name__)
 
@@ -97,7 +96,7 @@ def frame_graphics(runs: Sequence[Frames], k: int, offsets: np.ndarray,
         Arrow length per newton (m/N).
     """
     # Exudyn on first use: it is large, and only the viewer needs it
-    from plant.exudyn_module import exudyn
+    from quadcosim.plant.exudyn_module import exudyn
 
     exudyn()
     import exudyn.graphics as gr
@@ -157,7 +156,7 @@ def replay(runs: Sequence[Frames], fps: float, layout: str = "side",
     if problem:
         raise NoDisplayError(problem)
     # Exudyn on first use: it is large, and only the viewer needs it
-    from plant.exudyn_module import exudyn
+    from quadcosim.plant.exudyn_module import exudyn
 
     exu = exudyn()
     import exudyn.graphics as gr

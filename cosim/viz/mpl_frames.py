@@ -21,9 +21,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-
-from cosim.viz.scene import BOX_FACES, BOX_NORMALS, Frames, rotation_matrices
-from params.contract import ATTITUDE, N_LEGS, POSITION
+from quadcosim.cosim.viz.scene import BOX_FACES, BOX_NORMALS, Frames, rotation_matrices
+from quadcosim.params.contract import ATTITUDE, N_LEGS, POSITION
 
 #: body colours of the runs, in order (no green or red: those mean force and contact)
 RUN_COLORS: tuple[str, ...] = ("#1f77b4", "#ff7f0e", "#9467bd", "#8c564b", "#17becf", "#7f7f7f")

@@ -25,11 +25,10 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
-
-from cosim.analysis.columns import run_contract
-from cosim.analysis.frames import body_heading_velocity
-from cosim.results.run_folder import RunData
-from params.contract import (
+from quadcosim.cosim.analysis.columns import run_contract
+from quadcosim.cosim.analysis.frames import body_heading_velocity
+from quadcosim.cosim.results.run_folder import RunData
+from quadcosim.params.contract import (
     ATTITUDE,
     BASE_NAMES,
     BASE_Q_NAMES,

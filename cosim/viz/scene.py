@@ -26,10 +26,8 @@ from functools import cached_property
 from pathlib import Path
 
 import numpy as np
-
-import params as _params
-from cosim.results.run_folder import SYSTEM_FILE, RunData
-from params.contract import (
+from quadcosim.cosim.results.run_folder import SYSTEM_FILE, RunData
+from quadcosim.params.contract import (
     ATTITUDE,
     CONTACT_NAMES,
     GRF_NAMES,
@@ -43,7 +41,9 @@ from params.contract import (
     Q_NAMES,
     vector_span,
 )
-from plant.quadruped.params import Ground, load_mech
+from quadcosim.plant.quadruped.params import Ground, load_mech
+
+from quadcosim import params as _params
 
 log = logging.getLogger(__name__)
 
@@ -170,7 +170,7 @@ class Terrain:
 
     @cached_property
     def _packed(self) -> np.ndarray:
-        from plant.quadruped import ground  # lazy: read a height map once, when drawn
+        from quadcosim.plant.quadruped import ground  # lazy: read a height map once, when drawn
 
         return ground.ground_vector(self.ground)
 
@@ -179,7 +179,7 @@ class Terrain:
         x, y = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
         if self.flat:
             return np.zeros(x.shape)
-        from plant.quadruped import contact  # lazy: the compiled kernel, when drawn
+        from quadcosim.plant.quadruped import contact  # lazy: the compiled kernel, when drawn
 
         gv = self._packed
         return np.array([contact.terrain(gv, a, b)[0] for a, b in zip(x.ravel(), y.ravel(),

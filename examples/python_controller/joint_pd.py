@@ -18,8 +18,7 @@ vy_des, yaw_des; output T[1..12] (N m, joint order of q[7..18]).
 from __future__ import annotations
 
 import numpy as np
-
-from fmu_shell import Block, BlockSlave
+from quadcosim.fmu_shell import Block, BlockSlave
 
 #: no output depends directly on an input (the torques are computed in do_step)
 OUTPUT_DEPENDENCIES: dict[str, list[str]] = {}

@@ -473,8 +473,8 @@ static void *create(const char *resources, const char *module, const char *cls,
     step = "putting resources/ first on sys.path";
     if (!(dir = PYNEW(PyUnicode_DecodeFSDefault(resources))) || put_first(dir) != 0) goto fail;
     step = "import fmu_shell.host";
-    if (!(mod = import("fmu_shell.host"))) goto fail;
-    step = "the Python/C interface of resources/fmu_shell";
+    if (!(mod = import("quadcosim.fmu_shell.host"))) goto fail;
+    step = "the Python/C interface of resources/quadcosim/fmu_shell";
     if (check_interface(mod) != 0) goto fail;
     step = "import of the FMU's module";
     klass = PYNEW(PyObject_CallMethod(mod, "load_slave_class", "Oss", dir, module, cls));

@@ -7,7 +7,7 @@
  *
  * The C (bridge.c, instance.c, fmi2.c, fmi3.c) includes this file. The Python side
  * (fmu_shell/host.py) imports fmu_shell/bridge_interface.py, which cosim/export/binary.py
- * generates from this file (`python -m cosim.export.binary` rewrites it; a build refuses a
+ * generates from this file (`python -m quadcosim.cosim.export.binary` rewrites it; a build refuses a
  * stale one; tests/fmu_shell/sanitize/test_binary_interface.py checks it). Every
  * `#define QCI_<NAME> <integer>` becomes `<NAME> = <integer>` there, and every record below
  * (a typedef'd struct of fixed-width integer members, one per line) becomes an entry of

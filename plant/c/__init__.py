@@ -17,14 +17,14 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from plant.c.source_digest import source_digest
+from quadcosim.plant.c.source_digest import source_digest
 
 HERE = Path(__file__).resolve().parent
 _REBUILD = "rebuild it: `pip install -e .` or `python setup.py build_ext --inplace` in the " \
            "repository"
 
 try:
-    from plant.c import _kernels as kernels
+    from quadcosim.plant.c import _kernels as kernels
 except ImportError as exc:  # not built (or built for another interpreter)
     raise ImportError(f"the plants' C kernels plant.c._kernels are not built in {HERE} "
                       f"({exc}); {_REBUILD}") from exc

@@ -41,7 +41,7 @@ Kernels (positional arguments only; outputs written in place; tree coordinates m
 
 from __future__ import annotations
 
-from plant.c import kernels as _k
+from quadcosim.plant.c import kernels as _k
 
 foot_jacobian = _k.leg2d_foot_jacobian
 generalized_forces = _k.leg2d_generalized_forces

@@ -15,11 +15,10 @@ No output depends directly on an input (no feedthrough).
 from __future__ import annotations
 
 from pythonfmu.default_experiment import DefaultExperiment
-
-from fmu_shell import Block
-from params.contract_leg2d import N_FEET, N_JOINTS, N_Q
-from plant.leg2d.params import DEFAULT_LEG2D_FILE, Leg2DParams, validate_leg2d
-from plant.plant_fmu import CAN_GET_AND_SET_STATE, OUTPUT_DEPENDENCIES, PlantSlave
+from quadcosim.fmu_shell import Block
+from quadcosim.params.contract_leg2d import N_FEET, N_JOINTS, N_Q
+from quadcosim.plant.leg2d.params import DEFAULT_LEG2D_FILE, Leg2DParams, validate_leg2d
+from quadcosim.plant.plant_fmu import CAN_GET_AND_SET_STATE, OUTPUT_DEPENDENCIES, PlantSlave
 
 __all__ = ["CAN_GET_AND_SET_STATE", "OUTPUT_DEPENDENCIES", "Leg2DPlant"]
 
@@ -50,7 +49,7 @@ class Leg2DPlant(PlantSlave):
             self.add_block(block, 0.0)
 
     def make_core(self, params):
-        from plant.leg2d.model import Leg2DPlant as Core
+        from quadcosim.plant.leg2d.model import Leg2DPlant as Core
 
         validate_leg2d(params, f"FMU instance {self.instance_name!r}")
         core = Core(params)

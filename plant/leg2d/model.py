@@ -27,11 +27,10 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-
-from params.contract_leg2d import N_JOINTS, N_Q, PITCH, Z
-from plant.leg2d import contact as k2
-from plant.leg2d.params import Leg2DParams
-from plant.tree_plant import PlantDivergedError, PlantError, TreePlant
+from quadcosim.params.contract_leg2d import N_JOINTS, N_Q, PITCH, Z
+from quadcosim.plant.leg2d import contact as k2
+from quadcosim.plant.leg2d.params import Leg2DParams
+from quadcosim.plant.tree_plant import PlantDivergedError, PlantError, TreePlant
 
 
 class BodyOnGroundError(PlantDivergedError):
@@ -117,7 +116,9 @@ class Leg2DPlant(TreePlant):
 
     def _add_sensors(self, mbs, tree) -> None:
         """Foot position and velocity sensors (``sensors=True``): Exudyn's own kinematics."""
-        from plant.exudyn_module import exudyn  # lazy: the module is chosen at the first plant
+        from quadcosim.plant.exudyn_module import (
+            exudyn,  # lazy: the module is chosen at the first plant
+        )
 
         exu = exudyn()
 
@@ -130,7 +131,9 @@ class Leg2DPlant(TreePlant):
         ] if self._sensors else []
 
     def _tree_links(self) -> list:
-        from plant.exudyn_module import exudyn  # lazy: the module is chosen at the first plant
+        from quadcosim.plant.exudyn_module import (
+            exudyn,  # lazy: the module is chosen at the first plant
+        )
 
         exu = exudyn()
         from exudyn.rigidBodyUtilities import HTtranslate, RigidBodyInertia, TreeLink

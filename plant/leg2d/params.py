@@ -10,10 +10,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-import params as _params
-from params import PARAMS_DIR, ParameterError, param
-from params.contract_leg2d import N_Q
-from plant.quadruped.params import (
+from quadcosim.params import PARAMS_DIR, ParameterError, param
+from quadcosim.params.contract_leg2d import N_Q
+from quadcosim.plant.quadruped.params import (
     Contact,
     Environment,
     Integrator,
@@ -22,6 +21,8 @@ from plant.quadruped.params import (
     _check_inertia,
     validate_mech,
 )
+
+from quadcosim import params as _params
 
 DEFAULT_LEG2D_FILE = PARAMS_DIR / "leg2d.toml"
 

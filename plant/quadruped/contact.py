@@ -78,8 +78,7 @@ from __future__ import annotations
 
 import numpy as np
 from numpy.typing import ArrayLike
-
-from plant.c import kernels as _k
+from quadcosim.plant.c import kernels as _k
 
 finish_step = _k.finish_step
 foot_force = _k.foot_force

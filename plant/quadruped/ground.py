@@ -43,10 +43,9 @@ import math
 from pathlib import Path
 
 import numpy as np
-
-from params import PARAMS_DIR, ParameterError
-from plant.c import kernels as _k
-from plant.quadruped.params import CONTACT_LAWS, MAX_STEP_EDGES, TERRAINS, Ground
+from quadcosim.params import PARAMS_DIR, ParameterError
+from quadcosim.plant.c import kernels as _k
+from quadcosim.plant.quadruped.params import CONTACT_LAWS, MAX_STEP_EDGES, TERRAINS, Ground
 
 #: terrain kind codes (index in :data:`plant.quadruped.params.TERRAINS`)
 FLAT, SLOPE, STEPS, HEIGHTMAP = _k.FLAT, _k.SLOPE, _k.STEPS, _k.HEIGHTMAP

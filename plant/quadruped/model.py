@@ -30,12 +30,11 @@ import logging
 from dataclasses import dataclass
 
 import numpy as np
-
-from params.contract import N_JOINTS, N_LEGS, N_Q
-from plant.quadruped import contact as kc
-from plant.quadruped import ground as gr
-from plant.quadruped.params import MechParams
-from plant.tree_plant import (  # noqa: F401 - the errors are part of this module's API
+from quadcosim.params.contract import N_JOINTS, N_LEGS, N_Q
+from quadcosim.plant.quadruped import contact as kc
+from quadcosim.plant.quadruped import ground as gr
+from quadcosim.plant.quadruped.params import MechParams
+from quadcosim.plant.tree_plant import (  # noqa: F401 - the errors are part of this module's API
     MAX_ABS_POSITION,
     MAX_ABS_VELOCITY,
     PlantDivergedError,
@@ -139,7 +138,9 @@ class QuadrupedPlant(TreePlant):
     def _add_sensors(self, mbs, tree) -> None:
         """Exudyn sensors at every link CoG and at the feet (``energy_sensors=True`` only):
         Exudyn's own forward kinematics, for the energy and the kernel checks."""
-        from plant.exudyn_module import exudyn  # lazy: the module is chosen at the first plant
+        from quadcosim.plant.exudyn_module import (
+            exudyn,  # lazy: the module is chosen at the first plant
+        )
 
         exu = exudyn()
 
@@ -160,7 +161,9 @@ class QuadrupedPlant(TreePlant):
                               for leg in range(N_LEGS)]
 
     def _tree_links(self) -> list:
-        from plant.exudyn_module import exudyn  # lazy: the module is chosen at the first plant
+        from quadcosim.plant.exudyn_module import (
+            exudyn,  # lazy: the module is chosen at the first plant
+        )
 
         exu = exudyn()
         from exudyn.rigidBodyUtilities import HTtranslate, RigidBodyInertia, TreeLink

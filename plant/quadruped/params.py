@@ -5,9 +5,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-import params as _params
-from params import PARAMS_DIR, ParameterError, param
-from params.contract import LEG_SIGNS, N_Q
+from quadcosim.params import PARAMS_DIR, ParameterError, param
+from quadcosim.params.contract import LEG_SIGNS, N_Q
+
+from quadcosim import params as _params
 
 DEFAULT_MECH_FILE = PARAMS_DIR / "mech.toml"
 

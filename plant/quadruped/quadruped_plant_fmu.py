@@ -22,11 +22,10 @@ No output depends directly on an input (the plant is a state-space system withou
 from __future__ import annotations
 
 from pythonfmu.default_experiment import DefaultExperiment
-
-from fmu_shell import Block
-from params.contract import N_JOINTS, N_LEGS, N_Q
-from plant.plant_fmu import CAN_GET_AND_SET_STATE, OUTPUT_DEPENDENCIES, PlantSlave
-from plant.quadruped.params import DEFAULT_MECH_FILE, MechParams, validate_mech
+from quadcosim.fmu_shell import Block
+from quadcosim.params.contract import N_JOINTS, N_LEGS, N_Q
+from quadcosim.plant.plant_fmu import CAN_GET_AND_SET_STATE, OUTPUT_DEPENDENCIES, PlantSlave
+from quadcosim.plant.quadruped.params import DEFAULT_MECH_FILE, MechParams, validate_mech
 
 __all__ = ["CAN_GET_AND_SET_STATE", "OUTPUT_DEPENDENCIES", "QuadrupedPlant"]
 
@@ -77,7 +76,7 @@ class QuadrupedPlant(PlantSlave):
         self._kicks_applied = 0
 
     def make_core(self, mech):
-        from plant.quadruped.model import QuadrupedPlant as Core
+        from quadcosim.plant.quadruped.model import QuadrupedPlant as Core
 
         validate_mech(mech, f"FMU instance {self.instance_name!r}")
         core = Core(mech)

@@ -6,9 +6,7 @@ import dataclasses
 from pathlib import Path
 
 import pytest
-
-import params
-from controller.params import (
+from quadcosim.controller.params import (
     DEFAULT_RAIBERT_FILE,
     DEFAULT_STANDPD_FILE,
     GAIN_SETS,
@@ -17,8 +15,10 @@ from controller.params import (
     load_raibert,
     load_standpd,
 )
-from params import ParameterError
-from plant.quadruped.params import load_mech
+from quadcosim.params import ParameterError
+from quadcosim.plant.quadruped.params import load_mech
+
+from quadcosim import params
 
 TEXT = DEFAULT_RAIBERT_FILE.read_text()
 
@@ -127,7 +127,7 @@ def test_bad_files_are_rejected_naming_file_and_key(tmp_path, old, new, pattern)
 
 def test_retract_target_outside_the_workspace_is_rejected():
     """The schema cannot see the workspace; the C law's init refuses the target."""
-    from controller.c.binding import RaibertController
+    from quadcosim.controller.c.binding import RaibertController
 
     p = params.replace(load_raibert(), {"swing.retract_foot": [0.0, 0.0, -0.6]})
     with pytest.raises(ParameterError, match=r"swing\.retract_foot\[1\.\.3\] = "

@@ -6,11 +6,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from quadcosim.controller.hopper.params import load_hopper
+from quadcosim.params.contract_leg2d import HIP, KNEE, N_Q
+from quadcosim.plant.leg2d.params import load_leg2d
 from reference.hopper.core import Hopper, attitude_torque, thrust_force, vmc_torques
-
-from controller.hopper.params import load_hopper
-from params.contract_leg2d import HIP, KNEE, N_Q
-from plant.leg2d.params import load_leg2d
 
 HOP = load_hopper()
 Q0 = np.array(load_leg2d().initial.q)

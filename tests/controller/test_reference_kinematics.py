@@ -9,6 +9,8 @@ import math
 
 import numpy as np
 import pytest
+from quadcosim.controller.params import load_raibert
+from quadcosim.params.contract import N_LEGS
 from reference.kinematics import (
     LegKinematics,
     body_to_world,
@@ -19,9 +21,6 @@ from reference.kinematics import (
     rotation_matrix,
     world_to_body,
 )
-
-from controller.params import load_raibert
-from params.contract import N_LEGS
 
 ROBOT = load_raibert().robot
 L0, L1, L2 = ROBOT.foot_chain
@@ -199,9 +198,9 @@ def test_leg_arrays_have_leg_shapes_and_use_the_kernels():
 def test_feet_and_com_agree_with_the_plant():
     """The reference's geometry gives the plant's (Exudyn's) feet, and the C Raibert law its
     whole-robot CoM."""
-    from controller.c.binding import RaibertController
-    from plant.quadruped.model import QuadrupedPlant
-    from plant.quadruped.params import load_mech
+    from quadcosim.controller.c.binding import RaibertController
+    from quadcosim.plant.quadruped.model import QuadrupedPlant
+    from quadcosim.plant.quadruped.params import load_mech
 
     mech = load_mech()
     plant = QuadrupedPlant(mech, energy_sensors=True)

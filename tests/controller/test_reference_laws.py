@@ -189,9 +189,8 @@ def test_yaw_angle():
 
 def _leg_points(a: float, b: float, c: float) -> list[tuple[float, tuple[float, ...]]]:
     """(mass, hip-frame position) of each link CoG and of the foot, link by link."""
+    from quadcosim.controller.params import load_raibert
     from reference.kinematics import chain_fk
-
-    from controller.params import load_raibert
 
     r = load_raibert().robot
     links = [(r.hip_mass, (r.hip_com, 0.0, 0.0)),
@@ -203,9 +202,8 @@ def _leg_points(a: float, b: float, c: float) -> list[tuple[float, tuple[float, 
 
 def test_leg_weight_torques_are_the_gradient_of_the_legs_weight_above_its_foot():
     """tau_g = dW/dq with W = g sum_l m_l (z_l - z_foot): the weight carried to the foot."""
+    from quadcosim.controller.params import load_raibert
     from reference.kinematics import chain_fk_jacobian
-
-    from controller.params import load_raibert
 
     r = load_raibert().robot
     g, q = r.gravity, (0.1, -0.55, 1.3)

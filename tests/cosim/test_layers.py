@@ -8,21 +8,25 @@ from __future__ import annotations
 import ast
 from pathlib import Path
 
-from cosim import LAYERS
-from cosim.paths import ROOT
+from quadcosim.cosim import LAYERS
+from quadcosim.cosim.paths import ROOT
 
 RANK = {name: k for k, layer in enumerate(LAYERS) for name in layer}
 
 
 def imports(path: Path) -> list[tuple[str, int]]:
-    """Every module ``path`` imports (absolute names), with the line."""
+    """Every module ``path`` imports (absolute names, without the ``quadcosim.`` every project
+    package has), with the line."""
     out = []
     for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
-        if isinstance(node, ast.ImportFrom) and node.module and not node.level:
+        if isinstance(node, ast.ImportFrom) and node.module == "quadcosim" and not node.level:
+            out += [(a.name, node.lineno) for a in node.names]  # from quadcosim import params
+        elif isinstance(node, ast.ImportFrom) and node.module and not node.level:
             out.append((node.module, node.lineno))
         elif isinstance(node, ast.Import):
             out += [(a.name, node.lineno) for a in node.names]
-    return out
+    # the project's packages by their folder names (quadcosim.cosim.master: cosim.master)
+    return [(name.removeprefix("quadcosim."), line) for name, line in out]
 
 
 def modules(package: str) -> list[Path]:

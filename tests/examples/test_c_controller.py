@@ -16,15 +16,14 @@ import numpy as np
 import pytest
 from fmpy import read_model_description
 from fmpy.util import read_csv
-
-from cosim.export import c_unit, toolchains
-from cosim.paths import ROOT
+from quadcosim.cosim.export import c_unit, toolchains
+from quadcosim.cosim.paths import ROOT
 
 EXAMPLE = ROOT / "examples" / "c_controller"
 
 
 def quadcosim(*args: str, cwd) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "cosim", *args], cwd=cwd, capture_output=True,
+    return subprocess.run([sys.executable, "-m", "quadcosim", *args], cwd=cwd, capture_output=True,
                           text=True, timeout=600)
 
 
@@ -33,7 +32,7 @@ def built(tmp_path_factory) -> tuple[Path, subprocess.CompletedProcess]:
     """The documented command, run in a scratch folder (its build/units/ is the default)."""
     if not toolchains.unit_targets("2.0")[0]:
         pytest.skip("no C compiler")
-    from cosim.export.builder import FMU_SPECS, build_fmu
+    from quadcosim.cosim.export.builder import FMU_SPECS, build_fmu
 
     build_fmu(FMU_SPECS["standpd"])  # the stand system's controller, to compare with
     where = tmp_path_factory.mktemp("c_example")

@@ -8,14 +8,13 @@ import sys
 
 import numpy as np
 from fmpy.util import read_csv
-
-from cosim.paths import ROOT
+from quadcosim.cosim.paths import ROOT
 
 EXAMPLE = ROOT / "examples" / "python_controller" / "joint_pd.py"
 
 
 def quadcosim(*args: str, cwd) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "cosim", *args], cwd=cwd, capture_output=True,
+    return subprocess.run([sys.executable, "-m", "quadcosim", *args], cwd=cwd, capture_output=True,
                           text=True, timeout=600)
 
 

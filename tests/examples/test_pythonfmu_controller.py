@@ -13,8 +13,7 @@ import sys
 import numpy as np
 from fmpy import read_model_description
 from fmpy.util import read_csv
-
-from cosim.paths import ROOT
+from quadcosim.cosim.paths import ROOT
 
 EXAMPLE = ROOT / "examples" / "pythonfmu_controller" / "joint_pd_plain.py"
 
@@ -24,7 +23,7 @@ def run(*args: str, cwd=ROOT) -> subprocess.CompletedProcess:
 
 
 def quadcosim(*args: str) -> subprocess.CompletedProcess:
-    return run(sys.executable, "-m", "cosim", *args)
+    return run(sys.executable, "-m", "quadcosim", *args)
 
 
 def test_a_plain_pythonfmu_controller_validates_is_repaired_and_runs(plant_fmu, tmp_path):

@@ -41,13 +41,12 @@ from fmpy.fmi2 import (
 )
 from fmus import SOURCES, NoCompilerError, build_c_program
 from fmus.fmi_slave import LoggedSlave, status
-
-from cosim.config.load import load_system
-from cosim.export.builder import FMU_SPECS, FmuSpec, build_fmu
-from cosim.paths import DEFAULT_FMU3_DIR
-from cosim.results.run_folder import read_run
-from cosim.run.runner import RunRequest, run
-from params.contract import CONTACT_NAMES, DQ_NAMES, Q_NAMES, T_NAMES
+from quadcosim.cosim.config.load import load_system
+from quadcosim.cosim.export.builder import FMU_SPECS, FmuSpec, build_fmu
+from quadcosim.cosim.paths import DEFAULT_FMU3_DIR
+from quadcosim.cosim.results.run_folder import read_run
+from quadcosim.cosim.run.runner import RunRequest, run
+from quadcosim.params.contract import CONTACT_NAMES, DQ_NAMES, Q_NAMES, T_NAMES
 
 TROT_TIME = 3.0
 H = 1e-3
@@ -549,7 +548,7 @@ def test_binary_sources_compile_without_warnings():
     and the test builds (allocation hook, stub bridge)."""
     import sysconfig
 
-    from cosim.export.binary import COMMON, FMI_HEADERS, SOURCES, c_compiler
+    from quadcosim.cosim.export.binary import COMMON, FMI_HEADERS, SOURCES, c_compiler
 
     flags = ["-std=c99", "-fsyntax-only", "-Wall", "-Wextra", "-Wshadow", "-Wstrict-prototypes",
              "-Wmissing-prototypes", "-Werror", "-Wno-unused-parameter", "-I", str(FMI_HEADERS),
@@ -677,8 +676,7 @@ def test_block_buffers_the_binary_cannot_touch_are_refused():
     """A block's values must be a C-contiguous, writable array of its type: the binary
     writes its elements in place (a strided view would put them elsewhere)."""
     from fmus.qc_status_py_fmu import QcStatusPy
-
-    from fmu_shell import Block
+    from quadcosim.fmu_shell import Block
 
     unit = QcStatusPy(instance_name="b", resources=None)
     base = np.zeros(6)
@@ -705,7 +703,7 @@ def test_block_buffers_the_binary_cannot_touch_are_refused():
     ([0.0, 1.0], 0, "Real", "a list, not a numpy array"),
 ])
 def test_value_tables_refuse_arrays_the_binary_cannot_touch(arr, index, kind, why):
-    from fmu_shell.host import element_code
+    from quadcosim.fmu_shell.host import element_code
 
     with pytest.raises(ValueError, match=rf"variable 'v': its value is {why}"):
         element_code(arr, index, kind, "v")
@@ -713,7 +711,7 @@ def test_value_tables_refuse_arrays_the_binary_cannot_touch(arr, index, kind, wh
 
 def test_an_instance_whose_arrays_the_binary_cannot_touch_fails_to_instantiate(
         status_py, monkeypatch):
-    from fmu_shell import host
+    from quadcosim.fmu_shell import host
 
     made = host.SlaveHost.__init__
 

@@ -25,8 +25,7 @@ import numpy as np
 import pytest
 from fmpy.fmi2 import fmi2Error, fmi2OK
 from fmus.fmi_slave import LoggedSlave, status
-
-from fmu_shell.state_codec import (
+from quadcosim.fmu_shell.state_codec import (
     FORMAT_VERSION,
     MAX_DEPTH,
     StateFormatError,

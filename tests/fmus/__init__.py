@@ -14,8 +14,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import fmpy
-
-from cosim.paths import ROOT
+from quadcosim.cosim.paths import ROOT
 
 #: this folder: the FMU sources
 SOURCES = Path(__file__).parent

@@ -1,6 +1,6 @@
 """A controller FMU that misses contract variables: it reads only q[1..18] and writes T."""
 
-from fmu_shell import Block, BlockSlave
+from quadcosim.fmu_shell import Block, BlockSlave
 
 OUTPUT_DEPENDENCIES: dict[str, list[str]] = {}
 

@@ -6,7 +6,7 @@
 * ``count_out`` (Integer, feedthrough): ``count_in + 1``.
 """
 
-from fmu_shell import Block, BlockSlave
+from quadcosim.fmu_shell import Block, BlockSlave
 
 OUTPUT_DEPENDENCIES: dict[str, list[str]] = {"direct": ["u"], "count_out": ["count_in"]}
 

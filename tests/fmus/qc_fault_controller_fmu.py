@@ -8,8 +8,7 @@ become +inf, 4 ``do_step`` returns False after logging an error (Discard). Mode 
 """
 
 import numpy as np
-
-from fmu_shell import Block, BlockSlave
+from quadcosim.fmu_shell import Block, BlockSlave
 
 N_LEGS, N_Q, N_T = 4, 18, 12
 OUTPUT_DEPENDENCIES: dict[str, list[str]] = {}

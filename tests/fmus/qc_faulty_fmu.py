@@ -6,8 +6,7 @@ step and goes on; 4 returns a non-finite output.
 """
 
 from pythonfmu.enums import Fmi2Status
-
-from fmu_shell import Block, BlockSlave
+from quadcosim.fmu_shell import Block, BlockSlave
 
 OUTPUT_DEPENDENCIES: dict[str, list[str]] = {}
 

@@ -5,7 +5,7 @@ outputs ``t_seen``, the ``current_time + step_size`` of its last ``do_step`` (th
 master drives), and ``steps``, the number of steps taken.
 """
 
-from fmu_shell import Block, BlockSlave
+from quadcosim.fmu_shell import Block, BlockSlave
 
 OUTPUT_DEPENDENCIES: dict[str, list[str]] = {}
 

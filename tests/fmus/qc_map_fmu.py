@@ -20,7 +20,7 @@ canGetAndSetFMUstate: every value and the kick counter.
 
 import math
 
-from fmu_shell import Block, BlockSlave
+from quadcosim.fmu_shell import Block, BlockSlave
 
 OUTPUT_DEPENDENCIES: dict[str, list[str]] = {}
 CAN_GET_AND_SET_STATE = True

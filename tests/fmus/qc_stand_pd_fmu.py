@@ -8,8 +8,7 @@ until the next sample. No direct feedthrough.
 """
 
 import numpy as np
-
-from fmu_shell import Block, BlockSlave
+from quadcosim.fmu_shell import Block, BlockSlave
 
 N_LEGS, N_Q, N_T = 4, 18, 12
 OUTPUT_DEPENDENCIES: dict[str, list[str]] = {}

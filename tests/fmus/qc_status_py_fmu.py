@@ -19,8 +19,7 @@
 from pythonfmu import Fmi2Causality, Fmi2Variability
 from pythonfmu.enums import Fmi2Status
 from pythonfmu.variables import Real
-
-from fmu_shell import Block, BlockSlave
+from quadcosim.fmu_shell import Block, BlockSlave
 
 OUTPUT_DEPENDENCIES: dict[str, list[str]] = {}
 CAN_GET_AND_SET_STATE = True

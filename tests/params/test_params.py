@@ -6,11 +6,11 @@ import re
 from pathlib import Path
 
 import pytest
+from quadcosim.cosim.config.system import read_parameter_file
+from quadcosim.params import ParameterError
+from quadcosim.plant.quadruped.params import DEFAULT_MECH_FILE, MechParams, load_mech, validate_mech
 
-import params
-from cosim.config.system import read_parameter_file
-from params import ParameterError
-from plant.quadruped.params import DEFAULT_MECH_FILE, MechParams, load_mech, validate_mech
+from quadcosim import params
 
 TEXT = DEFAULT_MECH_FILE.read_text()
 

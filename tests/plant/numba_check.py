@@ -42,8 +42,7 @@ for p in (str(ROOT), str(HERE)):
         sys.path.insert(0, p)
 
 import plant_reference as pr  # noqa: E402
-
-from plant.c import kernels  # noqa: E402
+from quadcosim.plant.c import kernels  # noqa: E402
 
 #: the last commit whose plants ran the numba kernels
 NUMBA_COMMIT = "1cde2f8"

@@ -53,15 +53,16 @@ ROOT = Path(__file__).resolve().parents[2]
 if str(ROOT) not in sys.path:  # run as a script
     sys.path.insert(0, str(ROOT))
 
-import params  # noqa: E402
-from plant.leg2d import contact as k2  # noqa: E402
-from plant.leg2d.model import Leg2DPlant  # noqa: E402
-from plant.leg2d.params import load_leg2d  # noqa: E402
-from plant.quadruped import contact as kc  # noqa: E402
-from plant.quadruped import ground as gr  # noqa: E402
-from plant.quadruped.model import QuadrupedPlant  # noqa: E402
-from plant.quadruped.params import load_mech  # noqa: E402
-from plant.tree_plant import PlantError  # noqa: E402
+from quadcosim.plant.leg2d import contact as k2  # noqa: E402
+from quadcosim.plant.leg2d.model import Leg2DPlant  # noqa: E402
+from quadcosim.plant.leg2d.params import load_leg2d  # noqa: E402
+from quadcosim.plant.quadruped import contact as kc  # noqa: E402
+from quadcosim.plant.quadruped import ground as gr  # noqa: E402
+from quadcosim.plant.quadruped.model import QuadrupedPlant  # noqa: E402
+from quadcosim.plant.quadruped.params import load_mech  # noqa: E402
+from quadcosim.plant.tree_plant import PlantError  # noqa: E402
+
+from quadcosim import params  # noqa: E402
 
 DATA = Path(__file__).resolve().parent / "data" / "numba_reference.json"
 PARTS = ("kernels", "cores", "runs")
@@ -485,7 +486,7 @@ def run_digest(results: Path) -> dict:
 def run_case(name: str, fmus: dict[str, Path], folder: Path) -> dict:
     plant, controller, args = RUN_CASES[name]
     out = folder / name
-    cmd = [sys.executable, "-m", "cosim", "run", *args, "--plant", str(fmus[plant]),
+    cmd = [sys.executable, "-m", "quadcosim", "run", *args, "--plant", str(fmus[plant]),
            "--controller", str(fmus[controller]), "--format", "npy", "--no-plots",
            "--progress", "never", "--out", str(out)]
     proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
@@ -498,7 +499,7 @@ def build_run_fmus(dest: Path | None = None, given: dict[str, Path] | None = Non
                    ) -> dict[str, Path]:
     """The FMUs the runs use: ``given`` ones, the others built from this tree (into
     ``build/fmu`` unless ``dest``)."""
-    from cosim.export.builder import FMU_SPECS, build_fmu
+    from quadcosim.cosim.export.builder import FMU_SPECS, build_fmu
 
     given = dict(given or {})
     names = {name for case in RUN_CASES.values() for name in case[:2]} - set(given)

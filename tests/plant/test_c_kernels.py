@@ -15,13 +15,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from quadcosim.plant.c import kernels
+from quadcosim.plant.quadruped import contact as kc
+from quadcosim.plant.quadruped import ground as gr
+from quadcosim.plant.quadruped.model import QuadrupedPlant
+from quadcosim.plant.quadruped.params import load_mech
 
-import params
-from plant.c import kernels
-from plant.quadruped import contact as kc
-from plant.quadruped import ground as gr
-from plant.quadruped.model import QuadrupedPlant
-from plant.quadruped.params import load_mech
+from quadcosim import params
 
 ROOT = Path(__file__).resolve().parents[2]
 C_DIR = ROOT / "plant" / "c"
@@ -142,7 +142,7 @@ def test_touchdown_point_between_two_points_at_one_height_raises_as_numba_did():
 
 
 def test_leg2d_columns_are_checked():
-    from plant.leg2d import contact as k2
+    from quadcosim.plant.leg2d import contact as k2
 
     geom, pos = np.array([0.1, 0.2, 0.2]), np.zeros(2)
     k2.foot_jacobian(np.zeros(5), geom, 2, pos, np.zeros((2, 5)))
@@ -176,7 +176,7 @@ def test_the_kernels_compile_without_a_warning_and_need_only_libm(tmp_path):
 
 def test_the_module_is_the_one_built_in_place_from_these_sources():
     assert Path(kernels.__file__) == C_DIR / f"_kernels{EXT_SUFFIX}"
-    from plant.c.source_digest import source_digest
+    from quadcosim.plant.c.source_digest import source_digest
 
     assert kernels.SOURCE_DIGEST == source_digest(C_DIR)
 
@@ -195,10 +195,10 @@ def test_a_module_built_from_other_sources_is_refused(tmp_path):
 def test_the_plants_step_without_numba_or_llvmlite():
     code = """
 import sys
-from plant.leg2d.model import Leg2DPlant
-from plant.leg2d.params import load_leg2d
-from plant.quadruped.model import QuadrupedPlant
-from plant.quadruped.params import load_mech
+from quadcosim.plant.leg2d.model import Leg2DPlant
+from quadcosim.plant.leg2d.params import load_leg2d
+from quadcosim.plant.quadruped.model import QuadrupedPlant
+from quadcosim.plant.quadruped.params import load_mech
 for plant in (QuadrupedPlant(load_mech()), Leg2DPlant(load_leg2d())):
     for _ in range(5):
         plant.step(1e-3)
@@ -211,12 +211,12 @@ print(sorted(m for m in sys.modules if m.split('.')[0] in ('numba', 'llvmlite'))
 
 
 def test_the_plant_fmus_ship_the_extension_and_no_numba(plant_fmu):
-    from cosim.export.builder import FMU_SPECS, build_fmu
+    from quadcosim.cosim.export.builder import FMU_SPECS, build_fmu
 
     built = (C_DIR / f"_kernels{EXT_SUFFIX}").read_bytes()
     for fmu in (plant_fmu, build_fmu(FMU_SPECS["leg2d"])):
         with zipfile.ZipFile(fmu) as z:
             names = z.namelist()
-            assert z.read(f"resources/plant/c/_kernels{EXT_SUFFIX}") == built
+            assert z.read(f"resources/quadcosim/plant/c/_kernels{EXT_SUFFIX}") == built
             assert not [n for n in names if "numba" in n or n.endswith("plant/kernels.py")]
             assert not [n for n in names if n.endswith((".nbi", ".nbc"))]

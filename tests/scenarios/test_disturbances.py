@@ -13,10 +13,9 @@ import subprocess
 import sys
 
 import pytest
+from quadcosim.cosim.analysis.scenario_metrics import format_targets
+from quadcosim.cosim.export.builder import ROOT
 from scenario_runs import ARTIFACTS, comparison_figure, overlay_standard_figures, scenario_run
-
-from cosim.analysis.scenario_metrics import format_targets
-from cosim.export.builder import ROOT
 
 DISTURBANCE_TIME = 5.0  # s, as in the scenario files
 #: scenario -> (its recovery target's name, the signal the thesis plotted, thesis figure)
@@ -100,7 +99,7 @@ def test_standpd_keeps_a_tilt_after_the_kick_that_the_trot_removes(name):
 
 def test_cli_prints_the_targets_table(tmp_path):
     out = tmp_path / "run"
-    p = subprocess.run([sys.executable, "-m", "cosim", "run", "--scenario", "vx-0.1",
+    p = subprocess.run([sys.executable, "-m", "quadcosim", "run", "--scenario", "vx-0.1",
                         "--no-plots", "--progress", "never", "--out", str(out)],
                        cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert p.returncode == 0, p.stderr

@@ -13,11 +13,10 @@ import copy
 import json
 
 import pytest
+from quadcosim.cosim.config.load import load_system
+from quadcosim.cosim.config.scenario import InputEvent, load_scenario
+from quadcosim.cosim.run.runner import RunRequest, run
 from scenario_runs import ARTIFACTS, TROT_STRIDE_PERIOD, ensure_fmus
-
-from cosim.config.load import load_system
-from cosim.config.scenario import InputEvent, load_scenario
-from cosim.run.runner import RunRequest, run
 
 PHASES = 8
 #: scenario -> least number of the PHASES kicks after which the target is met; measured 8 of 8

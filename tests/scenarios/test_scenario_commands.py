@@ -7,9 +7,8 @@ import math
 
 import numpy as np
 import pytest
+from quadcosim.cosim.analysis.scenario_metrics import format_targets
 from scenario_runs import ARTIFACTS, comparison_figure, scenario_run
-
-from cosim.analysis.scenario_metrics import format_targets
 
 #: measured largest stride-mean speed errors (m/s) in the tracking windows, tuned gains
 TRACKING = {"forward-0.2": 0.003, "forward-0.5": 0.001, "forward-1.0": 0.007}

@@ -9,9 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from quadcosim.cosim.analysis.scenario_metrics import format_targets
 from scenario_runs import ARTIFACTS, TROT_STRIDE_PERIOD, comparison_figure, scenario_run
-
-from cosim.analysis.scenario_metrics import format_targets
 
 #: measured with the tuned gains (regression values; the targets are in the scenario files)
 DRIFT = 0.044  # m, largest distance from the start over 60 s (target < 0.10 m)

@@ -12,10 +12,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from quadcosim.cosim.analysis.scenario_metrics import format_targets
+from quadcosim.params.contract import contact_name
 from scenario_runs import ARTIFACTS, comparison_figure, scenario_run
-
-from cosim.analysis.scenario_metrics import format_targets
-from params.contract import contact_name
 
 TERRAIN = ("terrain-step", "terrain-slope", "low-friction")
 #: the targets every terrain scenario states (summary.json names)

@@ -9,25 +9,25 @@ sets), :mod:`.report` and :mod:`.plots` (what ``quadcosim eig`` prints and draws
 Imports: ``cosim.run`` and below, ``params.contract``.
 """
 
-from cosim.studies.returnmap.analysis import analyze
-from cosim.studies.returnmap.apex import STATE_SCALES, detect_apexes
-from cosim.studies.returnmap.driver import ReturnMap
-from cosim.studies.returnmap.gains import controller_gain_sets, select_gain_set
-from cosim.studies.returnmap.numerics import (
+from quadcosim.cosim.studies.returnmap.analysis import analyze
+from quadcosim.cosim.studies.returnmap.apex import STATE_SCALES, detect_apexes
+from quadcosim.cosim.studies.returnmap.driver import ReturnMap
+from quadcosim.cosim.studies.returnmap.gains import controller_gain_sets, select_gain_set
+from quadcosim.cosim.studies.returnmap.numerics import (
     central_jacobian,
     choose_step,
     era,
     spectral_radius,
     step_study,
 )
-from cosim.studies.returnmap.options import (
+from quadcosim.cosim.studies.returnmap.options import (
     DEFAULT_CHECK_STRIDES,
     DEFAULT_MARKOV_STRIDES,
     DEFAULT_SETTLE_TIME,
     ReturnMapOptions,
 )
-from cosim.studies.returnmap.plots import plot_eigenvalues
-from cosim.studies.returnmap.report import format_result
+from quadcosim.cosim.studies.returnmap.plots import plot_eigenvalues
+from quadcosim.cosim.studies.returnmap.report import format_result
 
 __all__ = [
     "DEFAULT_CHECK_STRIDES",

@@ -30,12 +30,16 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-
-from cosim.config.system import SystemConfig
-from cosim.studies.returnmap.apex import PLANT_OUTPUTS, STATE_NAMES, STATE_SCALES, STATE_UNITS
-from cosim.studies.returnmap.driver import ReturnMap
-from cosim.studies.returnmap.errors import NoPeriodicOrbitError
-from cosim.studies.returnmap.numerics import (
+from quadcosim.cosim.config.system import SystemConfig
+from quadcosim.cosim.studies.returnmap.apex import (
+    PLANT_OUTPUTS,
+    STATE_NAMES,
+    STATE_SCALES,
+    STATE_UNITS,
+)
+from quadcosim.cosim.studies.returnmap.driver import ReturnMap
+from quadcosim.cosim.studies.returnmap.errors import NoPeriodicOrbitError
+from quadcosim.cosim.studies.returnmap.numerics import (
     Realization,
     StudyRow,
     central_jacobian,
@@ -45,7 +49,7 @@ from cosim.studies.returnmap.numerics import (
     sorted_eigenvalues,
     step_study,
 )
-from cosim.studies.returnmap.options import ReturnMapOptions
+from quadcosim.cosim.studies.returnmap.options import ReturnMapOptions
 
 log = logging.getLogger(__name__)
 

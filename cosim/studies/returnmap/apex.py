@@ -19,9 +19,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-
-from cosim.analysis.frames import flight_apexes
-from params.contract import BASE_NAMES, DQ_NAMES, Q_NAMES
+from quadcosim.cosim.analysis.frames import flight_apexes
+from quadcosim.params.contract import BASE_NAMES, DQ_NAMES, Q_NAMES
 
 #: the map's state, its units and the scale of a finite-difference step of each state:
 #: 0.1 m/s and 0.1 rad are the thesis's disturbances (Figs. 4.1-4.4); a rate of 1 rad/s is

@@ -17,15 +17,14 @@ import math
 import time as _time
 
 import numpy as np
-
-from cosim.analysis.frames import heading_velocity
-from cosim.config.system import SystemConfig
-from cosim.errors import ConfigError, CosimError
-from cosim.master.core import Master, MasterSnapshot
-from cosim.studies.returnmap.apex import PLANT_OUTPUTS, Apex
-from cosim.studies.returnmap.errors import NoPeriodicOrbitError, ReturnMapError
-from cosim.studies.returnmap.options import ReturnMapOptions
-from params.contract import BASE_NAMES, CONTACT_NAMES, vector_names
+from quadcosim.cosim.analysis.frames import heading_velocity
+from quadcosim.cosim.config.system import SystemConfig
+from quadcosim.cosim.errors import ConfigError, CosimError
+from quadcosim.cosim.master.core import Master, MasterSnapshot
+from quadcosim.cosim.studies.returnmap.apex import PLANT_OUTPUTS, Apex
+from quadcosim.cosim.studies.returnmap.errors import NoPeriodicOrbitError, ReturnMapError
+from quadcosim.cosim.studies.returnmap.options import ReturnMapOptions
+from quadcosim.params.contract import BASE_NAMES, CONTACT_NAMES, vector_names
 
 log = logging.getLogger(__name__)
 

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from cosim.errors import CosimError
+from quadcosim.cosim.errors import CosimError
 
 
 class ReturnMapError(CosimError):

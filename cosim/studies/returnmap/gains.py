@@ -6,9 +6,9 @@ The controller FMU has parameters ``gains.<set>.<name>`` (the ``[gains.*]`` tabl
 
 from __future__ import annotations
 
-from cosim.config.system import SystemConfig
-from cosim.errors import ConfigError
-from cosim.fmi.fmu_file import load_description
+from quadcosim.cosim.config.system import SystemConfig
+from quadcosim.cosim.errors import ConfigError
+from quadcosim.cosim.fmi.fmu_file import load_description
 
 #: the controller parameter that selects the gain set, and the prefix of the gain sets
 GAIN_SET_PARAMETER = "control.gain_set"

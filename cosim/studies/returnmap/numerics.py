@@ -13,9 +13,8 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
-
-from cosim.studies.returnmap.apex import STATE_SCALES
-from cosim.studies.returnmap.errors import NoPeriodicOrbitError
+from quadcosim.cosim.studies.returnmap.apex import STATE_SCALES
+from quadcosim.cosim.studies.returnmap.errors import NoPeriodicOrbitError
 
 #: Hankel singular values below this fraction of the largest are noise (ERA order)
 ERA_TOLERANCE = 1e-2

@@ -8,10 +8,9 @@ from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
-
-from cosim.errors import ConfigError
-from cosim.studies.returnmap.apex import N_STATES, STATE_NAMES
-from cosim.studies.returnmap.numerics import ERA_TOLERANCE
+from quadcosim.cosim.errors import ConfigError
+from quadcosim.cosim.studies.returnmap.apex import N_STATES, STATE_NAMES
+from quadcosim.cosim.studies.returnmap.numerics import ERA_TOLERANCE
 
 #: relative finite-difference steps of the step-size study (step_j = eps * STATE_SCALES[j])
 DEFAULT_EPS_STUDY: tuple[float, ...] = (1e-1, 3e-2, 1e-2, 3e-3, 1e-3, 1e-4, 1e-5)

@@ -6,8 +6,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
-
-from cosim.studies.returnmap.analysis import ReturnMapResult
+from quadcosim.cosim.studies.returnmap.analysis import ReturnMapResult
 
 
 def plot_eigenvalues(results: Sequence[tuple[str, ReturnMapResult]], path: Path,

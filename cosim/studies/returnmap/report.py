@@ -3,13 +3,12 @@
 from __future__ import annotations
 
 import numpy as np
-
-from cosim.studies.returnmap.analysis import (
+from quadcosim.cosim.studies.returnmap.analysis import (
     CHECK_TOLERANCE,
     PERIODIC_TOLERANCE,
     ReturnMapResult,
 )
-from cosim.studies.returnmap.apex import STATE_NAMES, STATE_SCALES, STATE_UNITS
+from quadcosim.cosim.studies.returnmap.apex import STATE_NAMES, STATE_SCALES, STATE_UNITS
 
 
 def format_result(result: ReturnMapResult, label: str = "") -> str:

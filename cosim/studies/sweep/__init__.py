@@ -21,11 +21,11 @@ results table and resuming), :mod:`.runner` (the Dask cluster), :mod:`.summary`.
 Imports: ``cosim.run`` and below, Dask.
 """
 
-from cosim.studies.sweep.runner import LOCAL_DASHBOARD, HardExitPlugin, run_sweep
-from cosim.studies.sweep.search import random_points
-from cosim.studies.sweep.spec import load_sweep
-from cosim.studies.sweep.store import RESULTS_FILE, point_key, read_results
-from cosim.studies.sweep.summary import format_summary
+from quadcosim.cosim.studies.sweep.runner import LOCAL_DASHBOARD, HardExitPlugin, run_sweep
+from quadcosim.cosim.studies.sweep.search import random_points
+from quadcosim.cosim.studies.sweep.spec import load_sweep
+from quadcosim.cosim.studies.sweep.store import RESULTS_FILE, point_key, read_results
+from quadcosim.cosim.studies.sweep.summary import format_summary
 
 __all__ = [
     "LOCAL_DASHBOARD",

@@ -19,13 +19,13 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from cosim.config.load import load_system
-from cosim.config.scenario import load_scenario
-from cosim.config.sweep import SweepSpec, round_value
-from cosim.config.system import SystemConfig
-from cosim.run.runner import RunFailedError, RunRequest, run
-from cosim.studies.returnmap import analyze, select_gain_set
-from cosim.studies.sweep.spec import RETURNMAP_METRICS, SCENARIO_PREFIX, returnmap_options
+from quadcosim.cosim.config.load import load_system
+from quadcosim.cosim.config.scenario import load_scenario
+from quadcosim.cosim.config.sweep import SweepSpec, round_value
+from quadcosim.cosim.config.system import SystemConfig
+from quadcosim.cosim.run.runner import RunFailedError, RunRequest, run
+from quadcosim.cosim.studies.returnmap import analyze, select_gain_set
+from quadcosim.cosim.studies.sweep.spec import RETURNMAP_METRICS, SCENARIO_PREFIX, returnmap_options
 
 log = logging.getLogger(__name__)
 

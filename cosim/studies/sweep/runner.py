@@ -19,16 +19,15 @@ from typing import Any
 
 from dask.distributed import Client, LocalCluster, as_completed
 from distributed.diagnostics.plugin import WorkerPlugin
-
-from cosim.config.load import load_system
-from cosim.config.sweep import SweepSpec
-from cosim.fmi.fmu_file import extract_cached
-from cosim.paths import RESULTS_DIR
-from cosim.studies.sweep.evaluate import evaluate_point, make_task, task_base
-from cosim.studies.sweep.search import grid_points, random_points, refine
-from cosim.studies.sweep.store import RESULTS_FILE, end_line, point_key, read_results
-from cosim.studies.sweep.summary import SweepSummary, better
-from cosim.viz.progress import ProgressBar
+from quadcosim.cosim.config.load import load_system
+from quadcosim.cosim.config.sweep import SweepSpec
+from quadcosim.cosim.fmi.fmu_file import extract_cached
+from quadcosim.cosim.paths import RESULTS_DIR
+from quadcosim.cosim.studies.sweep.evaluate import evaluate_point, make_task, task_base
+from quadcosim.cosim.studies.sweep.search import grid_points, random_points, refine
+from quadcosim.cosim.studies.sweep.store import RESULTS_FILE, end_line, point_key, read_results
+from quadcosim.cosim.studies.sweep.summary import SweepSummary, better
+from quadcosim.cosim.viz.progress import ProgressBar
 
 log = logging.getLogger(__name__)
 

@@ -14,8 +14,7 @@ from collections.abc import Callable
 from typing import Any
 
 import numpy as np
-
-from cosim.config.sweep import SweepSpec
+from quadcosim.cosim.config.sweep import SweepSpec
 
 log = logging.getLogger(__name__)
 

@@ -14,16 +14,16 @@ from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
-from cosim.config.files import split_target
-from cosim.config.load import load_system
-from cosim.config.scenario import find_scenario
-from cosim.config.sweep import SweepSpec, read_sweep
-from cosim.config.system import SystemConfig
-from cosim.errors import ConfigError
-from cosim.fmi.fmu_file import load_description
-from cosim.paths import file_sha256
-from cosim.studies.returnmap import ReturnMapOptions, controller_gain_sets
-from cosim.studies.returnmap.gains import GAINS_PREFIX
+from quadcosim.cosim.config.files import split_target
+from quadcosim.cosim.config.load import load_system
+from quadcosim.cosim.config.scenario import find_scenario
+from quadcosim.cosim.config.sweep import SweepSpec, read_sweep
+from quadcosim.cosim.config.system import SystemConfig
+from quadcosim.cosim.errors import ConfigError
+from quadcosim.cosim.fmi.fmu_file import load_description
+from quadcosim.cosim.paths import file_sha256
+from quadcosim.cosim.studies.returnmap import ReturnMapOptions, controller_gain_sets
+from quadcosim.cosim.studies.returnmap.gains import GAINS_PREFIX
 
 #: metrics of the return map (:mod:`cosim.studies.returnmap`)
 RETURNMAP_METRICS = ("spectral_radius", "spectral_radius_full")

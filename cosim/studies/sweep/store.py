@@ -16,7 +16,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from cosim.config.sweep import round_value
+from quadcosim.cosim.config.sweep import round_value
 
 log = logging.getLogger(__name__)
 

@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from cosim.config.sweep import SweepSpec
+from quadcosim.cosim.config.sweep import SweepSpec
 
 
 @dataclass

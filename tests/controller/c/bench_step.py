@@ -24,9 +24,8 @@ sys.path[:0] = [str(ROOT), str(Path(__file__).resolve().parent),
                str(Path(__file__).resolve().parents[1])]  # and the reference as ``reference``
 
 from claw_cases import LAWS  # noqa: E402
+from quadcosim.controller.c import binding  # noqa: E402
 from test_claw_vectors import RECORDINGS, c_law_at_window_start, load  # noqa: E402
-
-from controller.c import binding  # noqa: E402
 
 REPEATS, ROUNDS = 40, 10
 

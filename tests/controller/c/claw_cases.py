@@ -9,10 +9,11 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-import params as _params
-from controller.c import binding
-from controller.hopper.params import load_hopper
-from controller.params import load_raibert, load_standpd
+from quadcosim.controller.c import binding
+from quadcosim.controller.hopper.params import load_hopper
+from quadcosim.controller.params import load_raibert, load_standpd
+
+from quadcosim import params as _params
 
 
 @dataclass(frozen=True)

@@ -39,7 +39,7 @@ for _path in (ROOT, ROOT / "tests" / "controller"):  # run as a script from anyw
     if str(_path) not in sys.path:                    # reference as ``reference``
         sys.path.insert(0, str(_path))
 
-import params  # noqa: E402
+from quadcosim import params  # noqa: E402
 
 DATA = Path(__file__).resolve().parent / "data"
 H = 1e-3  # s: communication step = controller sample period
@@ -161,27 +161,24 @@ DIAG_NAMES = {"raibert": ["phase", "stance_time", "F_virtual[1]", "F_virtual[2]"
 def _setup(rec: Recording) -> tuple[Any, Any]:
     """Plant core and Python controller core of a recording."""
     if rec.law == "hopper":
+        from quadcosim.controller.hopper.params import load_hopper
+        from quadcosim.plant.leg2d.model import Leg2DPlant
+        from quadcosim.plant.leg2d.params import load_leg2d
         from reference.hopper.core import Hopper
-
-        from controller.hopper.params import load_hopper
-        from plant.leg2d.model import Leg2DPlant
-        from plant.leg2d.params import load_leg2d
 
         plant = Leg2DPlant(params.replace(load_leg2d(), rec.plant))
         return plant, Hopper(params.replace(load_hopper(), rec.controller))
-    from plant.quadruped.model import QuadrupedPlant
-    from plant.quadruped.params import load_mech
+    from quadcosim.plant.quadruped.model import QuadrupedPlant
+    from quadcosim.plant.quadruped.params import load_mech
 
     plant = QuadrupedPlant(params.replace(load_mech(), rec.plant))
     if rec.law == "standpd":
+        from quadcosim.controller.params import load_standpd
         from reference.standpd.core import StandPD
 
-        from controller.params import load_standpd
-
         return plant, StandPD(params.replace(load_standpd(), rec.controller))
+    from quadcosim.controller.params import load_raibert
     from reference.raibert.core import RaibertController
-
-    from controller.params import load_raibert
 
     return plant, RaibertController(params.replace(load_raibert(), rec.controller))
 

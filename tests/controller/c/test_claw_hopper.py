@@ -8,14 +8,14 @@ import math
 import numpy as np
 import pytest
 from claw_cases import LAWS
+from quadcosim.controller.c import binding
+from quadcosim.controller.hopper.params import load_hopper
+from quadcosim.params import ParameterError
 from reference.hopper.core import Hopper, vmc_torques
 from test_claw_params import _init_error
 from test_claw_vectors import load
 
-import params as _params
-from controller.c import binding
-from controller.hopper.params import load_hopper
-from params import ParameterError
+from quadcosim import params as _params
 
 CASE = LAWS["hopper"]
 P = load_hopper()

@@ -7,8 +7,7 @@ import sys
 
 import numpy as np
 import pytest
-
-from controller.c import binding
+from quadcosim.controller.c import binding
 
 
 def test_hypot_is_pythons_on_random_and_special_values():

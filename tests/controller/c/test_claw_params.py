@@ -9,9 +9,8 @@ import math
 
 import pytest
 from claw_cases import LAWS, schema_parameters
-
-from controller.c import binding
-from params import ParameterError
+from quadcosim.controller.c import binding
+from quadcosim.params import ParameterError
 
 
 @pytest.fixture(params=sorted(LAWS))
@@ -135,7 +134,7 @@ PYTHON_FMU_DIAGNOSTICS: dict[str, list[tuple[str, str, str, str]]] = {
 
 
 def test_diagnostics_are_the_python_fmus_and_commands_the_contracts(case):
-    from cosim.export.c_unit import LAWS, contract_of
+    from quadcosim.cosim.export.c_unit import LAWS, contract_of
 
     law = binding.library().law(case.c_class.SYMBOL)
     got = [(name, binding.KIND_NAMES[kind], unit, description)

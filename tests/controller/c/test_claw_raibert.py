@@ -9,14 +9,14 @@ import math
 import numpy as np
 import pytest
 from claw_cases import LAWS
+from quadcosim.controller.c import binding
+from quadcosim.controller.params import load_raibert
+from quadcosim.params import ParameterError
 from reference.raibert.core import RaibertController
 from test_claw_params import _init_error
 from test_claw_vectors import c_law_at_window_start, load
 
-import params as _params
-from controller.c import binding
-from controller.params import load_raibert
-from params import ParameterError
+from quadcosim import params as _params
 
 CASE = LAWS["raibert"]
 P = load_raibert()

@@ -7,11 +7,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from claw_cases import LAWS
+from quadcosim.controller.c import binding
 from reference.hopper.core import Hopper
 from reference.raibert.core import RaibertController
 
-import params as _params
-from controller.c import binding
+from quadcosim import params as _params
 
 #: the switches that change which code runs (each combination below is one test)
 RAIBERT_VARIANTS = {
@@ -82,8 +82,8 @@ def test_hopper_random_samples():
 def test_raibert_closed_loop_with_the_plant_core(variant):
     """1.5 s of trot from the stand: the Python core drives the plant core; the C law sees the
     same inputs and must give the same torques at every sample."""
-    from plant.quadruped.model import QuadrupedPlant
-    from plant.quadruped.params import load_mech
+    from quadcosim.plant.quadruped.model import QuadrupedPlant
+    from quadcosim.plant.quadruped.params import load_mech
 
     p = _params.replace(LAWS["raibert"].load(), RAIBERT_VARIANTS[variant])
     py, c = RaibertController(p), binding.RaibertController(p)

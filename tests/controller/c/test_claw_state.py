@@ -11,7 +11,7 @@ import pytest
 from claw_cases import LAWS
 from test_claw_vectors import RECORDINGS, c_law_at_window_start, load
 
-import params as _params
+from quadcosim import params as _params
 
 #: law -> crafted state fields that check_state must refuse, and a word of its message
 BAD_FIELDS: dict[str, list[tuple[dict[str, float], str]]] = {

@@ -16,9 +16,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 from claw_cases import LAWS
+from quadcosim.controller.c import binding
 
-import params as _params
-from controller.c import binding
+from quadcosim import params as _params
 
 DATA = Path(__file__).resolve().parent / "data"
 RECORDINGS = sorted(p.stem for p in DATA.glob("*.npz"))

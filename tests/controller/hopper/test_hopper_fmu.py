@@ -13,15 +13,14 @@ import numpy as np
 import pytest
 from fmpy import read_model_description
 from fmpy.validation import validate_fmu
-
-from cosim.config.load import load_system
-from cosim.config.scenario import load_scenario
-from cosim.errors import ConfigError, ContractError
-from cosim.export.builder import FMU_SPECS, build_fmu
-from cosim.fmi.contract_check import check_contract, roles_met
-from cosim.master.core import Master
-from cosim.run.runner import RunRequest, run
-from plant.leg2d.params import load_leg2d
+from quadcosim.cosim.config.load import load_system
+from quadcosim.cosim.config.scenario import load_scenario
+from quadcosim.cosim.errors import ConfigError, ContractError
+from quadcosim.cosim.export.builder import FMU_SPECS, build_fmu
+from quadcosim.cosim.fmi.contract_check import check_contract, roles_met
+from quadcosim.cosim.master.core import Master
+from quadcosim.cosim.run.runner import RunRequest, run
+from quadcosim.plant.leg2d.params import load_leg2d
 
 LEG = load_leg2d()
 G = LEG.environment.gravity
@@ -154,7 +153,7 @@ def test_runs_are_deterministic(hop_fmus):
 
 def test_cli_runs_the_hop_scenario(hop_fmus, tmp_path):
     out = tmp_path / "run"
-    p = subprocess.run([sys.executable, "-m", "cosim", "run", "--scenario", "hop-in-place",
+    p = subprocess.run([sys.executable, "-m", "quadcosim", "run", "--scenario", "hop-in-place",
                         "--stop-time", "1.5", "--no-plots", "--out", str(out)],
                        capture_output=True, text=True, timeout=120)
     assert p.returncode == 0, p.stderr

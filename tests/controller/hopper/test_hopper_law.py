@@ -6,13 +6,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from quadcosim.controller.c.binding import Hopper
+from quadcosim.controller.hopper.params import load_hopper
+from quadcosim.params import ParameterError
+from quadcosim.params.contract_leg2d import HIP, KNEE, N_Q, Z
+from quadcosim.plant.leg2d.params import load_leg2d
 
-import params
-from controller.c.binding import Hopper
-from controller.hopper.params import load_hopper
-from params import ParameterError
-from params.contract_leg2d import HIP, KNEE, N_Q, Z
-from plant.leg2d.params import load_leg2d
+from quadcosim import params
 
 HOP = load_hopper()
 LEG = load_leg2d()

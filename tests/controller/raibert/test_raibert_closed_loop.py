@@ -8,12 +8,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from quadcosim.controller.c.binding import RaibertController, StandPD
+from quadcosim.controller.params import load_raibert, load_standpd
+from quadcosim.plant.quadruped.model import QuadrupedPlant
+from quadcosim.plant.quadruped.params import load_mech
 
-import params
-from controller.c.binding import RaibertController, StandPD
-from controller.params import load_raibert, load_standpd
-from plant.quadruped.model import QuadrupedPlant
-from plant.quadruped.params import load_mech
+from quadcosim import params
 
 H = 1e-3  # s, communication step = controller sample period
 N_PHASES = len(RaibertController.PHASE_NAMES)

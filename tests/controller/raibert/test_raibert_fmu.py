@@ -11,15 +11,14 @@ import pytest
 from fmpy.validation import validate_fmu
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-
-from cosim.config.load import load_system
-from cosim.errors import FmuCallError
-from cosim.export.builder import FMU_SPECS, build_fmu
-from cosim.fmi.unit import Unit
-from cosim.results.run_folder import read_run
-from cosim.run.runner import RunRequest, run
-from params.contract import CONTACT_NAMES, DQ_NAMES, Q_NAMES, T_NAMES
-from plant.quadruped.params import load_mech
+from quadcosim.cosim.config.load import load_system
+from quadcosim.cosim.errors import FmuCallError
+from quadcosim.cosim.export.builder import FMU_SPECS, build_fmu
+from quadcosim.cosim.fmi.unit import Unit
+from quadcosim.cosim.results.run_folder import read_run
+from quadcosim.cosim.run.runner import RunRequest, run
+from quadcosim.params.contract import CONTACT_NAMES, DQ_NAMES, Q_NAMES, T_NAMES
+from quadcosim.plant.quadruped.params import load_mech
 
 Q0 = np.array(load_mech().initial.q)
 

@@ -11,12 +11,12 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from quadcosim.controller.c.binding import LawError, RaibertController
+from quadcosim.controller.params import load_raibert
+from quadcosim.params.contract import LEG_SIGNS, N_JOINTS, N_LEGS, joint_index
 from reference.kinematics import body_to_world, chain_fk, chain_fk_jacobian, rotation_matrix
 
-import params
-from controller.c.binding import LawError, RaibertController
-from controller.params import load_raibert
-from params.contract import LEG_SIGNS, N_JOINTS, N_LEGS, joint_index
+from quadcosim import params
 
 P = load_raibert()
 R = P.robot

@@ -11,8 +11,7 @@ from collections.abc import Sequence
 from typing import Protocol, runtime_checkable
 
 import numpy as np
-
-from params.contract import N_JOINTS, N_LEGS, N_Q
+from quadcosim.params.contract import N_JOINTS, N_LEGS, N_Q
 
 #: length of the command vector: (vx_des, vy_des) in the heading frame (m/s), yaw_des (rad)
 N_COMMAND = 3

@@ -31,8 +31,7 @@ from collections.abc import Sequence
 from math import acos, atan2, cos, hypot, sin
 
 import numpy as np
-
-from params.contract import N_LEGS
+from quadcosim.params.contract import N_LEGS
 
 #: a foot this close to the HAA axis (m) has no defined HAA angle; IK then returns HAA = 0
 AXIS_EPS = 1e-12

@@ -5,11 +5,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from quadcosim.controller.c.binding import LawError, StandPD
+from quadcosim.controller.params import load_standpd
+from quadcosim.params.contract import N_JOINTS
 
-import params
-from controller.c.binding import LawError, StandPD
-from controller.params import load_standpd
-from params.contract import N_JOINTS
+from quadcosim import params
 
 S = load_standpd()
 Q0 = np.array([0.0, 0.0, 0.38, 0.0, 0.0, 0.0, *S.pose.joints])

@@ -6,9 +6,8 @@ import math
 
 import numpy as np
 import pytest
-
-from cosim.analysis.columns import contract_of
-from cosim.analysis.scenario_metrics import (
+from quadcosim.cosim.analysis.columns import contract_of
+from quadcosim.cosim.analysis.scenario_metrics import (
     MIN_AIRBORNE,
     TARGETS,
     Strides,
@@ -20,10 +19,10 @@ from cosim.analysis.scenario_metrics import (
     stride_values,
     touchdowns,
 )
-from cosim.config.scenario import RAMP_INTERVAL, SCENARIOS_DIR, load_scenario
-from cosim.errors import ConfigError
-from params import contract_leg2d
-from params.contract import (
+from quadcosim.cosim.config.scenario import RAMP_INTERVAL, SCENARIOS_DIR, load_scenario
+from quadcosim.cosim.errors import ConfigError
+from quadcosim.params import contract_leg2d
+from quadcosim.params.contract import (
     BASE_DQ_NAMES,
     BASE_Q_NAMES,
     DQ_NAMES,
@@ -43,7 +42,7 @@ from params.contract import (
     torque_name,
     vector_span,
 )
-from params.contract_leg2d import LEG2D
+from quadcosim.params.contract_leg2d import LEG2D
 
 H = 1e-3  # s, sample spacing of the constructed signals
 #: the trot's scenario files (the folder also holds the hopper's)

@@ -15,11 +15,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 from fmpy.util import read_csv
-
-from cosim.cli.commands import RunProgress
-from cosim.cli.registry import COMMANDS
-from cosim.export.builder import ROOT
-from cosim.viz.progress import ProgressBar
+from quadcosim.cosim.cli.commands import RunProgress
+from quadcosim.cosim.cli.registry import COMMANDS
+from quadcosim.cosim.export.builder import ROOT
+from quadcosim.cosim.viz.progress import ProgressBar
 
 #: every sub-command, in the order ``quadcosim --help`` lists them
 ALL_COMMANDS = ("build", "build-unit", "bench", "run", "plot", "validate", "fix-description",
@@ -27,7 +26,7 @@ ALL_COMMANDS = ("build", "build-unit", "bench", "run", "plot", "validate", "fix-
 
 
 def quadcosim(*args, env=None, timeout=120) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "cosim", *map(str, args)], cwd=ROOT,
+    return subprocess.run([sys.executable, "-m", "quadcosim", *map(str, args)], cwd=ROOT,
                           capture_output=True, text=True, timeout=timeout,
                           env={**os.environ, **(env or {})})
 
@@ -132,7 +131,7 @@ def test_interrupted_run_keeps_valid_partial_results(plant_fmu, test_fmus, tmp_p
     """
     out = tmp_path / "run"
     proc = subprocess.Popen(
-        [sys.executable, "-m", "cosim", "run", "--system", "stand", "--controller",
+        [sys.executable, "-m", "quadcosim", "run", "--system", "stand", "--controller",
          str(test_fmus["stand_pd"]), "--stop-time", "60", "--out", str(out), "--no-plots"],
         cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     csv = out / "results.csv"

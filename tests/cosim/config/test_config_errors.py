@@ -13,11 +13,10 @@ import sys
 import zipfile
 
 import pytest
-
-from cosim.config.load import load_system
-from cosim.config.scenario import Scenario
-from cosim.errors import ConfigError
-from cosim.export.builder import ROOT
+from quadcosim.cosim.config.load import load_system
+from quadcosim.cosim.config.scenario import Scenario
+from quadcosim.cosim.errors import ConfigError
+from quadcosim.cosim.export.builder import ROOT
 
 FMI1_XML = ('<?xml version="1.0"?><fmiModelDescription fmiVersion="1.0" modelName="Old" '
             'modelIdentifier="Old" guid="{1}" numberOfContinuousStates="0" '
@@ -30,7 +29,7 @@ ME_XML = ('<?xml version="1.0"?><fmiModelDescription fmiVersion="2.0" modelName=
 
 
 def quadcosim(*args) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "cosim", *map(str, args)], cwd=ROOT,
+    return subprocess.run([sys.executable, "-m", "quadcosim", *map(str, args)], cwd=ROOT,
                           capture_output=True, text=True, timeout=120, env=dict(os.environ))
 
 

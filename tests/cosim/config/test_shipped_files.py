@@ -4,14 +4,13 @@ go stale unnoticed), and the metric registry refuses a name registered twice."""
 from __future__ import annotations
 
 import pytest
-
-from cosim.analysis.registry import registrar
-from cosim.config.load import load_system
-from cosim.config.scenario import load_scenario
-from cosim.config.sweep import SWEEPS_DIR
-from cosim.config.system import SYSTEMS_DIR
-from cosim.paths import SCENARIOS_DIR
-from cosim.studies.sweep.spec import load_sweep
+from quadcosim.cosim.analysis.registry import registrar
+from quadcosim.cosim.config.load import load_system
+from quadcosim.cosim.config.scenario import load_scenario
+from quadcosim.cosim.config.sweep import SWEEPS_DIR
+from quadcosim.cosim.config.system import SYSTEMS_DIR
+from quadcosim.cosim.paths import SCENARIOS_DIR
+from quadcosim.cosim.studies.sweep.spec import load_sweep
 
 SYSTEMS = sorted(SYSTEMS_DIR.glob("*.toml"))
 SCENARIOS = sorted(SCENARIOS_DIR.glob("*.toml"))

@@ -4,17 +4,16 @@ that the resolved description a run writes reads back to the same configuration.
 from __future__ import annotations
 
 import pytest
-
-from cosim.config.load import load_system
-from cosim.config.system import (
+from quadcosim.cosim.config.load import load_system
+from quadcosim.cosim.config.system import (
     Connection,
     FallConfig,
     find_system,
     flatten_values,
     system_from_dict,
 )
-from cosim.errors import ConfigError
-from cosim.paths import SYSTEMS_DIR
+from quadcosim.cosim.errors import ConfigError
+from quadcosim.cosim.paths import SYSTEMS_DIR
 
 
 def two_units(tmp_path, **top):

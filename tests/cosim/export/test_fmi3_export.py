@@ -12,10 +12,9 @@ from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi3 import FMU3Slave, fmi3Error
 from fmpy.validation import validate_fmu
-
-from cosim.export.builder import FMU_SPECS, build_fmu
-from cosim.paths import DEFAULT_FMU3_DIR
-from fmu_shell.host import array_groups
+from quadcosim.cosim.export.builder import FMU_SPECS, build_fmu
+from quadcosim.cosim.paths import DEFAULT_FMU3_DIR
+from quadcosim.fmu_shell.host import array_groups
 
 
 @pytest.fixture(scope="module")

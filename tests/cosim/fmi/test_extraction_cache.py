@@ -12,12 +12,19 @@ import zipfile
 from pathlib import Path
 
 import pytest
-
-from cosim.cache import CACHE_ENV, CACHE_MB_ENV, COMPLETE, CacheError, extract, prune, size_bound
-from cosim.config.load import load_system
-from cosim.fmi.fmu_file import open_extraction
-from cosim.paths import ROOT, file_sha256
-from cosim.run.runner import RunRequest, run
+from quadcosim.cosim.cache import (
+    CACHE_ENV,
+    CACHE_MB_ENV,
+    COMPLETE,
+    CacheError,
+    extract,
+    prune,
+    size_bound,
+)
+from quadcosim.cosim.config.load import load_system
+from quadcosim.cosim.fmi.fmu_file import open_extraction
+from quadcosim.cosim.paths import ROOT, file_sha256
+from quadcosim.cosim.run.runner import RunRequest, run
 
 
 @pytest.fixture

@@ -12,11 +12,10 @@ import zipfile
 from pathlib import Path
 
 import pytest
-
-from cosim.config.load import load_system
-from cosim.errors import ConfigError
-from cosim.fmi.binary_check import FMI2_FUNCTIONS, read_elf
-from cosim.master.core import Master
+from quadcosim.cosim.config.load import load_system
+from quadcosim.cosim.errors import ConfigError
+from quadcosim.cosim.fmi.binary_check import FMI2_FUNCTIONS, read_elf
+from quadcosim.cosim.master.core import Master
 
 
 @pytest.fixture(scope="module")

@@ -27,11 +27,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 from fmpy.util import read_csv
-
-from cosim.config.load import load_system
-from cosim.errors import ConfigError
-from cosim.export.builder import ROOT
-from cosim.interop.libcosim import compare_results, run_master, step_nanoseconds
+from quadcosim.cosim.config.load import load_system
+from quadcosim.cosim.errors import ConfigError
+from quadcosim.cosim.export.builder import ROOT
+from quadcosim.cosim.interop.libcosim import compare_results, run_master, step_nanoseconds
 
 pytest.importorskip("libcosimpy")
 
@@ -43,7 +42,7 @@ EXACT_STEP_SETS = ("plant.integrator.inner_step", "controller.control.sample_per
 
 def run_libcosim_cli(tmp_path, system, stop, step, sets=()):
     out = tmp_path / "libcosim"
-    args = [sys.executable, "-m", "cosim", "run-libcosim", "--system", str(system),
+    args = [sys.executable, "-m", "quadcosim", "run-libcosim", "--system", str(system),
             "--stop-time", str(stop), "--step", repr(step), "--out", str(out),
             "--last-value-observer"]
     for s in sets:

@@ -12,20 +12,19 @@ import numpy as np
 import pytest
 from fmpy.ssp.ssd import read_ssd
 from fmpy.util import read_csv
-
-from cosim.config.load import load_system
-from cosim.config.ssp import SSD_FILE, load_ssp, validate_ssd, validate_ssv
-from cosim.errors import ConfigError
-from cosim.export.builder import ROOT
-from cosim.interop.libcosim import compare_results, run_master
-from cosim.interop.ssp import export_ssp
-from cosim.master.core import Master
+from quadcosim.cosim.config.load import load_system
+from quadcosim.cosim.config.ssp import SSD_FILE, load_ssp, validate_ssd, validate_ssv
+from quadcosim.cosim.errors import ConfigError
+from quadcosim.cosim.export.builder import ROOT
+from quadcosim.cosim.interop.libcosim import compare_results, run_master
+from quadcosim.cosim.interop.ssp import export_ssp
+from quadcosim.cosim.master.core import Master
 
 N_CONNECTIONS = 18 + 18 + 4 + 12  # q, dq, contact -> controller; T -> plant
 
 
 def quadcosim(*args, timeout=300):
-    return subprocess.run([sys.executable, "-m", "cosim", *map(str, args)], cwd=ROOT,
+    return subprocess.run([sys.executable, "-m", "quadcosim", *map(str, args)], cwd=ROOT,
                           capture_output=True, text=True, timeout=timeout,
                           env=dict(os.environ))
 

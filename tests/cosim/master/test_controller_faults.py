@@ -20,11 +20,10 @@ import numpy as np
 import pytest
 from fmpy.util import read_csv
 from fmus import BUILD_DIR, SOURCES, NoCompilerError, build_c_fmu
-
-from cosim.config.system import system_from_dict
-from cosim.export.builder import ROOT, FmuSpec, build_fmu
-from cosim.master.core import Master
-from cosim.run.runner import RunFailedError, RunRequest, run
+from quadcosim.cosim.config.system import system_from_dict
+from quadcosim.cosim.export.builder import ROOT, FmuSpec, build_fmu
+from quadcosim.cosim.master.core import Master
+from quadcosim.cosim.run.runner import RunFailedError, RunRequest, run
 
 H, FAIL_AT, STOP = 1e-3, 0.05, 0.2
 #: communication points up to the failure, t0 included
@@ -172,7 +171,7 @@ def test_tilt_fall_through_the_cli(plant_fmu, tmp_path):
                       'role = "plant"\nstart = { "initial.dq[4]" = 1.0 }\n[units.controller]\n'
                       'fmu = "StandPD.fmu"\nrole = "controller"\n[fall]\nmax_tilt = 0.01\n')
     out = tmp_path / "run"
-    p = subprocess.run([sys.executable, "-m", "cosim", "run", "--system", str(system), "--out",
+    p = subprocess.run([sys.executable, "-m", "quadcosim", "run", "--system", str(system), "--out",
                         str(out), "--no-plots"], cwd=ROOT, capture_output=True, text=True,
                        timeout=120, env=dict(os.environ))
     assert p.returncode == 0, p.stderr

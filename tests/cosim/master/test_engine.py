@@ -9,14 +9,13 @@ import numpy as np
 import pytest
 from fmpy.util import read_csv
 from fmus import BUILD_DIR, SOURCES
-
-from cosim.config.load import load_system
-from cosim.config.system import system_from_dict
-from cosim.export.builder import FMU_SPECS, FmuSpec, build_fmu
-from cosim.master.core import Master
-from cosim.master.engine import ENGINE_ENV, library
-from cosim.paths import DEFAULT_FMU3_DIR
-from cosim.run.runner import RunFailedError, RunRequest, run
+from quadcosim.cosim.config.load import load_system
+from quadcosim.cosim.config.system import system_from_dict
+from quadcosim.cosim.export.builder import FMU_SPECS, FmuSpec, build_fmu
+from quadcosim.cosim.master.core import Master
+from quadcosim.cosim.master.engine import ENGINE_ENV, library
+from quadcosim.cosim.paths import DEFAULT_FMU3_DIR
+from quadcosim.cosim.run.runner import RunFailedError, RunRequest, run
 
 H = 1e-3
 

@@ -14,12 +14,11 @@ from fmpy.validation import validate_fmu
 from fmus import NoCompilerError
 from fmus.qc_strict import illegal_calls
 from fmus.qc_strict3 import PAIRS, build_strict3
-
-from cosim.config.system import system_from_dict
-from cosim.errors import ConfigError
-from cosim.master.core import Master
-from cosim.results.run_folder import read_run, read_strings
-from cosim.run.runner import RunRequest, run
+from quadcosim.cosim.config.system import system_from_dict
+from quadcosim.cosim.errors import ConfigError
+from quadcosim.cosim.master.core import Master
+from quadcosim.cosim.results.run_folder import read_run, read_strings
+from quadcosim.cosim.run.runner import RunRequest, run
 
 H, STOP = 0.01, 0.1
 INTEGERS = ("Int8", "UInt8", "Int16", "UInt16", "Int32", "UInt32", "Int64", "UInt64")

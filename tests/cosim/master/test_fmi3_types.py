@@ -26,14 +26,13 @@ import pytest
 from fmus import NoCompilerError
 from fmus.qc_strict import illegal_calls
 from fmus.qc_strict3 import FEEDTHROUGH, MODE, VR, build_strict3
-
-from cosim.config.system import system_from_dict
-from cosim.errors import ConfigError, CosimError
-from cosim.master.core import Master
-from cosim.master.engine import OP_GATHER, OUT_OF_RANGE, TYPE_CODES, Op, library
-from cosim.master.inputs import InputTable
-from cosim.results.run_folder import read_run, read_strings
-from cosim.run.runner import RunRequest, run
+from quadcosim.cosim.config.system import system_from_dict
+from quadcosim.cosim.errors import ConfigError, CosimError
+from quadcosim.cosim.master.core import Master
+from quadcosim.cosim.master.engine import OP_GATHER, OUT_OF_RANGE, TYPE_CODES, Op, library
+from quadcosim.cosim.master.inputs import InputTable
+from quadcosim.cosim.results.run_folder import read_run, read_strings
+from quadcosim.cosim.run.runner import RunRequest, run
 
 H = 0.01
 F32_MAX = float(np.finfo(np.float32).max)

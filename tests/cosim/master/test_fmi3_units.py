@@ -12,18 +12,17 @@ from pathlib import Path
 import numpy as np
 import pytest
 from fmus import BUILD_DIR, SOURCES
-
-from cosim.config.load import load_system
-from cosim.config.scenario import load_scenario
-from cosim.config.system import Connection, system_from_dict
-from cosim.errors import ConfigError
-from cosim.export.builder import FMU_SPECS, FmuSpec, build_fmu
-from cosim.fmi.fmu_file import load_description
-from cosim.interop.libcosim import run_libcosim
-from cosim.interop.ssp import export_ssp
-from cosim.master.core import Master
-from cosim.paths import DEFAULT_FMU3_DIR
-from cosim.run.runner import RunRequest, run
+from quadcosim.cosim.config.load import load_system
+from quadcosim.cosim.config.scenario import load_scenario
+from quadcosim.cosim.config.system import Connection, system_from_dict
+from quadcosim.cosim.errors import ConfigError
+from quadcosim.cosim.export.builder import FMU_SPECS, FmuSpec, build_fmu
+from quadcosim.cosim.fmi.fmu_file import load_description
+from quadcosim.cosim.interop.libcosim import run_libcosim
+from quadcosim.cosim.interop.ssp import export_ssp
+from quadcosim.cosim.master.core import Master
+from quadcosim.cosim.paths import DEFAULT_FMU3_DIR
+from quadcosim.cosim.run.runner import RunRequest, run
 
 STOP = 1.0
 
@@ -213,7 +212,7 @@ def test_ssp_export_carries_fmi3_units(plant_fmu, fmu3, tmp_path):
 
 
 def test_info_and_validate_show_fmi3(fmu3):
-    exe = [sys.executable, "-m", "cosim"]
+    exe = [sys.executable, "-m", "quadcosim"]
     p = subprocess.run([*exe, "info", str(fmu3["plant"])], capture_output=True, text=True)
     assert p.returncode == 0, p.stderr
     assert "FMI 3.0 co-simulation" in p.stdout and "meets the plant contract" in p.stdout

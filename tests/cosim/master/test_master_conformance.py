@@ -22,17 +22,16 @@ import numpy as np
 import pytest
 from fmpy.util import read_csv
 from fmus.qc_strict import TRACE_ENV, calls, illegal_calls
-
-from cosim.config.load import load_system
-from cosim.config.scenario import InputEvent
-from cosim.config.system import UnitConfig, system_from_dict
-from cosim.errors import ConfigError, CosimError
-from cosim.master.core import Master
-from cosim.master.graph import LOOP_RTOL
-from cosim.master.inputs import InputTable
-from cosim.results.run_folder import read_strings
-from cosim.run.runner import RunFailedError, RunRequest, run
-from cosim.studies.returnmap import ReturnMapOptions, analyze
+from quadcosim.cosim.config.load import load_system
+from quadcosim.cosim.config.scenario import InputEvent
+from quadcosim.cosim.config.system import UnitConfig, system_from_dict
+from quadcosim.cosim.errors import ConfigError, CosimError
+from quadcosim.cosim.master.core import Master
+from quadcosim.cosim.master.graph import LOOP_RTOL
+from quadcosim.cosim.master.inputs import InputTable
+from quadcosim.cosim.results.run_folder import read_strings
+from quadcosim.cosim.run.runner import RunFailedError, RunRequest, run
+from quadcosim.cosim.studies.returnmap import ReturnMapOptions, analyze
 
 H = 0.01
 
@@ -194,7 +193,7 @@ def test_cli_run_of_a_terminating_fmu_exits_0(strict_fmus, trace, tmp_path):
     spec = tmp_path / "sys.toml"
     spec.write_text(f'[units.ft]\nfmu = "{strict_fmus["QcStrict"]}"\n'
                     'start = { u = 1.0, terminate_at = 0.5 }\n')
-    p = subprocess.run([sys.executable, "-m", "cosim", "run", "--system", str(spec), "--out",
+    p = subprocess.run([sys.executable, "-m", "quadcosim", "run", "--system", str(spec), "--out",
                         str(tmp_path / "run"), "--no-plots"], capture_output=True, text=True)
     assert p.returncode == 0, p.stderr
     assert "terminated: t = 0.5 s of 3 s" in p.stdout  # stop time from DefaultExperiment
@@ -342,7 +341,7 @@ H_BINARY = 1.0 / 128  # whole nanoseconds and an exact binary fraction: the same
 
 def test_run_libcosim_with_strict_units(strict_fmus, trace, tmp_path):
     pytest.importorskip("libcosimpy")
-    from cosim.interop.libcosim import compare_results, run_master
+    from quadcosim.cosim.interop.libcosim import compare_results, run_master
 
     spec = tmp_path / "strict.toml"
     spec.write_text(
@@ -353,7 +352,7 @@ def test_run_libcosim_with_strict_units(strict_fmus, trace, tmp_path):
         '[[connections]]\nfrom = "a.steps"\nto = "b.ui"\n'   # Integer: libcosimpy's bug
         '[[connections]]\nfrom = "a.yb"\nto = "b.ub"\n')
     out = tmp_path / "libcosim"
-    p = subprocess.run([sys.executable, "-m", "cosim", "run-libcosim", "--system", str(spec),
+    p = subprocess.run([sys.executable, "-m", "quadcosim", "run-libcosim", "--system", str(spec),
                         "--stop-time", "0.5", "--step", repr(H_BINARY), "--out", str(out)],
                        capture_output=True, text=True, timeout=300)
     assert p.returncode == 0, p.stderr
@@ -375,7 +374,7 @@ def test_run_libcosim_with_strict_units(strict_fmus, trace, tmp_path):
     # a scheme libcosim cannot run is refused in one line
     spec.write_text(spec.read_text().replace("auto_connect = false\n",
                                              'auto_connect = false\nscheme = "gauss-seidel"\n'))
-    p = subprocess.run([sys.executable, "-m", "cosim", "run-libcosim", "--system", str(spec),
+    p = subprocess.run([sys.executable, "-m", "quadcosim", "run-libcosim", "--system", str(spec),
                         "--stop-time", "0.5", "--step", repr(H_BINARY), "--out", str(out)],
                        capture_output=True, text=True, timeout=300)
     assert p.returncode != 0
@@ -385,7 +384,7 @@ def test_run_libcosim_with_strict_units(strict_fmus, trace, tmp_path):
 # ---------------------------------------------------------------------------- info, validate
 def test_info_and_validate_of_a_third_party_fmu(strict_fmus):
     def cli(*args):
-        return subprocess.run([sys.executable, "-m", "cosim", *args], capture_output=True,
+        return subprocess.run([sys.executable, "-m", "quadcosim", *args], capture_output=True,
                               text=True, timeout=120)
 
     p = cli("info", str(strict_fmus["QcStrict"]))
@@ -404,7 +403,7 @@ def test_cli_input_file_drives_an_unconnected_input(strict_fmus, trace, tmp_path
     spec.write_text(f'stop_time = 0.1\n[units.ft]\nfmu = "{strict_fmus["QcStrict"]}"\n'
                     'start = { gain = 3.0 }\n')
     (tmp_path / "in.csv").write_text("time,u\n0,0\n0.1,1\n")
-    p = subprocess.run([sys.executable, "-m", "cosim", "run", "--system", str(spec), "--input",
+    p = subprocess.run([sys.executable, "-m", "quadcosim", "run", "--system", str(spec), "--input",
                         str(tmp_path / "in.csv"), "--out", str(tmp_path / "run"), "--no-plots"],
                        capture_output=True, text=True, timeout=120)
     assert p.returncode == 0, p.stderr
@@ -412,7 +411,7 @@ def test_cli_input_file_drives_an_unconnected_input(strict_fmus, trace, tmp_path
     assert np.max(np.abs(res["u"] - res["time"] / 0.1)) < 1e-12
     assert np.max(np.abs(res["y"] - 3.0 * res["u"])) < 1e-12
     assert illegal_calls(trace) == []
-    p = subprocess.run([sys.executable, "-m", "cosim", "run", "--system", str(spec), "--input",
+    p = subprocess.run([sys.executable, "-m", "quadcosim", "run", "--system", str(spec), "--input",
                         str(tmp_path / "missing.csv"), "--no-plots"],
                        capture_output=True, text=True, timeout=120)
     assert p.returncode != 0 and "missing.csv not found" in p.stderr

@@ -13,11 +13,10 @@ import logging
 import numpy as np
 import pytest
 from fmpy.util import read_csv
-
-from cosim.config.system import system_from_dict
-from cosim.errors import CosimError, FmuCallError
-from cosim.master.core import Master
-from cosim.run.runner import RunFailedError, RunRequest, run
+from quadcosim.cosim.config.system import system_from_dict
+from quadcosim.cosim.errors import CosimError, FmuCallError
+from quadcosim.cosim.master.core import Master
+from quadcosim.cosim.run.runner import RunFailedError, RunRequest, run
 
 H, FAIL_AT = 0.01, 0.05
 

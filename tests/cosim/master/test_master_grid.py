@@ -8,13 +8,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 from fmpy.util import read_csv
-
-from cosim.config.load import load_system
-from cosim.config.scenario import InputEvent
-from cosim.config.system import system_from_dict
-from cosim.errors import ConfigError, CosimError
-from cosim.master.core import Master
-from cosim.run.runner import RunRequest, run
+from quadcosim.cosim.config.load import load_system
+from quadcosim.cosim.config.scenario import InputEvent
+from quadcosim.cosim.config.system import system_from_dict
+from quadcosim.cosim.errors import ConfigError, CosimError
+from quadcosim.cosim.master.core import Master
+from quadcosim.cosim.run.runner import RunRequest, run
 
 
 def linear_system(fmu: Path, **top) -> dict:
@@ -138,7 +137,7 @@ def test_bad_system_files_name_file_and_key(tmp_path, test_fmus):
 
 
 def test_scenario_file_sets_start_values_events_and_experiment(test_fmus, tmp_path, capsys):
-    from cosim.cli.main import main
+    from quadcosim.cosim.cli.main import main
 
     system = tmp_path / "lin.toml"
     system.write_text(f'[units.lin]\nfmu = "{test_fmus["linear"]}"\n')

@@ -4,11 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from cosim.config.system import system_from_dict
-from cosim.results.run_folder import read_run
-from cosim.run.runner import RunRequest, run
-from params.contract import DQ_NAMES, Q_NAMES, T_NAMES
+from quadcosim.cosim.config.system import system_from_dict
+from quadcosim.cosim.results.run_folder import read_run
+from quadcosim.cosim.run.runner import RunRequest, run
+from quadcosim.params.contract import DQ_NAMES, Q_NAMES, T_NAMES
 
 K = np.array([30.0, 60.0, 60.0] * 4)
 D = np.array([1.0, 2.0, 2.0] * 4)

@@ -20,13 +20,12 @@ import numpy as np
 import pytest
 from fmpy.util import read_csv
 from fmus.qc_strict import TRACE_ENV, illegal_calls
-
-from cosim.config.system import system_from_dict
-from cosim.errors import ConfigError
-from cosim.master.core import Master
-from cosim.master.exchange import column_names
-from cosim.paths import ROOT
-from cosim.run.runner import RunRequest, run
+from quadcosim.cosim.config.system import system_from_dict
+from quadcosim.cosim.errors import ConfigError
+from quadcosim.cosim.master.core import Master
+from quadcosim.cosim.master.exchange import column_names
+from quadcosim.cosim.paths import ROOT
+from quadcosim.cosim.run.runner import RunRequest, run
 
 H = 0.01
 
@@ -121,7 +120,7 @@ def test_strings_csv_time_is_a_number_and_info_lists_the_columns(strict_fmus, tr
     with open(result.run_dir / "strings.csv", newline="") as f:
         rows = list(csv.reader(f))
     assert rows[0] == ["time", "ys", "us"] and rows[1][1:] == ['qc:say "hi", 1', 'say "hi", 1']
-    p = subprocess.run([sys.executable, "-m", "cosim", "info", str(result.run_dir)], cwd=ROOT,
+    p = subprocess.run([sys.executable, "-m", "quadcosim", "info", str(result.run_dir)], cwd=ROOT,
                        capture_output=True, text=True, timeout=120)
     assert p.returncode == 0, p.stderr
     out = p.stdout.splitlines()

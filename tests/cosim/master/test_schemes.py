@@ -4,10 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from cosim.config.system import system_from_dict
-from cosim.errors import ConfigError, ContractError, CosimError
-from cosim.master.core import Master
+from quadcosim.cosim.config.system import system_from_dict
+from quadcosim.cosim.errors import ConfigError, ContractError, CosimError
+from quadcosim.cosim.master.core import Master
 
 H = 0.1
 

@@ -4,8 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from cosim.results.run_folder import DIGITS, CsvRecorder
+from quadcosim.cosim.results.run_folder import DIGITS, CsvRecorder
 
 
 def _plain(rows: list[list[float]], specs: list[str]) -> str:

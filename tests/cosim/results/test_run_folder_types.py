@@ -9,8 +9,7 @@ import json
 
 import numpy as np
 import pytest
-
-from cosim.results.run_folder import (
+from quadcosim.cosim.results.run_folder import (
     DIGITS,
     CsvRecorder,
     NpyRecorder,

@@ -12,10 +12,9 @@ import json
 import signal
 
 import pytest
-
-from cosim.config.system import system_from_dict
-from cosim.master.core import Master
-from cosim.run.runner import RunRequest, run
+from quadcosim.cosim.config.system import system_from_dict
+from quadcosim.cosim.master.core import Master
+from quadcosim.cosim.run.runner import RunRequest, run
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])

@@ -14,11 +14,10 @@ import os
 from pathlib import Path
 
 import pytest
-
-from cosim.config.load import load_system
-from cosim.master.core import Master, RunOutcome
-from cosim.master.monitors import FallMonitor
-from cosim.results.run_folder import CsvRecorder
+from quadcosim.cosim.config.load import load_system
+from quadcosim.cosim.master.core import Master, RunOutcome
+from quadcosim.cosim.master.monitors import FallMonitor
+from quadcosim.cosim.results.run_folder import CsvRecorder
 
 log = logging.getLogger(__name__)
 

@@ -9,11 +9,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 from fmus.known_map import KNOWN_EIGENVALUES, known_matrix
-
-from cosim.cli.main import main
-from cosim.config.load import load_system
-from cosim.export.builder import FMU_SPECS, build_fmu
-from cosim.studies.returnmap import (
+from quadcosim.cosim.cli.main import main
+from quadcosim.cosim.config.load import load_system
+from quadcosim.cosim.export.builder import FMU_SPECS, build_fmu
+from quadcosim.cosim.studies.returnmap import (
     STATE_SCALES,
     ReturnMap,
     ReturnMapOptions,

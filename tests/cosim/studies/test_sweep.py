@@ -13,11 +13,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 from dask.distributed import Client, LocalCluster
-
-from cosim.cli.main import main
-from cosim.errors import ConfigError
-from cosim.export.builder import FMU_SPECS, build_fmu
-from cosim.studies.sweep import (
+from quadcosim.cosim.cli.main import main
+from quadcosim.cosim.errors import ConfigError
+from quadcosim.cosim.export.builder import FMU_SPECS, build_fmu
+from quadcosim.cosim.studies.sweep import (
     LOCAL_DASHBOARD,
     RESULTS_FILE,
     HardExitPlugin,

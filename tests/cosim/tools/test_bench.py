@@ -13,14 +13,13 @@ import subprocess
 import sys
 
 import pytest
-
-from controller.c import binding
-from cosim.paths import DEFAULT_FMU_DIR
-from cosim.tools import bench
+from quadcosim.controller.c import binding
+from quadcosim.cosim.paths import DEFAULT_FMU_DIR
+from quadcosim.cosim.tools import bench
 
 
 def _bench(*args: str) -> dict:
-    proc = subprocess.run([sys.executable, "-m", "cosim", "bench", "--json", *args],
+    proc = subprocess.run([sys.executable, "-m", "quadcosim", "bench", "--json", *args],
                           capture_output=True, text=True, timeout=600)
     report = json.loads(proc.stdout)
     failed = [k for k, v in report.items() if k.startswith("accuracy guard (") and

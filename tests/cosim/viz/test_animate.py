@@ -21,19 +21,24 @@ import numpy as np
 import pytest
 from matplotlib.colors import rgb_to_hsv, to_rgb
 from PIL import Image, ImageSequence
-
-from cosim.export.builder import ROOT
-from cosim.results.run_folder import CsvRecorder, read_run
-from cosim.viz.animate import (
+from quadcosim.cosim.export.builder import ROOT
+from quadcosim.cosim.results.run_folder import CsvRecorder, read_run
+from quadcosim.cosim.viz.animate import (
     AnimationConfig,
     animate,
     frame_progress,
     load_tracks,
     sample_runs,
 )
-from cosim.viz.mpl_frames import RUN_COLORS, Camera, FrameRenderer, RenderConfig, _terrain_mesh
-from cosim.viz.progress import ProgressBar
-from cosim.viz.scene import (
+from quadcosim.cosim.viz.mpl_frames import (
+    RUN_COLORS,
+    Camera,
+    FrameRenderer,
+    RenderConfig,
+    _terrain_mesh,
+)
+from quadcosim.cosim.viz.progress import ProgressBar
+from quadcosim.cosim.viz.scene import (
     AnimateError,
     Geometry,
     Terrain,
@@ -45,7 +50,7 @@ from cosim.viz.scene import (
     rotation_matrices,
     sample,
 )
-from params.contract import (
+from quadcosim.params.contract import (
     ATTITUDE,
     CONTACT_NAMES,
     DQ_NAMES,
@@ -62,7 +67,7 @@ from params.contract import (
     Z,
     joint_index,
 )
-from plant.quadruped.contact import Q_TO_TREE, foot_jacobians, geometry_vector
+from quadcosim.plant.quadruped.contact import Q_TO_TREE, foot_jacobians, geometry_vector
 
 GEOM = Geometry.from_mech()
 STAND = np.array([0.0, 0.0, 0.38, 0.0, 0.0, 0.0] + [0.0, -0.6, 1.2] * 4)
@@ -370,7 +375,7 @@ def test_progress_bar():
 
 # ------------------------------------------------------------------------------ CLI, viewer
 def quadcosim(*args, env=None, timeout=60) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "cosim", *map(str, args)], cwd=ROOT,
+    return subprocess.run([sys.executable, "-m", "quadcosim", *map(str, args)], cwd=ROOT,
                           capture_output=True, text=True, timeout=timeout,
                           env={**os.environ, **(env or {})})
 
@@ -391,7 +396,7 @@ def test_cli(trot_run, tmp_path):
     p = quadcosim("animate", trot_run)
     assert p.returncode == 1 and "--out FILE is needed" in p.stderr
     env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
-    p = subprocess.run([sys.executable, "-m", "cosim", "animate", str(trot_run), "--viewer"],
+    p = subprocess.run([sys.executable, "-m", "quadcosim", "animate", str(trot_run), "--viewer"],
                        cwd=ROOT, capture_output=True, text=True, timeout=60, env=env)
     assert p.returncode == 1 and "no display: DISPLAY is not set" in p.stderr
 

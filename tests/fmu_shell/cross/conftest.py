@@ -10,9 +10,8 @@ from pathlib import Path
 import fmpy
 import pytest
 from cross_tools import NATIVE, Runner, build_host, need, need_target
-
-from cosim.export import toolchains
-from cosim.paths import ROOT
+from quadcosim.cosim.export import toolchains
+from quadcosim.cosim.paths import ROOT
 
 #: where the multi-platform C-law FMUs are built
 BUILD = ROOT / "build" / "test-fmu" / "cross"
@@ -47,7 +46,7 @@ def law_fmu(tmp_path_factory) -> Callable[[str, str], tuple[Path, object, list[s
     C-law FMU ``model`` (``cosim.export.c_unit``) with a binary for every target this machine
     builds (``toolchains.unit_targets``; ``skipped``: the others), built once into
     ``build/test-fmu/cross/`` (reused across sessions by c_unit's stamp)."""
-    from cosim.export.c_unit import build_c_unit_fmu
+    from quadcosim.cosim.export.c_unit import build_c_unit_fmu
 
     made: dict[tuple[str, str], tuple[Path, object, list[str]]] = {}
 

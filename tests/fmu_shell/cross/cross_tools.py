@@ -23,9 +23,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-from cosim.export.toolchains import ALL_TARGETS, Target, target
-from cosim.paths import ROOT
+from quadcosim.cosim.export.toolchains import ALL_TARGETS, Target, target
+from quadcosim.cosim.paths import ROOT
 
 #: the portable hosts' sources
 HOSTS = ROOT / "tests" / "fmus" / "hosts"

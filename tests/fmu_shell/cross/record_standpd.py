@@ -22,8 +22,7 @@ from pathlib import Path
 
 import fmpy
 import numpy as np
-
-from params.contract import N_JOINTS, N_LEGS, N_Q
+from quadcosim.params.contract import N_JOINTS, N_LEGS, N_Q
 
 DATA = Path(__file__).parent / "data" / "standpd_vectors.npz"
 H = 1e-3

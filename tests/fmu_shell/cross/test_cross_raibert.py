@@ -22,9 +22,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 from cross_tools import NATIVE, law_script, need, need_target, output_values
-
-from cosim.paths import ROOT
-from params.contract import N_JOINTS
+from quadcosim.cosim.paths import ROOT
+from quadcosim.params.contract import N_JOINTS
 
 DATA = ROOT / "tests" / "controller" / "c" / "data" / "trot-in-place.npz"
 OUTPUTS = ["T", "phase", "stance_time", "F_virtual"]
@@ -106,8 +105,8 @@ def test_raibert_windows_fmi2_and_fmi3_agree(outputs):
 
 
 def test_raibert_binary_imports(law_fmu):
-    from cosim.export import toolchains
-    from cosim.export.linkage import allowed_imports, read_binary
+    from quadcosim.cosim.export import toolchains
+    from quadcosim.cosim.export.linkage import allowed_imports, read_binary
 
     for version in ("2.0", "3.0"):
         where, _md, skipped = law_fmu("RaibertController", version)

@@ -22,10 +22,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 from cross_tools import NATIVE, Runner, law_script, need, need_target, output_values
-
-from cosim.export import toolchains
-from cosim.export.linkage import allowed_imports, read_binary
-from params.contract import N_JOINTS
+from quadcosim.cosim.export import toolchains
+from quadcosim.cosim.export.linkage import allowed_imports, read_binary
+from quadcosim.params.contract import N_JOINTS
 
 DATA = Path(__file__).parent / "data" / "standpd_vectors.npz"
 CASES = ("every-step", "held-limited")

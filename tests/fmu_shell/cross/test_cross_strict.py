@@ -37,10 +37,9 @@ from fmus.qc_strict3 import SOURCE as SOURCE3
 from fmus.qc_strict3 import TOKEN as TOKEN3
 from fmus.qc_strict3 import VR as VR3
 from fmus.qc_strict3 import model_description as model_description3
-
-from cosim.export import toolchains
-from cosim.export.linkage import allowed_imports, read_binary
-from cosim.export.toolchains import Target
+from quadcosim.cosim.export import toolchains
+from quadcosim.cosim.export.linkage import allowed_imports, read_binary
+from quadcosim.cosim.export.toolchains import Target
 
 SOURCE2 = Path(__file__).parents[2] / "fmus" / "qc_strict.c"
 ALL = [NATIVE, *CROSS]

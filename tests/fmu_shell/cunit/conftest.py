@@ -7,8 +7,7 @@ from pathlib import Path
 
 import pytest
 from cunit_support import build, unzip
-
-from cosim.export.c_unit import CUnitError
+from quadcosim.cosim.export.c_unit import CUnitError
 
 
 @pytest.fixture(scope="session")

@@ -13,9 +13,8 @@ from fmpy import read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2OK
 from fmpy.fmi3 import FMU3Slave
-
-from cosim.export.c_unit import build_c_unit_fmu
-from cosim.paths import ROOT
+from quadcosim.cosim.export.c_unit import build_c_unit_fmu
+from quadcosim.cosim.paths import ROOT
 
 HERE = Path(__file__).parent
 #: what the Python controller FMUs gave (record_python_fmus.py, ran at 7c46d49)

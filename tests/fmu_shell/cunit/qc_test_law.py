@@ -8,9 +8,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from cosim.export.c_unit import CLaw
-from params import param
-from params.contract import Contract, Described
+from quadcosim.cosim.export.c_unit import CLaw
+from quadcosim.params import param
+from quadcosim.params.contract import Contract, Described
 
 HERE = Path(__file__).parent
 TOML = HERE / "laws" / "qc_test_law.toml"

@@ -5,7 +5,7 @@ The project's controller FMUs were Python FMUs (``controller/*/..._fmu.py`` on
 This script ran at commit 7c46d49, the last one with those FMUs, in a clean export of it::
 
     git archive 7c46d49 | tar -x -C /tmp/before && cd /tmp/before
-    .venv/bin/python -m cosim build
+    .venv/bin/python -m quadcosim build
     for part in descriptions RaibertController HopperController StandPD; do
         .venv/bin/python tests/fmu_shell/cunit/record_python_fmus.py OUT_DIR $part
     done
@@ -128,7 +128,7 @@ def description_rows(fmu: str) -> dict[str, Any]:
 
 def main(out_dir: Path, part: str) -> None:
     """Record one part: ``descriptions``, a model's outputs, or ``merge`` the parts."""
-    from cosim.paths import DEFAULT_FMU3_DIR, DEFAULT_FMU_DIR
+    from quadcosim.cosim.paths import DEFAULT_FMU3_DIR, DEFAULT_FMU_DIR
 
     fmus = {(m, v): str((DEFAULT_FMU_DIR if v == "2.0" else DEFAULT_FMU3_DIR) / f"{m}.fmu")
             for m in MODELS for v in VERSIONS}

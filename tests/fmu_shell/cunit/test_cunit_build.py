@@ -29,8 +29,7 @@ from cunit_support import DATA, elf_dynamic, unzip
 from fmpy import read_model_description
 from fmpy.model_description import read_build_description
 from fmpy.validation import validate_fmu
-
-from cosim.export import c_unit
+from quadcosim.cosim.export import c_unit
 
 MODELS = ("StandPD", "QcTestLaw")
 VERSIONS = ("2.0", "3.0")
@@ -275,8 +274,8 @@ def test_quadcosim_build_makes_the_controllers_from_c_and_names_what_it_skips(
     import argparse
     import logging
 
-    from cosim.cli import commands
-    from cosim.export import builder, toolchains
+    from quadcosim.cosim.cli import commands
+    from quadcosim.cosim.export import builder, toolchains
 
     native = toolchains.target("x86_64-linux")
     monkeypatch.setattr(toolchains.Target, "compiler",
@@ -284,7 +283,7 @@ def test_quadcosim_build_makes_the_controllers_from_c_and_names_what_it_skips(
     monkeypatch.setattr(commands, "FMU_SPECS", {"standpd": builder.FMU_SPECS["standpd"]})
     args = argparse.Namespace(out=tmp_path / "fmu", out3=tmp_path / "fmu3", fmi="both",
                               force=False)
-    with caplog.at_level(logging.WARNING, logger="cosim.export.builder"):
+    with caplog.at_level(logging.WARNING, logger="quadcosim.cosim.export.builder"):
         assert commands.cmd_build(args) == 0
     out = capsys.readouterr().out.splitlines()
     fmu2, fmu3 = tmp_path / "fmu" / "StandPD.fmu", tmp_path / "fmu3" / "StandPD.fmu"

@@ -15,9 +15,8 @@ import pytest
 from cunit_support import DATA
 from fmpy import read_model_description
 from fmpy.validation import validate_fmu
+from quadcosim.cosim.export.c_unit import LAWS
 from record_python_fmus import law_signals, standpd_signals
-
-from cosim.export.c_unit import LAWS
 
 H = 1e-3
 
@@ -76,10 +75,10 @@ def test_standpd_gives_the_python_fmus_torques_bit_for_bit(cfmu, recorded, name,
 def test_c_raibert_trots_in_our_master(tmp_path):
     """1.5 s of the default trot (plant + the C Raibert FMU `quadcosim build` makes): it trots
     (both pairs alternate, no fall) and runs the same twice, byte for byte."""
-    from cosim.config.load import load_system
-    from cosim.export.builder import FMU_SPECS, build_fmu
-    from cosim.results.run_folder import read_run
-    from cosim.run.runner import RunRequest, run
+    from quadcosim.cosim.config.load import load_system
+    from quadcosim.cosim.export.builder import FMU_SPECS, build_fmu
+    from quadcosim.cosim.results.run_folder import read_run
+    from quadcosim.cosim.run.runner import RunRequest, run
 
     build_fmu(FMU_SPECS["raibert"])
     build_fmu(FMU_SPECS["plant"])

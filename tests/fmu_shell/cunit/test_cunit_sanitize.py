@@ -10,8 +10,7 @@ from pathlib import Path
 
 import pytest
 from cunit_support import unzip
-
-from cosim.export import c_unit
+from quadcosim.cosim.export import c_unit
 
 HOST = Path(__file__).parent / "sanitize_host.c"
 

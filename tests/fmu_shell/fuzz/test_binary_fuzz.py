@@ -30,8 +30,7 @@ from binary_sanitize_support import (
     sanitizer_supported,
     unit_copy,
 )
-
-from cosim.export.binary import FMI_HEADERS
+from quadcosim.cosim.export.binary import FMI_HEADERS
 
 SEEDS = range(1, 41) if LONG else range(1, 5)
 CALLS = 20000 if LONG else 3000

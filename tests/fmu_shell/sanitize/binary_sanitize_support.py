@@ -26,9 +26,14 @@ from pathlib import Path
 
 import pytest
 from fmpy import read_model_description
-
-from cosim.export.binary import FMI_HEADERS, SANITIZE_FLAGS, SOURCES, build_binaries, c_compiler
-from cosim.paths import ROOT
+from quadcosim.cosim.export.binary import (
+    FMI_HEADERS,
+    SANITIZE_FLAGS,
+    SOURCES,
+    build_binaries,
+    c_compiler,
+)
+from quadcosim.cosim.paths import ROOT
 
 HERE = Path(__file__).parent
 FUZZ = HERE.parent / "fuzz"
@@ -285,8 +290,8 @@ UNITS = {"status": ROOT / "tests" / "fmus" / "qc_status_py_fmu.py",
 
 def fmu_of(name: str, fmi_version: str) -> Path:
     """The FMU file of a test unit (or ``plant``), built if missing or stale."""
-    from cosim.export.builder import FMU_SPECS, FmuSpec, build_fmu
-    from cosim.paths import DEFAULT_FMU3_DIR
+    from quadcosim.cosim.export.builder import FMU_SPECS, FmuSpec, build_fmu
+    from quadcosim.cosim.paths import DEFAULT_FMU3_DIR
 
     if name == "plant":
         if fmi_version == "2.0":

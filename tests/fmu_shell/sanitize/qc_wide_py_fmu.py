@@ -11,8 +11,7 @@ from typing import ClassVar
 
 from pythonfmu import Fmi2Causality, Fmi2Variability
 from pythonfmu.variables import Integer
-
-from fmu_shell import Block, BlockSlave
+from quadcosim.fmu_shell import Block, BlockSlave
 
 OUTPUT_DEPENDENCIES: dict[str, list[str]] = {}
 CAN_GET_AND_SET_STATE = True

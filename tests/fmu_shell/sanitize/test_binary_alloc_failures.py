@@ -32,8 +32,7 @@ from binary_sanitize_support import (
     stub_library,
     unit_copy,
 )
-
-from cosim.paths import ROOT
+from quadcosim.cosim.paths import ROOT
 
 
 @pytest.fixture(scope="module")

@@ -32,9 +32,8 @@ from ctypes import (
 from pathlib import Path
 
 import pytest
-
-from fmu_shell import bridge_interface as qci
-from fmu_shell import host
+from quadcosim.fmu_shell import bridge_interface as qci
+from quadcosim.fmu_shell import host
 
 ALLOC = CFUNCTYPE(c_void_p, c_size_t)
 RELEASE = CFUNCTYPE(None, c_void_p)

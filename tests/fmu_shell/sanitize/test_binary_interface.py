@@ -19,10 +19,9 @@ from pathlib import Path
 
 import pytest
 from binary_sanitize_support import driver, driver_config, run, unit_copy
-
-from cosim.export import binary
-from fmu_shell import bridge_interface as qci
-from fmu_shell import host
+from quadcosim.cosim.export import binary
+from quadcosim.fmu_shell import bridge_interface as qci
+from quadcosim.fmu_shell import host
 
 HEADER = binary.INTERFACE_HEADER.read_text()
 
@@ -35,7 +34,7 @@ def test_a_build_refuses_a_stale_module(monkeypatch, tmp_path):
     stale = tmp_path / "bridge_interface.py"
     stale.write_text(binary.INTERFACE_MODULE.read_text().replace("TYPE_REAL = 0", "TYPE_REAL = 7"))
     monkeypatch.setattr(binary, "INTERFACE_MODULE", stale)
-    with pytest.raises(binary.BinaryError, match=r"python -m cosim.export.binary"):
+    with pytest.raises(binary.BinaryError, match=r"python -m quadcosim.cosim.export.binary"):
         binary.build_binaries("X", "{g}", tmp_path / "out")
 
 
@@ -92,7 +91,7 @@ def test_check_interface_names_both_versions():
 # ------------------------------------------------------------------ at load, from C hosts
 def _instantiate_fails(u, tmp_path) -> str:
     """The one log line of a failed fmi2Instantiate of ``u`` from a C host (a fresh process:
-    the unit's own resources/fmu_shell is imported)."""
+    the unit's own resources/quadcosim/fmu_shell is imported)."""
     p = run([driver(), "path", u.library, u.resources, "2",
              driver_config(u, tmp_path / "cfg")], 120)
     assert p.returncode == 2, p.stdout + p.stderr
@@ -110,17 +109,17 @@ def _fresh_copy(tmp_path) -> object:
 
 def test_fmu_shell_of_another_version_fails_at_load(tmp_path):
     u = _fresh_copy(tmp_path)
-    module = u.resources / "fmu_shell" / "bridge_interface.py"
+    module = u.resources / "quadcosim" / "fmu_shell" / "bridge_interface.py"
     module.write_text(module.read_text().replace(f"VERSION = {qci.VERSION}\n", "VERSION = 99\n"))
     line = _instantiate_fails(u, tmp_path)
-    assert line.startswith("fmi2Instantiate: the Python/C interface of resources/fmu_shell: "
+    assert line.startswith("fmi2Instantiate: the Python/C interface of resources/quadcosim/fmu_shell: "
                            "InterfaceError:"), line
     assert f"speaks Python/C interface version {qci.VERSION}" in line and "version 99" in line
 
 
 def test_fmu_shell_without_the_check_fails_at_load(tmp_path):
     u = _fresh_copy(tmp_path)
-    path = u.resources / "fmu_shell" / "host.py"
+    path = u.resources / "quadcosim" / "fmu_shell" / "host.py"
     path.write_text(path.read_text().replace("def check_interface(", "def _gone("))
     line = _instantiate_fails(u, tmp_path)
     assert "fmu_shell.host has no check_interface: an fmu_shell older than Python/C interface " \

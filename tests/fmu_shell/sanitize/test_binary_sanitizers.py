@@ -38,8 +38,7 @@ from binary_sanitize_support import (
     unit_copy,
 )
 from fmpy import read_model_description
-
-from cosim.paths import ROOT
+from quadcosim.cosim.paths import ROOT
 
 FMUS = ROOT / "tests" / "fmus"
 STEPS = 1000  # 1 s at 1 ms
@@ -67,8 +66,8 @@ def _controller(version: str) -> Path:
     instrument here), unzipped."""
     import zipfile
 
-    from cosim.export.builder import FMU_SPECS, build_fmu
-    from cosim.paths import DEFAULT_FMU3_DIR
+    from quadcosim.cosim.export.builder import FMU_SPECS, build_fmu
+    from quadcosim.cosim.paths import DEFAULT_FMU3_DIR
 
     fmu = build_fmu(FMU_SPECS["raibert"]) if version == "2.0" else \
         build_fmu(FMU_SPECS["raibert"], DEFAULT_FMU3_DIR, fmi_version="3.0")

@@ -11,15 +11,14 @@ import pytest
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 from fmpy.validation import validate_fmu
-
-from cosim.config.system import system_from_dict
-from cosim.errors import ContractError, CosimError
-from cosim.export.builder import FMU_SPECS, build_fmu
-from cosim.fmi.contract_check import CONTRACTS, check_contract, roles_met
-from cosim.master.core import Master
-from params import contract_leg2d
-from plant.leg2d.model import Leg2DPlant
-from plant.leg2d.params import load_leg2d
+from quadcosim.cosim.config.system import system_from_dict
+from quadcosim.cosim.errors import ContractError, CosimError
+from quadcosim.cosim.export.builder import FMU_SPECS, build_fmu
+from quadcosim.cosim.fmi.contract_check import CONTRACTS, check_contract, roles_met
+from quadcosim.cosim.master.core import Master
+from quadcosim.params import contract_leg2d
+from quadcosim.plant.leg2d.model import Leg2DPlant
+from quadcosim.plant.leg2d.params import load_leg2d
 
 H = 1e-3
 

@@ -5,15 +5,15 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from quadcosim.controller.c.binding import Hopper
+from quadcosim.controller.hopper.params import load_hopper
+from quadcosim.params.contract_leg2d import HIP, JOINT_INDEX, KNEE, N_Q, PITCH, Z
+from quadcosim.plant.leg2d.model import BodyOnGroundError, Leg2DPlant
+from quadcosim.plant.leg2d.params import load_leg2d
+from quadcosim.plant.quadruped.model import PlantError
+from quadcosim.plant.quadruped.params import load_mech
 
-import params
-from controller.c.binding import Hopper
-from controller.hopper.params import load_hopper
-from params.contract_leg2d import HIP, JOINT_INDEX, KNEE, N_Q, PITCH, Z
-from plant.leg2d.model import BodyOnGroundError, Leg2DPlant
-from plant.leg2d.params import load_leg2d
-from plant.quadruped.model import PlantError
-from plant.quadruped.params import load_mech
+from quadcosim import params
 
 P = load_leg2d()
 P_PITCH = params.replace(P, {"body.pitch_joint": True})

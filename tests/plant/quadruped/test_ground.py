@@ -7,12 +7,12 @@ import math
 
 import numpy as np
 import pytest
+from quadcosim.plant.quadruped import contact as kc
+from quadcosim.plant.quadruped.ground import ground_vector
+from quadcosim.plant.quadruped.model import QuadrupedPlant
+from quadcosim.plant.quadruped.params import load_mech
 
-import params
-from plant.quadruped import contact as kc
-from plant.quadruped.ground import ground_vector
-from plant.quadruped.model import QuadrupedPlant
-from plant.quadruped.params import load_mech
+from quadcosim import params
 
 MECH = load_mech()
 G = MECH.environment.gravity

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from quadcosim.plant.quadruped.model import PlantDivergedError, PlantError, QuadrupedPlant
+from quadcosim.plant.quadruped.params import load_mech
 
-import params
-from plant.quadruped.model import PlantDivergedError, PlantError, QuadrupedPlant
-from plant.quadruped.params import load_mech
+from quadcosim import params
 
 MECH = load_mech()
 G = MECH.environment.gravity
@@ -253,8 +253,8 @@ def test_an_inner_step_with_a_touchdown_is_split_at_the_crossing():
 
 
 def test_a_huge_step_is_refused_not_a_call_that_never_returns():
-    from plant.quadruped.params import load_mech
-    from plant.tree_plant import MAX_INNER_STEPS, PlantError
+    from quadcosim.plant.quadruped.params import load_mech
+    from quadcosim.plant.tree_plant import MAX_INNER_STEPS, PlantError
 
     plant = QuadrupedPlant(load_mech())
     with pytest.raises(PlantError, match=r"h = 1e\+300 s is 1e\+303 inner steps of 0.001 s; a "

@@ -14,12 +14,12 @@ from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
 from fmpy.validation import validate_fmu
 from fmus import SOURCES
+from quadcosim.cosim.export.builder import FMU_SPECS, FmuSpec, build_fmu
+from quadcosim.params.contract import CONTACT_NAMES, DQ_NAMES, Q_NAMES, T_NAMES
+from quadcosim.plant.quadruped.model import QuadrupedPlant
+from quadcosim.plant.quadruped.params import load_mech
 
-import params
-from cosim.export.builder import FMU_SPECS, FmuSpec, build_fmu
-from params.contract import CONTACT_NAMES, DQ_NAMES, Q_NAMES, T_NAMES
-from plant.quadruped.model import QuadrupedPlant
-from plant.quadruped.params import load_mech
+from quadcosim import params
 
 MECH = load_mech()
 
@@ -292,8 +292,8 @@ def test_ground_parameters_through_fmi_and_the_slip_outputs(plant_fmu):
 
 def test_the_example_height_map_ships_in_the_fmu_and_is_stood_on(plant_fmu, tmp_path,
                                                                   monkeypatch):
-    from plant.quadruped import contact
-    from plant.quadruped.ground import ground_vector
+    from quadcosim.plant.quadruped import contact
+    from quadcosim.plant.quadruped.ground import ground_vector
 
     monkeypatch.chdir(tmp_path)  # not found here: the FMU's own params/terrain/bumps.csv
     q0 = np.array(MECH.initial.q)

@@ -32,9 +32,9 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
+from quadcosim.controller.hopper.params import HopperParams
+from quadcosim.params.contract_leg2d import HIP, KNEE, N_FEET, N_Q, PITCH, X, Z
 
-from controller.hopper.params import HopperParams
-from params.contract_leg2d import HIP, KNEE, N_FEET, N_Q, PITCH, X, Z
 from reference import laws
 from reference.base import as_floats
 from reference.kinematics import chain_fk_jacobian, chain_ik

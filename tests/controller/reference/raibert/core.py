@@ -59,10 +59,10 @@ import logging
 from collections.abc import Sequence
 
 import numpy as np
+from quadcosim.controller.params import RaibertParams
+from quadcosim.params import ParameterError
+from quadcosim.params.contract import JOINTS, LEG_SIGNS, N_LEGS, joint_index
 
-from controller.params import RaibertParams
-from params import ParameterError
-from params.contract import JOINTS, LEG_SIGNS, N_LEGS, joint_index
 from reference import laws
 from reference import terrain as ter
 from reference.base import as_contact, as_floats, as_state

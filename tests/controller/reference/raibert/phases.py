@@ -3,7 +3,7 @@ what each leg does in each phase."""
 
 from __future__ import annotations
 
-from params.contract import LEGS, N_LEGS
+from quadcosim.params.contract import LEGS, N_LEGS
 
 STANCE_FLRR, FLIGHT_FLRR, STANCE_FRRL, FLIGHT_FRRL = 0, 1, 2, 3
 PHASE_NAMES: tuple[str, ...] = ("stanceFLRR", "flightFLRR", "stanceFRRL", "flightFRRL")

@@ -6,7 +6,8 @@ from __future__ import annotations
 
 from math import cos, sin
 
-from params.contract import N_LEGS, joint_index
+from quadcosim.params.contract import N_LEGS, joint_index
+
 from reference.kinematics import Mat3, chain_fk_jacobian, omega_world, rotate, rotation
 
 #: index into q of each leg's first joint (HAA)

@@ -9,9 +9,9 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
+from quadcosim.controller.params import StandPDParams
+from quadcosim.params.contract import N_JOINTS
 
-from controller.params import StandPDParams
-from params.contract import N_JOINTS
 from reference import laws
 from reference.base import as_contact, as_floats, as_state
 
