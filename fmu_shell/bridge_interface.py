@@ -1,5 +1,6 @@
 """The Python/C interface of our FMU binary: generated from
-``fmu_shell/binary/qc_interface.h`` by ``python -m quadcosim.cosim.export.binary``; do not edit.
+``fmu_shell/binary/qc_interface.h`` by
+``python -m quadcosim.cosim.export.binary``; do not edit.
 
 Every ``#define QCI_<NAME>`` of the header is ``<NAME>`` here; :data:`RECORDS` holds its
 records: name -> ``(size, ((field, offset, bytes), ...))``.

@@ -189,9 +189,10 @@ def interface_module_text(header: str) -> str:
             raise BinaryError(f"{INTERFACE_HEADER.name}: {name} is {size} bytes but its _SIZE "
                               f"says {declared}")
     lines = ['"""The Python/C interface of our FMU binary: generated from',
-             "``fmu_shell/binary/qc_interface.h`` by ``python -m quadcosim.cosim.export.binary``; do not "
-             "edit.", "", "Every ``#define QCI_<NAME>`` of the header is ``<NAME>`` here; "
-             ":data:`RECORDS` holds its", "records: name -> ``(size, ((field, offset, bytes), "
+             "``fmu_shell/binary/qc_interface.h`` by",
+             "``python -m quadcosim.cosim.export.binary``; do not edit.", "",
+             "Every ``#define QCI_<NAME>`` of the header is ``<NAME>`` here; :data:`RECORDS` holds its",
+             "records: name -> ``(size, ((field, offset, bytes), "
              "...))``.", '"""', ""]
     lines += [f"{k} = {v}" for k, v in defines]
     lines += ["", "RECORDS: dict[str, tuple[int, tuple[tuple[str, int, int], ...]]] = {"]

@@ -27,8 +27,8 @@ is an initial unknown, and the ``CoSimulation`` capabilities say what our binary
 (FMU state get/set and serialization where the unit supports it).
 
 Each Python FMU ships in ``resources/`` its script module and, under ``resources/quadcosim/``,
-the packages it imports (``plant``, always ``params``) and the FMU-side runtime ``fmu_shell``. The host needs
-nothing prepared: see README "Running our FMUs elsewhere".
+the packages it imports (``plant``, always ``params``) and the FMU-side runtime
+``fmu_shell``. The host needs nothing prepared: see README "Running our FMUs elsewhere".
 
 A build is skipped when the FMU exists and the SHA-256 of everything that goes into it is the
 one recorded beside it (``.SCRIPT.sha256``; C laws: ``.MODEL.cunit.sha256``), so ``make run``

@@ -112,8 +112,8 @@ def test_fmu_shell_of_another_version_fails_at_load(tmp_path):
     module = u.resources / "quadcosim" / "fmu_shell" / "bridge_interface.py"
     module.write_text(module.read_text().replace(f"VERSION = {qci.VERSION}\n", "VERSION = 99\n"))
     line = _instantiate_fails(u, tmp_path)
-    assert line.startswith("fmi2Instantiate: the Python/C interface of resources/quadcosim/fmu_shell: "
-                           "InterfaceError:"), line
+    assert line.startswith("fmi2Instantiate: the Python/C interface of "
+                           "resources/quadcosim/fmu_shell: InterfaceError:"), line
     assert f"speaks Python/C interface version {qci.VERSION}" in line and "version 99" in line
 
 
