@@ -191,7 +191,8 @@ def interface_module_text(header: str) -> str:
     lines = ['"""The Python/C interface of our FMU binary: generated from',
              "``fmu_shell/binary/qc_interface.h`` by",
              "``python -m quadcosim.cosim.export.binary``; do not edit.", "",
-             "Every ``#define QCI_<NAME>`` of the header is ``<NAME>`` here; :data:`RECORDS` holds its",
+             "Every ``#define QCI_<NAME>`` of the header is ``<NAME>`` here; "
+             ":data:`RECORDS` holds its",
              "records: name -> ``(size, ((field, offset, bytes), "
              "...))``.", '"""', ""]
     lines += [f"{k} = {v}" for k, v in defines]
