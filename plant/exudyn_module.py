@@ -21,11 +21,18 @@ import contextlib
 import io
 import os
 import sys
+import threading
 from types import ModuleType
 
 #: environment variable that picks the module: "fast" (default) or "regular"
 ENV = "QUADCOSIM_EXUDYN"
 CHOICES = ("fast", "regular")
+#: held while Exudyn is first imported: two threads (two plant instances initialized at once in
+#: one host) must not both set ``sys.exudynFast`` and swap ``sys.stdout``, nor may one take the
+#: half-initialized module the other's import has already put into ``sys.modules``
+_IMPORT_LOCK = threading.Lock()
+#: the module once imported through :func:`exudyn`
+_module: ModuleType | None = None
 
 
 def exudyn() -> ModuleType:
@@ -36,8 +43,21 @@ def exudyn() -> ModuleType:
     ValueError
         If :data:`ENV` holds anything but ``fast`` or ``regular``.
     """
-    module = sys.modules.get("exudyn")
-    if module is not None:
+    global _module
+    if _module is not None:
+        return _module
+    with _IMPORT_LOCK:
+        if _module is None:
+            _module = _import()
+    return _module
+
+
+def _import() -> ModuleType:
+    """Import Exudyn (under :data:`_IMPORT_LOCK`); a module a host imported is taken as it is
+    (``import`` waits until its import is complete)."""
+    if "exudyn" in sys.modules:
+        import exudyn as module
+
         return module
     choice = os.environ.get(ENV, "fast").strip().lower() or "fast"
     if choice not in CHOICES:
