@@ -7,11 +7,13 @@ What lives where:
   ``controller/fmus.py`` -- the project's controller FMUs, one small table entry per law (its
   C file, parameter file and schema, ``DefaultExperiment``);
 * ``fmu_shell/include/`` -- the FMI 2.0 and 3.0 declarations, written for this project from the
-  standards' signatures (compile identically against the standard's own headers);
-* ``fmu_shell/cunit/`` -- the shell: ``permissions.h`` (which call in which state, one table),
-  ``layout.c`` (the law's tables -> FMI variables, the one rule), ``unit.c`` (instance, state
-  machine, values, sampling with zero-order hold, FMU state image), ``fmi2.c`` / ``fmi3.c``
-  (the two APIs), ``describe.c`` (a build-time program printing the layout as JSON);
+  standards' signatures (compile identically against the standard's own headers), and
+  ``permissions.h``: which call in which state and which variable may be set when, the one
+  table of all our binaries (the Python-backed one in ``fmu_shell/binary/`` uses it too);
+* ``fmu_shell/cunit/`` -- the shell: ``layout.c`` (the law's tables -> FMI variables, the one
+  rule), ``unit.c`` (instance, state machine, values, sampling with zero-order hold, FMU state
+  image), ``fmi2.c`` / ``fmi3.c`` (the two APIs), ``describe.c`` (a build-time program
+  printing the layout as JSON);
 * this module -- the build: :func:`build_c_unit_fmu` compiles and runs ``describe.c`` with the
   law and completes each variable from one source:
 
@@ -72,8 +74,10 @@ SHELL_DIR = ROOT / "fmu_shell" / "cunit"
 FMI_INCLUDE = ROOT / "fmu_shell" / "include"
 #: the laws and their interface
 LAW_DIR = ROOT / "controller" / "c"
-#: shell files every FMU ships, and the API file of each FMI version
-SHELL_FILES = ("unit.c", "layout.c", "unit.h", "layout.h", "permissions.h", "unit_config.h")
+#: shell files every FMU ships (from SHELL_DIR, then from FMI_INCLUDE), and the API file of
+#: each FMI version
+SHELL_FILES = ("unit.c", "layout.c", "unit.h", "layout.h", "unit_config.h")
+INCLUDE_FILES = ("permissions.h",)
 API_FILES = {"2.0": ("fmi2.c", "fmi2TypesPlatform.h", "fmi2FunctionTypes.h", "fmi2Functions.h"),
              "3.0": ("fmi3.c", "fmi3PlatformTypes.h", "fmi3FunctionTypes.h", "fmi3Functions.h")}
 #: the generated file (one per FMU)
@@ -232,7 +236,7 @@ def law_sources(law: CLaw) -> list[Path]:
 
 
 def _shell_sources(fmi_version: str) -> list[Path]:
-    files = [SHELL_DIR / n for n in SHELL_FILES]
+    files = [SHELL_DIR / n for n in SHELL_FILES] + [FMI_INCLUDE / n for n in INCLUDE_FILES]
     api = API_FILES[fmi_version]
     files.append(SHELL_DIR / api[0])
     files += [FMI_INCLUDE / n for n in api[1:]]
@@ -258,7 +262,8 @@ def describe(law: CLaw, compiler: str | None = None) -> dict[str, Any]:
         exe = Path(tmp) / "describe"
         c_files = [p for p in law_sources(law) if p.suffix == ".c"]
         _compile([cc, *CFLAGS, f"-DQC_LAW_GETTER={law.getter}", "-I", str(SHELL_DIR),
-                  "-I", str(LAW_DIR), "-I", str(law.source.parent), "-o", str(exe),
+                  "-I", str(FMI_INCLUDE), "-I", str(LAW_DIR), "-I", str(law.source.parent),
+                  "-o", str(exe),
                   str(SHELL_DIR / "describe.c"), str(SHELL_DIR / "layout.c"),
                   *map(str, c_files), "-lm"],
                  f"the describe program of {law.model or law.source.name}")

@@ -31,14 +31,6 @@
 
 #define EXPORT __attribute__((visibility("default")))
 
-static const char *const STATE_NAME[ST_COUNT] = {
-    "instantiated", NULL, "initializationMode", "stepComplete", "stepFailed",
-    "stepCanceled", "terminated", "error", "fatal",
-};
-
-#define MASK_STATUS (BIT(ST_STEP) | BIT(ST_STEP_FAILED) | BIT(ST_STEP_CANCELED) \
-                     | BIT(ST_TERMINATED))
-
 typedef struct {
     Inst in; /* first: an Instance* is an Inst* */
     fmi2CallbackLogger logger;
@@ -81,8 +73,8 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType,
         return NULL;
     }
     Inst *in = &self->in;
-    in->standard = "FMI 2.0 section 4.2.4";
-    in->state_names = STATE_NAME;
+    in->standard = QCP_RULES_FMI2;
+    in->state_names = QCP_STATE_NAMES_FMI2;
     in->sink = sink;
     if (functions) {
         self->logger = functions->logger;
@@ -90,7 +82,7 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType,
         in->env = functions->componentEnvironment;
     }
     in->logging_on = loggingOn != fmi2False;
-    in->state = ST_INSTANTIATED;
+    in->state = QCP_INSTANTIATED;
     in->stop_time = INFINITY;
     char err[2048], resources[4096];
     if (!functions || !functions->logger) goto fail; /* nobody to tell: FMI 2.0 requires one */
@@ -160,7 +152,7 @@ EXPORT fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefi
                                       fmi2Real tolerance, fmi2Real startTime,
                                       fmi2Boolean stopTimeDefined, fmi2Real stopTime) {
     INSTANCE("fmi2SetupExperiment");
-    if (!inst_state_ok(in, fn_, BIT(ST_INSTANTIATED))) return fmi2Error;
+    if (!inst_allowed(in, fn_, QCP_SETUP_EXPERIMENT)) return fmi2Error;
     if (!isfinite(startTime)) return inst_illegal(in, fn_, "startTime %g is not finite", startTime);
     if (stopTimeDefined && !(stopTime >= startTime))
         return inst_illegal(in, fn_, "stopTime %g before startTime %g", stopTime, startTime);
@@ -174,22 +166,23 @@ EXPORT fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefi
 
 EXPORT fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
     INSTANCE("fmi2EnterInitializationMode");
-    if (in->state == ST_INSTANTIATED && !in->set_up)
+    if (in->state == QCP_INSTANTIATED && !in->set_up)
         return inst_illegal(in, fn_, "fmi2SetupExperiment must be called before (FMI 2.0 "
                             "section 4.2.4)");
-    return (fmi2Status)inst_simple_call(in, fn_, BIT(ST_INSTANTIATED),
-                                        QCI_OP_ENTER_INITIALIZATION_MODE, ST_INIT);
+    return (fmi2Status)inst_simple_call(in, fn_, QCP_ENTER_INITIALIZATION,
+                                        QCI_OP_ENTER_INITIALIZATION_MODE, QCP_INIT);
 }
 
 EXPORT fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
     INSTANCE("fmi2ExitInitializationMode");
-    return (fmi2Status)inst_simple_call(in, fn_, BIT(ST_INIT), QCI_OP_EXIT_INITIALIZATION_MODE, ST_STEP);
+    return (fmi2Status)inst_simple_call(in, fn_, QCP_EXIT_INITIALIZATION,
+                                        QCI_OP_EXIT_INITIALIZATION_MODE, QCP_STEP);
 }
 
 EXPORT fmi2Status fmi2Terminate(fmi2Component c) {
     INSTANCE("fmi2Terminate");
-    return (fmi2Status)inst_simple_call(in, fn_, BIT(ST_STEP) | BIT(ST_STEP_FAILED),
-                                        QCI_OP_TERMINATE, ST_TERMINATED);
+    return (fmi2Status)inst_simple_call(in, fn_, QCP_TERMINATE, QCI_OP_TERMINATE,
+                                        QCP_TERMINATED);
 }
 
 EXPORT fmi2Status fmi2Reset(fmi2Component c) {
@@ -234,7 +227,7 @@ EXPORT fmi2Status fmi2CancelStep(fmi2Component c) {
 }
 
 static fmi2Status status_query(Inst *in, const char *fn, fmi2StatusKind s, int supported) {
-    if (!inst_state_ok(in, fn, MASK_STATUS)) return fmi2Error;
+    if (!inst_allowed(in, fn, QCP_GET_STATUS)) return fmi2Error;
     if (!supported) {
         inst_logf(in, fmi2Discard, "%s: status kind %d is not provided (only "
                   "fmi2LastSuccessfulTime and fmi2Terminated are)", fn, (int)s);

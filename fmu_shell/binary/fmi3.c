@@ -31,11 +31,6 @@
 #error "compile with -DFMU_GUID=\"{...}\""
 #endif
 
-static const char *const STATE_NAME[ST_COUNT] = {
-    "Instantiated", "Configuration Mode", "Initialization Mode", "Step Mode",
-    "Step Discarded", NULL, "Terminated", "Error", "Fatal",
-};
-
 typedef struct {
     Inst in; /* first: an Instance* is an Inst* */
     fmi3LogMessageCallback log;
@@ -67,8 +62,7 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
                                          fmi3InstanceEnvironment instanceEnvironment,
                                          fmi3LogMessageCallback logMessage,
                                          fmi3IntermediateUpdateCallback intermediateUpdate) {
-    (void)eventModeUsed, (void)earlyReturnAllowed, (void)requiredIntermediateVariables,
-        (void)intermediateUpdate;
+    (void)earlyReturnAllowed, (void)requiredIntermediateVariables, (void)intermediateUpdate;
     Instance *self = qc_calloc(1, sizeof *self);
     const char *name = instanceName ? instanceName : "";
     if (!self) { /* no instance to log through: the host's logger directly */
@@ -78,15 +72,15 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
         return NULL;
     }
     Inst *in = &self->in;
-    in->standard = "FMI 3.0 section 4.2";
-    in->state_names = STATE_NAME;
+    in->standard = QCP_RULES_FMI3;
+    in->state_names = QCP_STATE_NAMES_FMI3;
     in->inputs_when_instantiated = 1; /* FMI 3.0 (and FMPy) set inputs' start values there */
     in->sink = sink;
     self->log = logMessage;
     in->has_logger = logMessage != NULL;
     in->env = instanceEnvironment;
     in->logging_on = loggingOn;
-    in->state = ST_INSTANTIATED;
+    in->state = QCP_INSTANTIATED;
     in->stop_time = INFINITY;
     char err[2048], resources[4096];
     if (!(in->name = qc_strdup(name))) {
@@ -107,6 +101,11 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
         inst_logf(in, fmi3Error, "fmi3InstantiateCoSimulation: instantiationToken %.200s does "
                   "not match this binary's %s (a modelDescription.xml of another build?)",
                   instantiationToken ? instantiationToken : "NULL", FMU_GUID);
+        goto fail;
+    }
+    if (eventModeUsed) {
+        inst_logf(in, fmi3Error, "fmi3InstantiateCoSimulation: eventModeUsed is true, but this "
+                  "FMU has no Event Mode (hasEventMode is false)");
         goto fail;
     }
     if (nRequiredIntermediateVariables > 0) {
@@ -154,7 +153,7 @@ fmi3Status fmi3EnterInitializationMode(fmi3Instance instance, fmi3Boolean tolera
                                        fmi3Float64 tolerance, fmi3Float64 startTime,
                                        fmi3Boolean stopTimeDefined, fmi3Float64 stopTime) {
     INSTANCE("fmi3EnterInitializationMode");
-    if (!inst_state_ok(in, fn_, BIT(ST_INSTANTIATED))) return fmi3Error;
+    if (!inst_allowed(in, fn_, QCP_ENTER_INITIALIZATION)) return fmi3Error;
     if (!isfinite(startTime)) return inst_illegal(in, fn_, "startTime %g is not finite", startTime);
     if (stopTimeDefined && !(stopTime >= startTime))
         return inst_illegal(in, fn_, "stopTime %g before startTime %g", stopTime, startTime);
@@ -165,19 +164,20 @@ fmi3Status fmi3EnterInitializationMode(fmi3Instance instance, fmi3Boolean tolera
     in->last_time = startTime;
     in->stop_time = stopTimeDefined ? stopTime : INFINITY;
     in->set_up = 1;
-    return (fmi3Status)inst_simple_call(in, fn_, BIT(ST_INSTANTIATED),
-                                        QCI_OP_ENTER_INITIALIZATION_MODE, ST_INIT);
+    return (fmi3Status)inst_simple_call(in, fn_, QCP_ENTER_INITIALIZATION,
+                                        QCI_OP_ENTER_INITIALIZATION_MODE, QCP_INIT);
 }
 
 fmi3Status fmi3ExitInitializationMode(fmi3Instance instance) {
     INSTANCE("fmi3ExitInitializationMode");
-    return (fmi3Status)inst_simple_call(in, fn_, BIT(ST_INIT), QCI_OP_EXIT_INITIALIZATION_MODE, ST_STEP);
+    return (fmi3Status)inst_simple_call(in, fn_, QCP_EXIT_INITIALIZATION,
+                                        QCI_OP_EXIT_INITIALIZATION_MODE, QCP_STEP);
 }
 
 fmi3Status fmi3Terminate(fmi3Instance instance) {
     INSTANCE("fmi3Terminate");
-    return (fmi3Status)inst_simple_call(in, fn_, BIT(ST_STEP) | BIT(ST_STEP_FAILED),
-                                        QCI_OP_TERMINATE, ST_TERMINATED);
+    return (fmi3Status)inst_simple_call(in, fn_, QCP_TERMINATE, QCI_OP_TERMINATE,
+                                        QCP_TERMINATED);
 }
 
 fmi3Status fmi3Reset(fmi3Instance instance) {
@@ -246,7 +246,7 @@ static long scalars(Inst *in, const char *fn, const fmi3ValueReference vr[], siz
 static fmi3Status access3(Inst *in, const char *fn, int type, CType ct,
                           const fmi3ValueReference vr[], size_t nvr, void *values,
                           size_t nValues, int setting) {
-    if (!inst_state_ok(in, fn, setting ? MASK_SET : MASK_GET)) return fmi3Error;
+    if (!inst_allowed(in, fn, setting ? QCP_SET : QCP_GET)) return fmi3Error;
     if (nValues && !values)
         return inst_illegal(in, fn, "nValues=%zu but values is NULL", nValues);
     uint32_t *idx = NULL;
@@ -288,10 +288,11 @@ ACCESSORS(Int64, QCI_TYPE_INTEGER, CT_I64, fmi3Int64)
 ACCESSORS(Boolean, QCI_TYPE_BOOLEAN, CT_BOOL_BYTE, fmi3Boolean)
 ACCESSORS(String, QCI_TYPE_STRING, CT_STRING, fmi3String)
 
-/* types the unit has no variables of: legal only with no value reference */
-static fmi3Status no_such_type(Inst *in, const char *fn, const char *type, size_t nvr,
-                               const fmi3ValueReference vr[]) {
-    if (!inst_state_ok(in, fn, MASK_GET | MASK_SET)) return fmi3Error;
+/* types the unit has no variables of: allowed where a get (a set) of any type is, and then
+ * legal only with no value reference */
+static fmi3Status no_such_type(Inst *in, const char *fn, int setting, const char *type,
+                               size_t nvr, const fmi3ValueReference vr[]) {
+    if (!inst_allowed(in, fn, setting ? QCP_SET : QCP_GET)) return fmi3Error;
     if (nvr == 0) return fmi3OK;
     return inst_illegal(in, fn, "this FMU has no %s variables (value reference %u)", type,
                         vr ? (unsigned)vr[0] : 0u);
@@ -302,13 +303,13 @@ static fmi3Status no_such_type(Inst *in, const char *fn, const char *type, size_
                              size_t nvr, ctype values[], size_t nValues) {                  \
         (void)values, (void)nValues;                                                        \
         INSTANCE("fmi3Get" #Name);                                                          \
-        return no_such_type(in, fn_, #Name, nvr, vr);                                       \
+        return no_such_type(in, fn_, 0, #Name, nvr, vr);                                    \
     }                                                                                       \
     fmi3Status fmi3Set##Name(fmi3Instance instance, const fmi3ValueReference vr[],          \
                              size_t nvr, const ctype values[], size_t nValues) {            \
         (void)values, (void)nValues;                                                        \
         INSTANCE("fmi3Set" #Name);                                                          \
-        return no_such_type(in, fn_, #Name, nvr, vr);                                       \
+        return no_such_type(in, fn_, 1, #Name, nvr, vr);                                    \
     }
 
 NO_ACCESSORS(Float32, fmi3Float32)
@@ -324,28 +325,28 @@ fmi3Status fmi3GetBinary(fmi3Instance instance, const fmi3ValueReference vr[], s
                          size_t valueSizes[], fmi3Binary values[], size_t nValues) {
     (void)valueSizes, (void)values, (void)nValues;
     INSTANCE("fmi3GetBinary");
-    return no_such_type(in, fn_, "Binary", nvr, vr);
+    return no_such_type(in, fn_, 0, "Binary", nvr, vr);
 }
 
 fmi3Status fmi3SetBinary(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
                          const size_t valueSizes[], const fmi3Binary values[], size_t nValues) {
     (void)valueSizes, (void)values, (void)nValues;
     INSTANCE("fmi3SetBinary");
-    return no_such_type(in, fn_, "Binary", nvr, vr);
+    return no_such_type(in, fn_, 1, "Binary", nvr, vr);
 }
 
 fmi3Status fmi3GetClock(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
                         fmi3Clock values[]) {
     (void)values;
     INSTANCE("fmi3GetClock");
-    return no_such_type(in, fn_, "Clock", nvr, vr);
+    return no_such_type(in, fn_, 0, "Clock", nvr, vr);
 }
 
 fmi3Status fmi3SetClock(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
                         const fmi3Clock values[]) {
     (void)values;
     INSTANCE("fmi3SetClock");
-    return no_such_type(in, fn_, "Clock", nvr, vr);
+    return no_such_type(in, fn_, 1, "Clock", nvr, vr);
 }
 
 /* ---------------------------------------------------------------- stepping */

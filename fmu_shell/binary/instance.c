@@ -12,8 +12,18 @@
 #error "compile with -DFMU_GUID=\"{...}\""
 #endif
 
-static const char *const CAUSALITY_NAME[QCI_CAUSALITY_COUNT] = {
-    "parameter", "calculatedParameter", "input", "output", "local", "independent"};
+/* the unit's codes (qc_interface.h) are the permission table's (permissions.h): checked here */
+typedef char qc_codes_of_the_interface_are_the_tables[
+    (QCI_CAUSALITY_PARAMETER == QCP_PARAMETER && QCI_CAUSALITY_INPUT == QCP_INPUT
+     && QCI_CAUSALITY_OUTPUT == QCP_OUTPUT && QCI_CAUSALITY_LOCAL == QCP_LOCAL
+     && QCI_CAUSALITY_INDEPENDENT == QCP_INDEPENDENT
+     && QCI_CAUSALITY_CALCULATED_PARAMETER == QCP_CALCULATED_PARAMETER
+     && QCI_VARIABILITY_CONSTANT == QCP_CONSTANT && QCI_VARIABILITY_FIXED == QCP_FIXED
+     && QCI_VARIABILITY_TUNABLE == QCP_TUNABLE && QCI_VARIABILITY_DISCRETE == QCP_DISCRETE
+     && QCI_VARIABILITY_CONTINUOUS == QCP_CONTINUOUS && QCI_INITIAL_NONE == QCP_INITIAL_NONE
+     && QCI_INITIAL_EXACT == QCP_EXACT && QCI_INITIAL_APPROX == QCP_APPROX
+     && QCI_INITIAL_CALCULATED == QCP_CALCULATED && QCI_CAUSALITY_COUNT == 6)
+        ? 1 : -1];
 static const char *const TYPE_NAME[QCI_TYPE_COUNT] = {"Real", "Integer", "Boolean", "String"};
 
 /* ---------------------------------------------------------------- logging */
@@ -64,7 +74,7 @@ int inst_illegal(Inst *in, const char *fn, const char *fmt, ...) {
     va_end(ap);
     inst_logf(in, ST_ERROR_STATUS, "illegal call: %s in state %s: %s", fn,
               in->state_names[in->state], why);
-    if (in->state != ST_FATAL) in->state = ST_ERROR;
+    if (in->state != QCP_FATAL) in->state = QCP_ERROR;
     return ST_ERROR_STATUS;
 }
 
@@ -73,23 +83,26 @@ int inst_no_memory(Inst *in, const char *fn, const char *what, size_t bytes) {
     return inst_status(in, ST_ERROR_STATUS);
 }
 
-int inst_state_ok(Inst *in, const char *fn, unsigned mask) {
-    if (mask & BIT(in->state)) return 1;
+int inst_allowed(Inst *in, const char *fn, int call) {
+    if (qcp_allowed(call, in->state)) return 1;
     char allowed[320];
     size_t n = 0;
     allowed[0] = '\0';
-    for (int s = 0; s < ST_COUNT; s++)
-        if ((mask & BIT(s)) && in->state_names[s]) {
+    for (int s = 0; s < QCP_N_STATES; s++)
+        if (qcp_allowed(call, s) && in->state_names[s]) {
             int w = snprintf(allowed + n, sizeof allowed - n, "%s%s", n ? ", " : "",
                              in->state_names[s]);
             if (w > 0 && (size_t)w < sizeof allowed - n) n += (size_t)w;
         }
-    inst_illegal(in, fn, "allowed only in state(s) %s (%s)", allowed, in->standard);
+    if (n == 0)
+        inst_illegal(in, fn, "allowed in no state of this FMU (%s)", in->standard);
+    else
+        inst_illegal(in, fn, "allowed only in state(s) %s (%s)", allowed, in->standard);
     return 0;
 }
 
 int inst_set_logging(Inst *in, const char *fn, int on, size_t n, const char *const names[]) {
-    if (!inst_state_ok(in, fn, MASK_ALL_BUT_FATAL)) return ST_ERROR_STATUS;
+    if (!inst_allowed(in, fn, QCP_SET_DEBUG_LOGGING)) return ST_ERROR_STATUS;
     if (n && !names) return inst_illegal(in, fn, "nCategories=%zu but categories is NULL", n);
     for (size_t i = 0; i < n; i++) {
         size_t k = 0;
@@ -192,8 +205,8 @@ void inst_free(Inst *in) {
 }
 
 int inst_status(Inst *in, int status) {
-    if (status == ST_ERROR_STATUS && in->state != ST_FATAL) in->state = ST_ERROR;
-    if (status == ST_FATAL_STATUS) in->state = ST_FATAL;
+    if (status == ST_ERROR_STATUS && in->state != QCP_FATAL) in->state = QCP_ERROR;
+    if (status == ST_FATAL_STATUS) in->state = QCP_FATAL;
     return status;
 }
 
@@ -201,8 +214,8 @@ int inst_op(Inst *in, const char *fn, int op, int nargs, const double *args) {
     return inst_status(in, in->api->call(in->handle, op, nargs, args, fn, bridge_log, in));
 }
 
-int inst_simple_call(Inst *in, const char *fn, unsigned mask, int op, State next) {
-    if (!inst_state_ok(in, fn, mask)) return ST_ERROR_STATUS;
+int inst_simple_call(Inst *in, const char *fn, int call, int op, State next) {
+    if (!inst_allowed(in, fn, call)) return ST_ERROR_STATUS;
     int s = in->api->call(in->handle, op, 0, NULL, fn, bridge_log, in);
     if (s <= ST_WARNING) in->state = next;
     return inst_status(in, s == ST_DISCARD ? ST_ERROR_STATUS : s);
@@ -219,7 +232,7 @@ static void drop_addresses(QcbTables *t) {
 }
 
 int inst_reset(Inst *in, const char *fn) {
-    if (!inst_state_ok(in, fn, MASK_ALL_BUT_FATAL)) return ST_ERROR_STATUS;
+    if (!inst_allowed(in, fn, QCP_RESET)) return ST_ERROR_STATUS;
     int s = in->api->call(in->handle, QCI_OP_RESET, 0, NULL, fn, bridge_log, in);
     if (s > ST_WARNING) {
         drop_addresses(&in->t);
@@ -242,7 +255,7 @@ int inst_reset(Inst *in, const char *fn) {
     qc_free(in->category_on);
     in->category_on = flags;
     in->categories_named = 0;
-    in->state = ST_INSTANTIATED;
+    in->state = QCP_INSTANTIATED;
     in->terminated = 0;
     in->last_time = 0.0;
     in->set_up = 0;
@@ -251,7 +264,7 @@ int inst_reset(Inst *in, const char *fn) {
 }
 
 int inst_do_step(Inst *in, const char *fn, double t, double h) {
-    if (!inst_state_ok(in, fn, BIT(ST_STEP))) return ST_ERROR_STATUS;
+    if (!inst_allowed(in, fn, QCP_DO_STEP)) return ST_ERROR_STATUS;
     if (!isfinite(t) || !(h > 0) || !isfinite(h) || !isfinite(t + h))
         return inst_illegal(in, fn, "currentCommunicationPoint %g, communicationStepSize %g: "
                             "the step must be finite and > 0", t, h);
@@ -271,13 +284,13 @@ int inst_do_step(Inst *in, const char *fn, double t, double h) {
     case ST_OK:
     case ST_WARNING:
         in->last_time = t + h;
-        in->state = ST_STEP;
+        in->state = QCP_STEP;
         in->terminated = 0;
         break;
     case ST_DISCARD:
         in->last_time = t;
         in->terminated = terminated;
-        in->state = ST_STEP_FAILED;
+        in->state = QCP_STEP_FAILED;
         break;
     default: break;
     }
@@ -297,37 +310,6 @@ void *inst_buffer(Inst *in, const char *fn, void **buf, size_t *have, size_t siz
     *buf = bigger;
     *have = size;
     return bigger;
-}
-
-/* NULL if variable k may be set in state st, else the rule */
-static const char *set_violation(const Inst *in, State st, const QciScalar *v) {
-    int causality = v->causality, variability = v->variability, initial = v->initial;
-    switch (st) {
-    case ST_INSTANTIATED:
-        if (variability != QCI_VARIABILITY_CONSTANT
-            && (initial == QCI_INITIAL_EXACT || initial == QCI_INITIAL_APPROX))
-            return NULL;
-        if (causality == QCI_CAUSALITY_INPUT && in->inputs_when_instantiated) return NULL;
-        if (in->inputs_when_instantiated)
-            return "in Instantiated only inputs and variables with variability != constant "
-                   "and initial = exact or approx may be set";
-        return "in instantiated only variables with variability != constant and initial = "
-               "exact or approx may be set (inputs from initializationMode on)";
-    case ST_INIT:
-        if ((variability != QCI_VARIABILITY_CONSTANT && initial == QCI_INITIAL_EXACT)
-            || causality == QCI_CAUSALITY_INPUT)
-            return NULL;
-        return "in initializationMode only variables with variability != constant and "
-               "initial = exact, or with causality = input, may be set";
-    case ST_STEP:
-        if (causality == QCI_CAUSALITY_INPUT
-            || (causality == QCI_CAUSALITY_PARAMETER && variability == QCI_VARIABILITY_TUNABLE))
-            return NULL;
-        return "in step mode only variables with causality = input, or causality = "
-               "parameter and variability = tunable, may be set";
-    default:
-        return "no variable may be set in this state";
-    }
 }
 
 /* checks common to get and set: 1 if every value is in memory (no Python call needed) */
@@ -355,15 +337,16 @@ static int check_refs(Inst *in, const char *fn, int type, const uint32_t idx[], 
             return 0;
         }
         if (setting) {
-            const char *why = set_violation(in, in->state, v);
+            const char *why = qcp_set_violation(in->state, v->causality, v->variability,
+                                                v->initial, in->inputs_when_instantiated);
             if (why) {
                 *bad = inst_illegal(in, fn, "%s (causality %s): %s", t->name[k],
-                                    CAUSALITY_NAME[v->causality], why);
+                                    QCP_CAUSALITY_NAMES[v->causality], why);
                 return 0;
             }
             if (v->element == QCI_ELEM_NONE || (v->flags & QCI_FLAG_SET_BY_PYTHON)) direct = 0;
-        } else if (v->element == QCI_ELEM_NONE) { /* reads: any variable in every state of
-                                                   * MASK_GET, as the FMI project's
+        } else if (v->element == QCI_ELEM_NONE) { /* reads: any variable wherever QCP_GET
+                                                   * is allowed, as the FMI project's
                                                    * Reference-FMUs answer them */
             direct = 0;
         }
@@ -430,7 +413,7 @@ static int get_via_python(Inst *in, const char *fn, int type, CType ct, const ui
 
 int inst_get(Inst *in, const char *fn, int type, CType ct, const uint32_t idx[], size_t n,
              void *values) {
-    if (!inst_state_ok(in, fn, MASK_GET)) return ST_ERROR_STATUS;
+    if (!inst_allowed(in, fn, QCP_GET)) return ST_ERROR_STATUS;
     int bad;
     int direct = check_refs(in, fn, type, idx, n, values, 0, &bad);
     if (bad != ST_OK) return bad;
@@ -514,7 +497,7 @@ static int set_via_python(Inst *in, const char *fn, int type, CType ct, const ui
 
 int inst_set(Inst *in, const char *fn, int type, CType ct, const uint32_t idx[], size_t n,
              const void *values) {
-    if (!inst_state_ok(in, fn, MASK_SET)) return ST_ERROR_STATUS;
+    if (!inst_allowed(in, fn, QCP_SET)) return ST_ERROR_STATUS;
     int bad;
     int direct = check_refs(in, fn, type, idx, n, values, 1, &bad);
     if (bad != ST_OK) return bad;
@@ -599,7 +582,7 @@ static void fill(Inst *in, Snapshot *s, void *py, State st, int terminated, doub
 }
 
 int inst_state_get(Inst *in, const char *fn, void **state) {
-    if (!inst_state_ok(in, fn, MASK_ALL_BUT_FATAL)) return ST_ERROR_STATUS;
+    if (!inst_allowed(in, fn, QCP_FMU_STATE)) return ST_ERROR_STATUS;
     if (!state) return inst_illegal(in, fn, "the FMU state pointer is NULL");
     if (*state && !checked(in, fn, *state)) return ST_ERROR_STATUS; /* "a previous call's" */
     void *py = in->api->state_get(in->handle, fn, bridge_log, in);
@@ -615,7 +598,7 @@ int inst_state_get(Inst *in, const char *fn, void **state) {
 }
 
 int inst_state_set(Inst *in, const char *fn, void *state) {
-    if (!inst_state_ok(in, fn, MASK_ALL_BUT_FATAL)) return ST_ERROR_STATUS;
+    if (!inst_allowed(in, fn, QCP_FMU_STATE)) return ST_ERROR_STATUS;
     Snapshot *s = checked(in, fn, state);
     if (!s) return ST_ERROR_STATUS;
     int r = in->api->state_set(in->handle, s->py, fn, bridge_log, in);
@@ -627,7 +610,7 @@ int inst_state_set(Inst *in, const char *fn, void *state) {
 }
 
 int inst_state_free(Inst *in, const char *fn, void **state) {
-    if (!inst_state_ok(in, fn, MASK_ALL_BUT_FATAL)) return ST_ERROR_STATUS;
+    if (!inst_allowed(in, fn, QCP_FMU_STATE)) return ST_ERROR_STATUS;
     if (!state) return inst_illegal(in, fn, "the FMU state pointer is NULL");
     if (!*state) return ST_OK; /* "If *FMUstate is NULL, the call is ignored" */
     Snapshot *s = checked(in, fn, *state);
@@ -674,7 +657,7 @@ static int image_of(Inst *in, const char *fn, Snapshot *s) {
 }
 
 int inst_serialized_size(Inst *in, const char *fn, void *state, size_t *size) {
-    if (!inst_state_ok(in, fn, MASK_ALL_BUT_FATAL)) return ST_ERROR_STATUS;
+    if (!inst_allowed(in, fn, QCP_FMU_STATE)) return ST_ERROR_STATUS;
     if (!size) return inst_illegal(in, fn, "size is NULL");
     Snapshot *s = checked(in, fn, state);
     if (!s) return ST_ERROR_STATUS;
@@ -685,7 +668,7 @@ int inst_serialized_size(Inst *in, const char *fn, void *state, size_t *size) {
 
 int inst_serialize_into(Inst *in, const char *fn, const char *size_fn, void *state,
                         unsigned char *data, size_t size) {
-    if (!inst_state_ok(in, fn, MASK_ALL_BUT_FATAL)) return ST_ERROR_STATUS;
+    if (!inst_allowed(in, fn, QCP_FMU_STATE)) return ST_ERROR_STATUS;
     if (!data) return inst_illegal(in, fn, "serializedState is NULL");
     Snapshot *s = checked(in, fn, state);
     if (!s) return ST_ERROR_STATUS;
@@ -700,7 +683,7 @@ int inst_serialize_into(Inst *in, const char *fn, const char *size_fn, void *sta
 
 int inst_deserialize(Inst *in, const char *fn, const unsigned char *data, size_t size,
                      void **state) {
-    if (!inst_state_ok(in, fn, MASK_ALL_BUT_FATAL)) return ST_ERROR_STATUS;
+    if (!inst_allowed(in, fn, QCP_FMU_STATE)) return ST_ERROR_STATUS;
     if (!data || !state) return inst_illegal(in, fn, "the serialized state or the FMU state "
                                              "pointer is NULL");
     if (*state && !checked(in, fn, *state)) return ST_ERROR_STATUS;
@@ -724,7 +707,7 @@ int inst_deserialize(Inst *in, const char *fn, const unsigned char *data, size_t
         return inst_illegal(in, fn, "the FMU state declares %llu bytes of unit state but "
                             "%zu follow its header", (unsigned long long)h.payload,
                             size - sizeof h);
-    if (h.state < 0 || h.state >= ST_COUNT || h.state == ST_FATAL || !in->state_names[h.state])
+    if (h.state < 0 || h.state >= QCP_N_STATES || h.state == QCP_FATAL || !in->state_names[h.state])
         return inst_illegal(in, fn, "serialized machine state %d is not valid", (int)h.state);
     if ((h.terminated != 0 && h.terminated != 1) || !isfinite(h.last_time))
         return inst_illegal(in, fn, "serialized terminated flag %d or time %g is not valid",

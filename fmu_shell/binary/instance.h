@@ -4,7 +4,7 @@
  * machine state (one set of codes for both standards: FMI 2.0's stepComplete is FMI 3.0's Step
  * Mode, stepFailed is Step Discarded), the logging settings, the time of its last step and the
  * FMU states it made. The helpers check calls against the state machine and the get/set rules
- * by causality, variability and initial (FMI 2.0 section 4.2.4, FMI 3.0 section 4.2), report
+ * by causality, variability and initial (permissions.h, the table both our binaries use), report
  * illegal calls (fmi?Error, error state, one logStatusError line), and copy values between the
  * host's arrays (in the C types of either standard) and the unit's numpy arrays.
  *
@@ -20,6 +20,7 @@
 #include <stdint.h>
 
 #include "bridge.h"
+#include "permissions.h"
 #include "qc_alloc.h"
 
 /* statuses: the same numbers in fmi2Status and fmi3Status (qc_interface.h) */
@@ -31,26 +32,9 @@ enum {
     ST_FATAL_STATUS = QCI_STATUS_FATAL
 };
 
-typedef enum {
-    ST_INSTANTIATED,
-    ST_CONFIGURATION, /* FMI 3.0 Configuration Mode: never entered (no structural parameters) */
-    ST_INIT,          /* initializationMode */
-    ST_STEP,          /* FMI 2.0 stepComplete, FMI 3.0 Step Mode */
-    ST_STEP_FAILED,   /* FMI 2.0 stepFailed, FMI 3.0 Step Discarded (a step returned Discard) */
-    ST_STEP_CANCELED, /* FMI 2.0 only; never reached: no step ever returns fmi2Pending */
-    ST_TERMINATED,
-    ST_ERROR,
-    ST_FATAL,
-    ST_COUNT
-} State;
-
-#define BIT(s) (1u << (s))
-#define MASK_ALL_BUT_FATAL (BIT(ST_INSTANTIATED) | BIT(ST_CONFIGURATION) | BIT(ST_INIT) \
-                            | BIT(ST_STEP) | BIT(ST_STEP_FAILED) | BIT(ST_STEP_CANCELED) \
-                            | BIT(ST_TERMINATED) | BIT(ST_ERROR))
-#define MASK_GET (BIT(ST_INIT) | BIT(ST_STEP) | BIT(ST_STEP_FAILED) | BIT(ST_STEP_CANCELED) \
-                  | BIT(ST_TERMINATED) | BIT(ST_ERROR))
-#define MASK_SET (BIT(ST_INSTANTIATED) | BIT(ST_INIT) | BIT(ST_STEP))
+/* the state machine state: a QCP_* state code of permissions.h (one set of codes for both
+ * standards); which call is allowed in which state is that file's table, QCP_ALLOWED */
+typedef int State;
 
 /* the C type of the host's values in a get or set */
 typedef enum { CT_F64, CT_I32, CT_I64, CT_BOOL_INT, CT_BOOL_BYTE, CT_STRING } CType;
@@ -73,8 +57,8 @@ typedef struct Snapshot {
 
 struct Inst {
     char *name;
-    const char *standard;           /* "FMI 2.0 section 4.2.4" / "FMI 3.0 section 4.2" */
-    const char *const *state_names; /* per State, in the standard's words */
+    const char *standard;           /* QCP_RULES_FMI2 / QCP_RULES_FMI3 */
+    const char *const *state_names; /* QCP_STATE_NAMES_FMI2 / _FMI3 */
     int inputs_when_instantiated;   /* FMI 3.0: inputs may be set in Instantiated */
     Sink sink;
     void *env;    /* the host's environment pointer */
@@ -107,7 +91,9 @@ int inst_illegal(Inst *in, const char *fn, const char *fmt, ...)
     __attribute__((format(printf, 3, 4)));
 /* memory was short: Error (error state) with one line naming fn and what for */
 int inst_no_memory(Inst *in, const char *fn, const char *what, size_t bytes);
-int inst_state_ok(Inst *in, const char *fn, unsigned mask);
+/* 1 if `call` (a QCP_* call code) is allowed in the instance's state, else 0 after an illegal
+ * call naming the states it is allowed in */
+int inst_allowed(Inst *in, const char *fn, int call);
 void bridge_log(void *ctx, int status, const char *category, const char *message);
 /* fmi?SetDebugLogging: 0, or an illegal call's status */
 int inst_set_logging(Inst *in, const char *fn, int on, size_t n, const char *const names[]);
@@ -121,8 +107,9 @@ int inst_create(Inst *in, const char *resources, const char *model_identifier, i
 void inst_free(Inst *in);
 /* a status from the unit: Error and Fatal move the instance to its error or fatal state */
 int inst_status(Inst *in, int status);
-/* the unit's operation op (QCI_OP_*) that moves to `next` when it returns OK or Warning */
-int inst_simple_call(Inst *in, const char *fn, unsigned mask, int op, State next);
+/* the unit's operation op (QCI_OP_*), allowed where `call` is, that moves to `next` when it
+ * returns OK or Warning */
+int inst_simple_call(Inst *in, const char *fn, int call, int op, State next);
 /* the unit's operation op with arguments: its status (Discard is Error) */
 int inst_op(Inst *in, const char *fn, int op, int nargs, const double *args);
 int inst_reset(Inst *in, const char *fn);

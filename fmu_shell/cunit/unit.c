@@ -91,13 +91,36 @@ struct QcUnit {
     double last_time, stop_time, t0, h;
     uint64_t every, n;
     size_t image_size;
+    struct Snapshot *snapshots; /* every FMU state this instance made and did not free */
 };
 
-typedef struct {
+/* an FMU state: one image; on its instance's list until freed (freed with the instance) */
+typedef struct Snapshot {
     uint32_t magic;
     size_t size;
+    struct Snapshot *next;
     unsigned char bytes[];
 } Snapshot;
+
+/* NULL if s is UTF-8, else why not (its first bad byte) in buf */
+static const char *utf8_problem(const char *s, char *buf, size_t n) {
+    const unsigned char *p = (const unsigned char *)s;
+    for (size_t i = 0; p[i];) {
+        unsigned c = p[i];
+        size_t len = c < 0x80 ? 1 : (c & 0xe0) == 0xc0 ? 2 : (c & 0xf0) == 0xe0 ? 3
+                   : (c & 0xf8) == 0xf0 ? 4 : 0;
+        unsigned long cp = len == 1 ? c : len == 2 ? (c & 0x1f) : len == 3 ? (c & 0x0f) : (c & 7);
+        size_t k = 1;
+        for (; len && k < len && (p[i + k] & 0xc0) == 0x80; k++) cp = (cp << 6) | (p[i + k] & 0x3f);
+        static const unsigned long LEAST[5] = {0, 0, 0x80, 0x800, 0x10000};
+        if (!len || k < len || cp < LEAST[len] || cp > 0x10ffff || (cp >= 0xd800 && cp <= 0xdfff)) {
+            snprintf(buf, n, "byte 0x%02x at offset %lu", c, (unsigned long)i);
+            return buf;
+        }
+        i += len;
+    }
+    return NULL;
+}
 
 /* ---------------------------------------------------------------- logging */
 
@@ -200,8 +223,12 @@ int qcu_set_logging(QcUnit *u, const char *fn, int on, size_t n, const char *con
     for (size_t i = 0; i < n; i++) {
         size_t k = 0;
         while (k < N_CATEGORY && (!names[i] || strcmp(names[i], CATEGORY[k]) != 0)) k++;
+        char why[64];
+        if (k == N_CATEGORY && names[i] && utf8_problem(names[i], why, sizeof why))
+            return qcu_illegal(u, fn, "log category %lu is not UTF-8 (%s)", (unsigned long)i,
+                               why);
         if (k == N_CATEGORY)
-            return qcu_illegal(u, fn, "unknown log category %s (see LogCategories in "
+            return qcu_illegal(u, fn, "unknown log category %.200s (see LogCategories in "
                                "modelDescription.xml)", names[i] ? names[i] : "NULL");
         flags[k] = 1;
     }
@@ -312,6 +339,12 @@ static void fresh(QcUnit *u) {
 
 void qcu_free(QcUnit *u) {
     if (!u) return;
+    while (u->snapshots) { /* FMU states the host did not free go with the instance */
+        Snapshot *s = u->snapshots;
+        u->snapshots = s->next;
+        s->magic = 0;
+        free(s);
+    }
     free(u->name);
     free(u->vars);
     free(u->groups);
@@ -343,10 +376,15 @@ QcUnit *qcu_new(const char *instance_name, int fmi3, QcuSink sink, void (*logger
     u->state = QCP_INSTANTIATED;
     const char *name = instance_name ? instance_name : "";
     size_t len = strlen(name);
-    if (!(u->name = malloc(len + 1))) goto oom;
-    memcpy(u->name, name, len + 1);
     char err[512];
     err[0] = '\0';
+    if (utf8_problem(name, err, sizeof err)) { /* the name goes into every log line */
+        u->name = NULL;
+        qcu_logf(u, QCU_ERROR, "%s: instanceName is not UTF-8 (%s)", fn, err);
+        goto fail;
+    }
+    if (!(u->name = malloc(len + 1))) goto oom;
+    memcpy(u->name, name, len + 1);
     u->law = qcu_law();
     if (qcl_count(u->law, &u->c, err, sizeof err) != 0) {
         qcu_logf(u, QCU_ERROR, "%s: %s", fn, err);
@@ -575,6 +613,11 @@ static const char *bad_value(const QcUnit *u, size_t k, int ct, const void *valu
     case QCU_CT_STRING: {
         const char *s = ((const char *const *)values)[i];
         if (!s) return "the string is NULL";
+        char why[64];
+        if (utf8_problem(s, why, sizeof why)) {
+            snprintf(buf, n, "the string is not UTF-8 (%s)", why);
+            return buf;
+        }
         const QcParam *p = &u->law->params[v->index];
         size_t w = 0;
         for (int32_t c = 0; c < p->n_choices; c++) {
@@ -934,18 +977,18 @@ static int decode(QcUnit *u, const char *fn, const unsigned char *b, size_t size
 
 /* ---------------------------------------------------------------- FMU state objects */
 
+/* the instance's own FMU state `state` (found on its list: never read through a pointer it
+ * did not make), or NULL after an illegal call */
 static Snapshot *ours(QcUnit *u, const char *fn, void *state) {
-    Snapshot *s = state;
-    if (!s) {
+    if (!state) {
         qcu_illegal(u, fn, "the FMU state is NULL");
         return NULL;
     }
-    if (s->magic != SNAPSHOT_MAGIC || s->size != u->image_size) {
-        qcu_illegal(u, fn, "the FMU state was not made by this FMU's get or deserialize "
-                    "function");
-        return NULL;
-    }
-    return s;
+    for (Snapshot *s = u->snapshots; s; s = s->next)
+        if ((void *)s == state) return s;
+    qcu_illegal(u, fn, "the FMU state was not made by this instance's get or deserialize "
+                "function (or is freed)");
+    return NULL;
 }
 
 static Snapshot *new_snapshot(QcUnit *u, const char *fn) {
@@ -957,6 +1000,8 @@ static Snapshot *new_snapshot(QcUnit *u, const char *fn) {
     }
     s->magic = SNAPSHOT_MAGIC;
     s->size = u->image_size;
+    s->next = u->snapshots;
+    u->snapshots = s;
     return s;
 }
 
@@ -987,6 +1032,11 @@ int qcu_state_free(QcUnit *u, const char *fn, void **state) {
     if (!*state) return QCU_OK; /* "if *FMUstate is NULL, the call is ignored" */
     Snapshot *s = ours(u, fn, *state);
     if (!s) return QCU_ERROR;
+    for (Snapshot **p = &u->snapshots; *p; p = &(*p)->next)
+        if (*p == s) {
+            *p = s->next;
+            break;
+        }
     s->magic = 0;
     free(s);
     *state = NULL;

@@ -209,7 +209,8 @@ def test_shell_compiles_strictly_against_our_and_the_standards_headers(cfmu, fmi
     # and the describe program
     p = subprocess.run([c_unit.c_compiler(), *STRICT, "-fsyntax-only",
                         "-DQC_LAW_GETTER=qc_test_law", "-I", str(c_unit.LAW_DIR),
-                        str(c_unit.SHELL_DIR / "describe.c")], capture_output=True, text=True)
+                        "-I", str(c_unit.FMI_INCLUDE), str(c_unit.SHELL_DIR / "describe.c")],
+                       capture_output=True, text=True)
     assert p.returncode == 0, p.stderr
 
 

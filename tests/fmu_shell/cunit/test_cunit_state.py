@@ -312,7 +312,7 @@ def test_serialize_with_a_small_buffer_and_foreign_pointers(runs):
     fake = ctypes.create_string_buffer(64)
     assert status(b.f.fmi2SetFMUstate, b.f.component, ctypes.cast(fake, ctypes.c_void_p)) == \
         fmi2Error
-    assert "the FMU state was not made by this FMU's get or deserialize function" in \
+    assert "the FMU state was not made by this instance's get or deserialize function" in \
         b.s.log[-1][2]
     c = runs("2.0", name="c").start()
     assert status(c.f.fmi2DeSerializeFMUstate, c.f.component, None, 10,

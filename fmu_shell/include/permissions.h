@@ -1,11 +1,14 @@
-/* Which FMI call is allowed in which state: the one written permission table of our FMUs.
+/* Which FMI call is allowed in which state, and which variable may be set when: the one
+ * written permission table of all our FMU binaries. Both include this file: the Python-backed
+ * binary (fmu_shell/binary/instance.c, fmi2.c, fmi3.c) and the C-law shell
+ * (fmu_shell/cunit/unit.c, fmi2.c, fmi3.c); it lives beside the FMI declarations
+ * (fmu_shell/include/) and every C-law FMU ships it in sources/.
  *
  * Written from the state machines of the FMI 2.0 standard (section 4.2.4, co-simulation) and
  * the FMI 3.0 standard (section 4.2, co-simulation), and matching what the Modelica
  * Association's Reference-FMUs do. One set of state codes serves both standards: FMI 2.0's
- * stepComplete is FMI 3.0's Step Mode, stepFailed is Step Discarded. The codes have the order
- * of the State enumeration of fmu_shell/binary/instance.h, so the Python-backed binary can use
- * this table with its own state variable.
+ * stepComplete is FMI 3.0's Step Mode, stepFailed is Step Discarded. The state codes are also
+ * what an FMU state image of either binary records.
  *
  * Two rules that are easy to get wrong:
  *  - reads: a get of ANY variable is answered in Initialization Mode, whatever its causality
@@ -15,6 +18,8 @@
  *  - writes: a set is allowed only in instantiated, initializationMode and stepComplete, and
  *    there only for the variables the standard names by causality, variability and initial
  *    (qcp_set_violation).
+ * A get or set of an FMI 3.0 type the FMU has no variables of (Float32, Int8, Binary, Clock,
+ * ...) follows the same rows: QCP_GET or QCP_SET, legal with no value reference.
  *
  * Self-contained C99 (static tables and static inline functions), so it can be included by any
  * translation unit; the names all start with QCP_ / qcp_.
