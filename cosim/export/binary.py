@@ -29,6 +29,9 @@ allocation-failure hook of ``qc_alloc.h``; ``tests/fmu_shell/sanitize/``).
 
 from __future__ import annotations
 
+import functools
+import hashlib
+import importlib.util
 import os
 import platform
 import re
@@ -50,10 +53,20 @@ INTERFACE_HEADER = SOURCES / "qc_interface.h"
 INTERFACE_MODULE = ROOT / "fmu_shell" / "bridge_interface.py"
 #: the platform folder of the binaries we build, per FMI version (FMI 3.0 names platform tuples)
 PLATFORMS = {"2.0": "linux64", "3.0": "x86_64-linux"}
-#: compiled into every FMI entry-point library (the instance core, finding Python)
-COMMON = (SOURCES / "instance.c", SOURCES / "python_start.c", SOURCES / "qc_alloc.c")
-CFLAGS = ("-std=c99", "-O2", "-fPIC", "-shared", "-fvisibility=hidden", "-Wall", "-Wextra",
+#: compiled into every FMI entry-point library (the instance core, finding Python, the proxy
+#: of the worker process)
+COMMON = (SOURCES / "instance.c", SOURCES / "python_start.c", SOURCES / "qc_alloc.c",
+          SOURCES / "worker_proxy.c")
+#: the worker process (``MODEL_worker``, ``worker_ipc.h``): starts the FMU's Python beside a
+#: host whose Python is not the FMU's, and serves the FMU binary's calls
+WORKER = (SOURCES / "worker.c", SOURCES / "python_start.c", SOURCES / "qc_alloc.c")
+CFLAGS = ("-std=c99", "-O2", "-fPIC", "-fvisibility=hidden", "-Wall", "-Wextra",
           "-Wno-unused-parameter")
+#: the packages of the unit's runtime a Python host may share only as the very same build,
+#: and the core extensions (relative to the package) whose bytes tell it
+#: (``resources/runtime_build.cfg``, :func:`runtime_record`)
+CORE_EXTENSIONS = {"numpy": ("_core/_multiarray_umath.*.so", "core/_multiarray_umath.*.so"),
+                   "exudyn": ("exudynCPP*.so",), "numba": ("_helperlib.*.so",)}
 #: flags of a sanitized test build (:func:`build_binaries` ``extra_flags``), with the
 #: allocation-failure hook of ``qc_alloc.h``
 SANITIZE_FLAGS = ("-O1", "-g", "-fno-omit-frame-pointer", "-fsanitize=address,undefined",
@@ -106,14 +119,37 @@ def python_record() -> str:
     return "\n".join(lines) + "\n"
 
 
+@functools.lru_cache(maxsize=1)
+def runtime_record() -> str:
+    """``resources/runtime_build.cfg``: this interpreter's exact ``sys.version`` (what
+    ``Py_GetVersion()`` returns) and a SHA-256 of each core extension of
+    :data:`CORE_EXTENSIONS` installed here; MODEL.so shares a Python host's runtime only when
+    both are the same there (``fmu_shell/binary/worker_proxy.h``), else runs the unit in its
+    worker process."""
+    lines = ["# the runtime this FMU was built with: a Python host shares its own with the FMU",
+             "# only when it is this very build (fmu_shell/binary/worker_proxy.h)",
+             f"python={sys.version}"]
+    for name, patterns in CORE_EXTENSIONS.items():
+        spec = importlib.util.find_spec(name)
+        if spec is None or not spec.submodule_search_locations:
+            continue
+        base = Path(next(iter(spec.submodule_search_locations)))
+        for pattern in patterns:
+            for f in sorted(base.glob(pattern)):
+                digest = hashlib.sha256(f.read_bytes()).hexdigest()
+                lines.append(f"module={name} {f.relative_to(base).as_posix()} {digest}")
+    return "\n".join(lines) + "\n"
+
+
 def sources_digest_files() -> list[Path]:
     """The files a build's digest must cover."""
     return [*sorted(SOURCES.glob("*.[ch]")), *sorted(FMI_HEADERS.glob("*.h")), Path(__file__)]
 
 
 def _compile(out: Path, sources: list[Path], flags: list[str], libs: tuple[str, ...] = (),
-             source_dir: Path = SOURCES) -> None:
-    cmd = [c_compiler(), *CFLAGS, "-I", str(FMI_HEADERS), "-I", str(source_dir), *flags,
+             source_dir: Path = SOURCES, shared: bool = True) -> None:
+    kind = ("-shared",) if shared else ()
+    cmd = [c_compiler(), *CFLAGS, *kind, "-I", str(FMI_HEADERS), "-I", str(source_dir), *flags,
            "-o", str(out), *map(str, sources), *libs]
     proc = subprocess.run(cmd, capture_output=True, text=True)
     if proc.returncode != 0:
@@ -127,8 +163,9 @@ ENTRY_POINTS = {"2.0": SOURCES / "fmi2.c", "3.0": SOURCES / "fmi3.c"}
 
 def build_binaries(model_identifier: str, guid: str, dest: Path, fmi_version: str = "2.0",
                    extra_flags: tuple[str, ...] = (), source_dir: Path = SOURCES) -> list[Path]:
-    """Compile ``MODEL.so`` (FMI ``fmi_version``'s API) and ``MODEL_python.so`` into
-    ``dest``; returns both paths. ``extra_flags`` go after ours (tests: :data:`SANITIZE_FLAGS`);
+    """Compile ``MODEL.so`` (FMI ``fmi_version``'s API), ``MODEL_python.so`` and the worker
+    executable ``MODEL_worker`` into ``dest``; returns the three paths. ``extra_flags`` go
+    after ours (tests: :data:`SANITIZE_FLAGS`);
     ``source_dir``: another copy of ``fmu_shell/binary`` (tests of a changed interface)."""
     check_platform()
     check_interface_module()
@@ -143,9 +180,13 @@ def build_binaries(model_identifier: str, guid: str, dest: Path, fmi_version: st
     entry = [source_dir / ENTRY_POINTS[fmi_version].name, *(source_dir / p.name for p in COMMON)]
     _compile(fmu_lib, entry,
              [f'-DMODEL_IDENTIFIER="{model_identifier}"', f'-DFMU_GUID="{quoted}"',
-              *extra_flags], ("-ldl", "-lpthread", "-lm"), source_dir)
+              *extra_flags], ("-ldl", "-lpthread", "-lm", "-lrt"), source_dir)
     _compile(bridge, [source_dir / "bridge.c"], ["-I", include, *extra_flags], (), source_dir)
-    return [fmu_lib, bridge]
+    worker = dest / f"{model_identifier}_worker"
+    _compile(worker, [source_dir / p.name for p in WORKER],
+             [f'-DMODEL_IDENTIFIER="{model_identifier}"', "-DQC_WORKER_PROCESS", *extra_flags],
+             ("-ldl", "-lpthread", "-lrt"), source_dir, shared=False)
+    return [fmu_lib, bridge, worker]
 
 
 # ------------------------------------------------------------------ the Python/C interface

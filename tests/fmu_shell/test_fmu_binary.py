@@ -109,7 +109,8 @@ def test_binaries_have_no_python_symbols_and_only_linux64(our_fmus, tmp_path):
             cfg = z.read("resources/python.cfg").decode()
         ident = read_model_description(str(fmu)).coSimulation.modelIdentifier
         assert binaries == [f"binaries/linux64/{ident}.so",
-                            f"binaries/linux64/{ident}_python.so"], name
+                            f"binaries/linux64/{ident}_python.so",
+                            f"binaries/linux64/{ident}_worker"], name
         assert "version=3.11" in cfg and "libpython=" in cfg and "home=" in cfg
         if nm:
             d = unzip(fmu, tmp_path / name)

@@ -46,9 +46,10 @@ def test_validation_and_platform(fmu3):
             binaries = sorted(n for n in z.namelist() if n.startswith("binaries/"))
             python = "resources/python.cfg" in z.namelist()
         ident = md.coSimulation.modelIdentifier
-        if python:  # a Python-backed unit: our binary and its bridge, this platform only
+        if python:  # a Python-backed unit: our binary, its bridge and worker, this platform
             assert binaries == [f"binaries/x86_64-linux/{ident}.so",
-                                f"binaries/x86_64-linux/{ident}_python.so"], name
+                                f"binaries/x86_64-linux/{ident}_python.so",
+                                f"binaries/x86_64-linux/{ident}_worker"], name
         else:  # a C unit: one library per platform built (x86-64 Linux always)
             assert f"binaries/x86_64-linux/{ident}.so" in binaries, name
             assert set(binaries) <= {f"binaries/x86_64-linux/{ident}.so",
