@@ -125,6 +125,7 @@ def register(name: str, spec: FmuSpec | CUnitSpec) -> None:
 def _digest(spec: FmuSpec) -> str:
     h = hashlib.sha256()
     h.update(binary.python_record().encode())  # another interpreter: another FMU
+    h.update(binary.runtime_record().encode())
     for f in spec.inputs:
         h.update(str(f.relative_to(ROOT) if f.is_relative_to(ROOT) else f).encode())
         h.update(f.read_bytes())
@@ -284,6 +285,8 @@ def _stage(spec: FmuSpec) -> tuple[str, dict[str, bytes], str, str]:
     items["modelDescription.xml"] = fix_model_description(items["modelDescription.xml"], deps,
                                                           fmu_state)
     items["resources/python.cfg"] = binary.python_record().encode()
+    # which Python host may share the unit's runtime (fmu_shell/binary/worker_proxy.h)
+    items["resources/runtime_build.cfg"] = binary.runtime_record().encode()
     return raw.name, items, identifier, description.get("guid")
 
 

@@ -9,6 +9,7 @@
 
 #include "python_start.h"
 #include "qc_alloc.h"
+#include "worker_proxy.h"
 
 #ifndef MODEL_IDENTIFIER
 #error "compile with -DMODEL_IDENTIFIER=\"Name\""
@@ -155,11 +156,21 @@ int python_ready(const PythonCfg *cfg, const QcbApi **api, char *err, size_t err
     pthread_mutex_lock(&python_lock);
     int rc = -1;
     void *lib = NULL;
+    int (*is_init)(void) = (int (*)(void))dlsym(RTLD_DEFAULT, "Py_IsInitialized");
+#ifndef QC_WORKER_PROCESS
+    /* where the unit runs (worker_proxy.h): in a worker process of its own when the process
+     * runs a Python that is not the very build of the FMU's, or QUADCOSIM_FMU_PROCESS says so */
+    int in_worker = worker_decide(is_init && is_init(), err, errlen);
+    if (in_worker != 0) {
+        pthread_mutex_unlock(&python_lock);
+        *api = in_worker > 0 ? worker_api() : NULL;
+        return in_worker > 0 ? 0 : -1;
+    }
+#endif
     if (loaded) {
         rc = 0;
         goto done;
     }
-    int (*is_init)(void) = (int (*)(void))dlsym(RTLD_DEFAULT, "Py_IsInitialized");
     if (!is_init) {
         if (access(cfg->libpython, R_OK) != 0) {
             snprintf(err, errlen, "cannot start Python %s: %s is missing (the Python this FMU "
