@@ -23,6 +23,9 @@ links, the force function, the pre-step hook (or :meth:`TreePlant._advance`) and
 from __future__ import annotations
 
 import math
+import weakref
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 from quadcosim.plant.c import kernels as _k
@@ -43,6 +46,20 @@ class PlantError(RuntimeError):
 
 class PlantDivergedError(PlantError):
     """The simulated state became non-finite or left any physical bound."""
+
+
+def _weak_hook(method: Callable[..., Any]) -> Callable[..., Any]:
+    """``method`` (bound to a plant core) as a function that holds the core by a weak
+    reference only. Exudyn's system keeps the hooks it is given, and the cycle collector
+    cannot see through its C++ objects: a bound method there would keep the core (its system,
+    its arrays: hundreds of Python blocks) alive after its last user let it go."""
+    core = weakref.ref(method.__self__)
+    function = method.__func__
+
+    def hook(*args: Any) -> Any:
+        return function(core(), *args)
+
+    return hook
 
 
 class TreePlant:
@@ -82,7 +99,9 @@ class TreePlant:
         # CreateKinematicTree (Exudyn 1.13.6) documents forceUserFunction but drops it; set it
         # on the object instead (tests/plant/quadruped/test_quadruped_model.py checks that contact
         # forces act).
-        mbs.SetObjectParameter(self._tree, "forceUserFunction", self._force_user_function)
+        # the hooks hold the core weakly (_weak_hook): it is freed with its last reference
+        mbs.SetObjectParameter(self._tree, "forceUserFunction",
+                               _weak_hook(self._force_user_function))
         self._hooked = False
         self._n_inner: dict[float, int] = {}
         if add_sensors is not None:
@@ -181,7 +200,7 @@ class TreePlant:
             n_inner = self._n_inner[h] = self.inner_steps_per(h)
         if self.PRE_STEP_HOOK and (n_inner > 1) != self._hooked:
             self._hooked = n_inner > 1
-            self._mbs.SetPreStepUserFunction(self._pre_step if self._hooked else 0)
+            self._mbs.SetPreStepUserFunction(_weak_hook(self._pre_step) if self._hooked else 0)
         if self._n == 0:
             self._h = h
         elif h != self._h:  # the grid t0 + n h needs one h: a new step restarts it here
