@@ -34,6 +34,8 @@ import csv
 import io
 import json
 import os
+import queue
+import threading
 import time as _time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -42,9 +44,15 @@ from typing import Any
 
 import numpy as np
 from numpy.lib import format as npy_format
+from quadcosim.cosim.results import csv_text
 
 #: rows buffered before a write
 FLUSH_ROWS = 512
+#: blocks of rows a recorder with a writer thread holds (one filled, the others written)
+WRITER_BLOCKS = 3
+#: a recorder with ``keep`` keeps at most this many cells (8 bytes each: 128 MiB; a 10 s trot
+#: is 1.2 million); beyond, it drops them and the run's file is read back instead
+KEEP_CELLS = 1 << 24
 #: and at least this often (s of wall time)
 FLUSH_SECONDS = 1.0
 #: significant digits of the recorded values (time is written exactly)
@@ -115,8 +123,12 @@ class BlockRecorder:
                  sources: Sequence[tuple[int, int, np.ndarray]],
                  flush_rows: int = FLUSH_ROWS, flush_seconds: float = FLUSH_SECONDS,
                  string_columns: Sequence[str] = (),
-                 string_sources: Sequence[tuple[int, int, np.ndarray]] = ()) -> None:
+                 string_sources: Sequence[tuple[int, int, np.ndarray]] = (),
+                 keep: bool = False) -> None:
         self.path = Path(path)
+        #: keep every written row in memory (:meth:`results`)
+        self.keep = keep
+        self._kept: list[np.ndarray] = []
         self._string_sources = [arr for _, _, arr in sorted(string_sources,
                                                             key=lambda s: s[0])]
         self._string_rows: list[list] = []
@@ -159,6 +171,49 @@ class BlockRecorder:
         self.rows = 0
         self.last_time: float | None = None
         self._file = self._open()
+        self._writer: threading.Thread | None = None
+        self._error: BaseException | None = None
+        if self._threaded():
+            # full blocks go to a writer thread through _todo and come back through _free:
+            # the master fills the next block while the last one is formatted and written
+            self._todo: queue.Queue = queue.Queue()
+            self._free: queue.Queue = queue.Queue()
+            for _ in range(WRITER_BLOCKS - 1):
+                self._free.put(np.zeros_like(self._block))
+            self._writer = threading.Thread(target=self._write_blocks, daemon=True,
+                                            name=f"results writer {self.path.name}")
+            self._writer.start()
+
+    def _threaded(self) -> bool:
+        """Whether blocks are written by a writer thread (a subclass whose :meth:`_write`
+        runs without the GIL says so); otherwise :meth:`flush` writes them."""
+        return False
+
+    def _write_blocks(self) -> None:
+        """The writer thread: write each block handed over, until None comes."""
+        while True:
+            item = self._todo.get()
+            if item is None:
+                return
+            block, k = item
+            try:
+                if self._error is None:
+                    self._written(block[:k])
+            except BaseException as exc:  # raised on the master's thread (flush, close)
+                self._error = exc
+            finally:
+                self._free.put(block)
+
+    def _written(self, block: np.ndarray) -> None:
+        """Write ``block``, flush the file, count its rows (and stop keeping rows beyond
+        :data:`KEEP_CELLS`)."""
+        self._write(block)
+        self._file.flush()
+        self.rows += len(block)
+        self.last_time = float(block[-1, 0])
+        if self.keep and self.rows * block.shape[1] > KEEP_CELLS:
+            self.keep = False
+            self._kept.clear()
 
     def _open(self):  # pragma: no cover - abstract
         """Create the file and write its header; return the open file."""
@@ -202,27 +257,49 @@ class BlockRecorder:
                     r[j] = x
 
     def flush(self) -> None:
-        """Write the buffered rows and flush the file."""
+        """Write the buffered rows (with a writer thread: hand them over) and flush the
+        file."""
+        if self._error is not None:
+            raise self._error
         k = self._k
         if k:
-            self._write(self._block[:k])
-            self.rows += k
-            self.last_time = float(self._block[k - 1, 0])
+            if self._writer is not None:
+                self._todo.put((self._block, k))
+                self._block = self._free.get()
+            else:
+                self._written(self._block[:k])
             self._k = 0
+        elif self._writer is None:
+            self._file.flush()
         if self._strings is not None:
             self._string_writer.writerows(self._string_rows)
             self._string_rows.clear()
             self._strings.flush()
-        self._file.flush()
         self._last_flush = _time.perf_counter()
 
     def close(self) -> None:
-        """Flush and close (idempotent)."""
-        if not self._file.closed:
-            self.flush()
+        """Flush, wait for the writer thread, close (idempotent). Raises what writing
+        raised."""
+        if self._file.closed:
+            return
+        try:
+            if self._error is None:
+                self.flush()
+        finally:
+            if self._writer is not None:
+                self._todo.put(None)
+                self._writer.join()
             self._file.close()
             if self._strings is not None:
                 self._strings.close()
+        if self._error is not None:
+            raise self._error
+
+    def results(self) -> np.ndarray | None:
+        """The rows written, as :func:`read_run` reads the file back (after :meth:`close`;
+        ``keep=True``), or None when this recorder cannot give them without reading the
+        file."""
+        return None
 
 
 class CsvRecorder(BlockRecorder):
@@ -235,12 +312,59 @@ class CsvRecorder(BlockRecorder):
             if np.issubdtype(np.asarray(arr).dtype, np.integer):
                 self._specs[a:b] = ["%d"] * (b - a)
         self._fmt = ",".join(self._specs)
-        f = open(self.path, "w", encoding="utf-8", newline="\n")
-        f.write(",".join(f'"{c}"' for c in ["time", *self.columns]) + "\n")
+        #: each column's kind for csv_text.c (time's is not read)
+        self._kinds = [csv_text.K_INT_VALUE if spec == "%d" else csv_text.K_REAL
+                       for spec in self._specs]
+        for cols, w in self._bits:
+            for c in cols.tolist():
+                self._kinds[c] = (csv_text.K_INT64_BITS if w == "int64"
+                                  else csv_text.K_UINT64_BITS)
+        lib = csv_text.library()
+        self._text = (csv_text.BlockText(lib, self._kinds, len(self._block))
+                      if lib is not None else None)
+        header = ",".join(f'"{c}"' for c in ["time", *self.columns]) + "\n"
+        if self._text is not None:  # the C text is bytes, written as they are
+            f = open(self.path, "wb")
+            f.write(header.encode("utf-8"))
+        else:
+            f = open(self.path, "w", encoding="utf-8", newline="\n")
+            f.write(header)
         f.flush()
         return f
 
+    def _threaded(self) -> bool:
+        return self._text is not None
+
+    def results(self) -> np.ndarray | None:
+        """The rows as :func:`read_run` reads ``results.csv`` back: ``time`` and Reals as
+        their text reads (float64), integer and Boolean columns exactly (int64, uint64:
+        :attr:`dtypes`); None without the C formatter or ``keep``, or for column names
+        ``fmpy.util.read_csv`` would not read back as they are (a comma, a quote)."""
+        if self._text is None or not self.keep or not self._file.closed:
+            return None
+        names = ["time", *self.columns]
+        if any("," in nm or '"' in nm for nm in names):
+            return None
+        cells = (np.concatenate(self._kept) if self._kept
+                 else np.zeros((0, len(names))))
+        out = np.empty(len(cells), dtype=[(nm, dt) for nm, dt in zip(names, self.dtypes,
+                                                                        strict=True)])
+        for j, (nm, kind) in enumerate(zip(names, self._kinds, strict=True)):
+            col = cells[:, j]
+            if kind == csv_text.K_INT64_BITS:
+                col = col.view(np.int64)
+            elif kind == csv_text.K_UINT64_BITS:
+                col = col.view(np.uint64)
+            out[nm] = col
+        return out
+
     def _write(self, block: np.ndarray) -> None:
+        if self._text is not None:
+            text, parsed = self._text(block)
+            self._file.write(text)
+            if self.keep:
+                self._kept.append(parsed)
+            return
         # columns constant over the block (free inputs, mostly) are formatted once and
         # written into this block's row format: the same text, a fifth of the work
         bits = block.view(np.uint64)  # bit-equal: -0.0 and 0.0 print differently
@@ -271,13 +395,25 @@ class NpyRecorder(BlockRecorder):
     for Reals, int64 for integers and Booleans, uint64 for UInt64: :attr:`dtypes`;
     ``numpy.load`` reads it); the header's row count is rewritten after every block."""
 
+    def _descr(self) -> list[tuple[str, str]]:
+        return [(c, _NPY_TYPES[t]) for c, t in zip(["time", *self.columns], self.dtypes,
+                                                    strict=True)]
+
+    def results(self) -> np.ndarray | None:
+        """The rows as ``numpy.load`` reads ``results.npy`` back (after :meth:`close`;
+        ``keep=True``; else None)."""
+        if not self.keep or not self._file.closed:
+            return None
+        dtype = np.dtype(self._descr())
+        if not self._kept:
+            return np.zeros(0, dtype=dtype)
+        return np.concatenate(self._kept).view(dtype).reshape(-1)
+
     def _header(self, rows: int) -> bytes:
         """NumPy's own .npy 1.0 header (``numpy.lib.format``): it leaves room for the row
         count to grow, so the header keeps its length and is rewritten in place."""
-        descr = [(c, _NPY_TYPES[t]) for c, t in zip(["time", *self.columns], self.dtypes,
-                                                      strict=True)]
         buf = io.BytesIO()
-        npy_format.write_array_header_1_0(buf, {"descr": descr, "fortran_order": False,
+        npy_format.write_array_header_1_0(buf, {"descr": self._descr(), "fortran_order": False,
                                                 "shape": (rows,)})
         return buf.getvalue()
 
@@ -304,6 +440,8 @@ class NpyRecorder(BlockRecorder):
                 out = out.copy()
             out.view("<i8")[:, self._int_values] = block[:, self._int_values]
         f.write(out.tobytes())
+        if self.keep:
+            self._kept.append(out.copy() if out is block else out)
         end = f.tell()
         f.seek(0)
         f.write(self._header(self.rows + len(block)))

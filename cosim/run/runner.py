@@ -14,6 +14,7 @@ A run folder holds
 
 from __future__ import annotations
 
+import json
 import logging
 import platform
 import signal
@@ -38,6 +39,8 @@ from quadcosim.cosim.paths import RESULTS_DIR
 from quadcosim.cosim.results.run_folder import (
     SUMMARY_FILE,
     SYSTEM_FILE,
+    BlockRecorder,
+    RunData,
     make_recorder,
     read_run,
     write_json,
@@ -171,7 +174,8 @@ def run(request: RunRequest, progress: Callable[[float], None] | None = None) ->
             summary["columns"] = master.column_table()
             write_json(run_dir / SUMMARY_FILE, summary)
             recorder = make_recorder(system.output_format, run_dir, columns, sources,
-                                     string_columns=s_columns, string_sources=s_sources)
+                                     string_columns=s_columns, string_sources=s_sources,
+                                     keep=True)  # metrics and figures from memory
             monitors = [m for m in (FallMonitor.for_master(master, system.fall),) if m]
             if hasattr(progress, "set_span"):  # a progress bar learns the experiment
                 progress.set_span(master.t0, master.stop_time)
@@ -183,7 +187,7 @@ def run(request: RunRequest, progress: Callable[[float], None] | None = None) ->
     result.outcome = outcome
     _finish(result, outcome.status, master, outcome, wall0, outcome.error, "stepping")
     if outcome.status != "failed" or recorder.rows > 1:
-        _post(result, request)
+        _post(result, request, recorder)
     if outcome.status == "failed":
         last = recorder.last_time
         where = (f"results up to t = {last:.9g} s are in {recorder.path}"
@@ -307,10 +311,13 @@ def _finish(result: RunResult, status: str, master: Master, outcome: RunOutcome 
     write_json(result.run_dir / SUMMARY_FILE, s)
 
 
-def _post(result: RunResult, request: RunRequest) -> None:
-    """Metrics and figures from the written results (each failure logged, not fatal)."""
+def _post(result: RunResult, request: RunRequest, recorder: BlockRecorder | None = None,
+          ) -> None:
+    """Metrics and figures from the written results (each failure logged, not fatal): the
+    rows the recorder kept, which are what reading the file back gives
+    (:meth:`BlockRecorder.results`), else the file read back."""
     try:
-        data = read_run(result.run_dir)
+        data = _results_in_memory(result.run_dir, recorder) or read_run(result.run_dir)
     except (OSError, ValueError) as exc:
         log.error("cannot read back %s: %s", result.run_dir, exc)
         return
@@ -326,3 +333,16 @@ def _post(result: RunResult, request: RunRequest) -> None:
         except Exception as exc:  # a figure must never cost the results
             log.error("plots failed: %s", exc)
     write_json(result.run_dir / SUMMARY_FILE, result.summary)
+
+
+def _results_in_memory(run_dir: Path, recorder: BlockRecorder | None) -> RunData | None:
+    """The run as :func:`read_run` reads it, from the rows the recorder kept (None when it
+    kept none: no C formatter, or a recorder that cannot)."""
+    rows = recorder.results() if recorder is not None else None
+    if rows is None:
+        return None
+    if len(rows) == 0:
+        raise ValueError(f"{recorder.path}: no data rows")
+    summary_path = run_dir / SUMMARY_FILE
+    summary = json.loads(summary_path.read_text()) if summary_path.is_file() else {}
+    return RunData(run_dir, rows, summary)

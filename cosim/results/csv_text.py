@@ -1,0 +1,103 @@
+"""``results.csv`` text made in C (``csv_text.c``), so that a writer thread formats and writes
+blocks of rows while the master steps: ctypes releases the GIL for the call, and the text is
+byte for byte the Python formatting's (:class:`~cosim.results.run_folder.CsvRecorder`; tested
+in ``tests/cosim/results/test_csv_text.py`` against it and against a reference file).
+
+The library is compiled once per source with the machine's C compiler into ``build/csvtext/``,
+like the exchange engine (:mod:`cosim.master.engine`). Without a C compiler, with a decimal
+point other than ``.`` (C's formatting follows the locale) or with ``QUADCOSIM_CSV_C=0`` the
+recorder formats in Python on the stepping thread, as before.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import locale
+import logging
+import os
+import subprocess
+from pathlib import Path
+
+import numpy as np
+from quadcosim.cosim.export.binary import BinaryError, c_compiler
+from quadcosim.cosim.paths import ROOT
+
+log = logging.getLogger(__name__)
+
+#: environment variable: "0" formats results.csv in Python on the stepping thread
+CSV_C_ENV = "QUADCOSIM_CSV_C"
+SOURCE = Path(__file__).with_name("csv_text.c")
+BUILD_DIR = ROOT / "build" / "csvtext"
+#: csv_text.c's column kinds
+K_REAL, K_INT_VALUE, K_INT64_BITS, K_UINT64_BITS = range(4)
+#: bytes of one field in csv_text.c (its FIELD), and a separator
+FIELD = 32
+
+_library: ctypes.CDLL | None = None
+_unavailable: str | None = None
+
+
+def library() -> ctypes.CDLL | None:
+    """The compiled formatter (built on first use), or None (the reason is logged once)."""
+    global _library, _unavailable
+    if os.environ.get(CSV_C_ENV, "1") == "0":
+        return None
+    if _library is not None or _unavailable is not None:
+        return _library
+    if locale.localeconv()["decimal_point"] != ".":
+        return None  # C's printf and strtod would follow the locale; Python's do not
+    source = SOURCE.read_bytes()
+    lib = BUILD_DIR / f"libqccsvtext-{hashlib.sha256(source).hexdigest()[:16]}.so"
+    try:
+        if not lib.is_file():
+            BUILD_DIR.mkdir(parents=True, exist_ok=True)
+            part = lib.with_name(f"{lib.name}.{os.getpid()}.part")
+            proc = subprocess.run([c_compiler(), "-std=c99", "-O2", "-fPIC", "-shared",
+                                   "-fvisibility=hidden", "-o", str(part), str(SOURCE)],
+                                  capture_output=True, text=True)
+            if proc.returncode != 0:
+                raise BinaryError(proc.stderr.strip()[-2000:])
+            part.replace(lib)
+        dll = ctypes.CDLL(str(lib))  # CDLL: the GIL is released during the call
+        fn = dll.qc_csv_text
+        fn.restype = ctypes.c_long
+        p = ctypes.c_void_p
+        fn.argtypes = [p, ctypes.c_long, ctypes.c_long, p, ctypes.c_char_p, ctypes.c_long,
+                       p, ctypes.c_long, p, p, p, p]
+        _library = dll
+    except (BinaryError, OSError) as exc:
+        _unavailable = str(exc)
+        log.info("C results.csv formatter unavailable, formatting in Python: %s", exc)
+    return _library
+
+
+class BlockText:
+    """Formats blocks of one recorder's rows: ``kinds`` per column (time first), buffers
+    sized for ``max_rows`` rows, kept between calls (one call at a time: the writer
+    thread's)."""
+
+    def __init__(self, lib: ctypes.CDLL, kinds: list[int], max_rows: int) -> None:
+        self._fn = lib.qc_csv_text
+        cols = len(kinds)
+        self.cols = cols
+        self._kinds = np.array(kinds, dtype=np.intc)
+        self._cap = max_rows * (cols * (FIELD + 1) + 64)
+        self._out = ctypes.create_string_buffer(self._cap)
+        self._constant = np.zeros(cols, dtype=np.uint8)
+        self._cache = np.zeros(cols * FIELD, dtype=np.uint8)
+        self._cache_len = np.zeros(cols, dtype=np.intc)
+
+    def __call__(self, block: np.ndarray) -> tuple[memoryview, np.ndarray]:
+        """The text of ``block`` (rows of float64 cells, C order) and its cells as the text
+        reads back (a new array)."""
+        rows = block.shape[0]
+        times = ("\n".join(map(repr, block[:, 0].tolist())) + "\n").encode("ascii")
+        parsed = np.empty_like(block)
+        n = self._fn(block.ctypes.data, rows, self.cols, self._kinds.ctypes.data, times,
+                     len(times), self._out, self._cap, parsed.ctypes.data,
+                     self._constant.ctypes.data, self._cache.ctypes.data,
+                     self._cache_len.ctypes.data)
+        if n < 0:
+            raise RuntimeError(f"csv_text.c: block of {rows} rows not formatted (status {n})")
+        return memoryview(self._out)[:n], parsed
