@@ -1,5 +1,6 @@
-"""Build step of quadcosim beyond pyproject.toml: the control laws in C (controller/c/), and
-the plants' kernels in C (plant/c/, at the end of this file).
+"""Build step of quadcosim beyond pyproject.toml: the control laws in C (controller/c/), the
+plants' kernels in C (plant/c/) and the master's plain C libraries (cosim/native.py: the
+exchange engine cosim/master/engine.c), at the end of this file.
 
 Every ``controller/c/*.c`` is compiled into one plain shared library inside the package,
 ``controller/c/_qclaws<EXT_SUFFIX>``, which :mod:`controller.c.binding` loads with ctypes (it has
@@ -26,7 +27,7 @@ EXPORTS = ["qc_api_version", "qc_layout", "qc_law_run", "qc_hypot",
            "qc_raibert_law", "qc_raibert_reset_phase", "qc_raibert_state_fields",
            "qc_hopper_law", "qc_hopper_kinematics", "qc_hopper_state_fields"]
 GCC_FLAGS = ["-std=c99", "-O2", "-ffp-contract=off", "-fno-fast-math", "-Wall", "-Wextra",
-             "-pedantic", "-Wconversion"]
+             "-pedantic", "-Wconversion"]  # cosim/native.py GCC_FLAGS: the same (a test)
 MSVC_FLAGS = ["/O2", "/fp:precise", "/W4"]
 
 
@@ -97,6 +98,34 @@ class BuildExtensions(BuildPlainLibrary):
 
 
 # ------------------------------------------------------------------------------------------
+# The master's plain C libraries (cosim/native.py, read by path: the package is not built yet):
+# each one a shared library beside its sources, loaded by ctypes, built by BuildPlainLibrary
+# with native.GCC_FLAGS and QC_SOURCE_DIGEST, the digest of its sources.
+def _native():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("_quadcosim_native", HERE / "cosim" / "native.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+NATIVE = _native()
+#: module name -> (its sources relative to this file, the functions it exports)
+PLAIN_LIBRARIES = {
+    "quadcosim.cosim.master._qcengine": (["cosim/master/engine.c"],
+                                         ["qc_run", "qc_engine_interface",
+                                          "qc_engine_source_digest"]),
+}
+
+
+def plain_library(name: str, sources: list[str], exports: list[str]) -> Extension:
+    digest = NATIVE.source_digest([HERE / s for s in sources])
+    return Extension(name, sources=sources, define_macros=[(NATIVE.DIGEST_MACRO, f'"{digest}"')],
+                     export_symbols=exports)
+
+
+# ------------------------------------------------------------------------------------------
 # One top-level package, quadcosim: the checkout's folders are its subpackages (quadcosim/ holds
 # only the package's own __init__), and every data file the project reads at run time ships
 # inside it (C sources the builders compile, parameters, systems, scenarios, sweeps, terrain).
@@ -126,6 +155,7 @@ setup(
             export_symbols=EXPORTS,
         ),
         PlantKernels(),
+        *(plain_library(name, *entry) for name, entry in PLAIN_LIBRARIES.items()),
     ],
     cmdclass={"build_ext": BuildExtensions},
 )

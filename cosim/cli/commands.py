@@ -29,7 +29,7 @@ from quadcosim.cosim.interop.ssp import export_ssp
 from quadcosim.cosim.master.core import DEFAULT_STOP_TIME
 from quadcosim.cosim.master.inputs import InputTable
 from quadcosim.cosim.master.schemes import SCHEMES
-from quadcosim.cosim.paths import DEFAULT_FMU3_DIR, DEFAULT_FMU_DIR, RESULTS_DIR
+from quadcosim.cosim.paths import default_fmu_dir, results_dir
 from quadcosim.cosim.results.run_folder import read_run
 from quadcosim.cosim.run.runner import RunFailedError, RunRequest, default_run_dir, run
 from quadcosim.cosim.studies import returnmap as rm
@@ -55,10 +55,12 @@ def _show_progress(choice: str) -> bool:
 
 # ------------------------------------------------------------------------------ build
 def _setup_build(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--out", type=Path, default=DEFAULT_FMU_DIR,
-                   help="folder for the FMI 2.0 FMUs (default: build/fmu)")
-    p.add_argument("--out3", type=Path, default=DEFAULT_FMU3_DIR,
-                   help="folder for the same units as FMI 3.0 FMUs (default: build/fmu3)")
+    p.add_argument("--out", type=Path, default=None,
+                   help="folder for the FMI 2.0 FMUs (default: build/fmu of the working "
+                        "directory)")
+    p.add_argument("--out3", type=Path, default=None,
+                   help="folder for the same units as FMI 3.0 FMUs (default: build/fmu3 of "
+                        "the working directory)")
     p.add_argument("--fmi", choices=("2.0", "3.0", "both"), default="both",
                    help="which FMI versions to build (default: both)")
     p.add_argument("--force", action="store_true", help="rebuild even if up to date")
@@ -84,6 +86,7 @@ def cmd_build(args: argparse.Namespace) -> int:
     for version, out in (("2.0", args.out), ("3.0", args.out3)):
         if args.fmi not in (version, "both"):
             continue
+        out = out or default_fmu_dir(version)  # under the working directory
         skipped: list[str] = []
         for name, spec in FMU_SPECS.items():
             path = build_fmu(spec, out, force=args.force, fmi_version=version)
@@ -305,7 +308,7 @@ def _setup_plot(p: argparse.ArgumentParser) -> None:
 def cmd_plot(args: argparse.Namespace) -> int:
     runs = [read_run(p) for p in args.runs]
     out = args.out or (runs[0].path if len(runs) == 1 else
-                       RESULTS_DIR / f"compare-{datetime.now():%Y%m%d-%H%M%S}")
+                       results_dir() / f"compare-{datetime.now():%Y%m%d-%H%M%S}")
     files = plot_runs(runs, out)
     if not files:
         raise UserError("no figure: the runs have none of the columns the figures need "
@@ -594,7 +597,7 @@ def cmd_eig(args: argparse.Namespace) -> int:
         label = gain_set or "default gains"
         log.info("return map of %s", label)
         results.append((label, rm.analyze(system, options)))
-    out = args.out or RESULTS_DIR / f"eig-{datetime.now():%Y%m%d-%H%M%S}"
+    out = args.out or results_dir() / f"eig-{datetime.now():%Y%m%d-%H%M%S}"
     out.mkdir(parents=True, exist_ok=True)
     thesis = [(f"thesis {k}", v) for k, v in THESIS_SPECTRAL_RADIUS.items()
               if not args.gains or k in args.gains]

@@ -54,9 +54,8 @@ from quadcosim.cosim.config.files import (
     table,
 )
 from quadcosim.cosim.errors import ConfigError
-from quadcosim.cosim.paths import ROOT
+from quadcosim.cosim.paths import SWEEPS_DIR
 
-SWEEPS_DIR = ROOT / "params" / "sweeps"
 METHODS = ("grid", "random", "refine", "points")
 #: parameter values are rounded to this many significant digits (keys and evaluations)
 SIGNIFICANT_DIGITS = 6

@@ -69,7 +69,7 @@ from quadcosim.cosim.config.files import (
     tables,
 )
 from quadcosim.cosim.errors import ConfigError
-from quadcosim.cosim.paths import ROOT, SYSTEMS_DIR, fmu_dir
+from quadcosim.cosim.paths import PACKAGE_ROOT, SYSTEMS_DIR, fmu_dir
 
 #: results file formats (cosim.results.run_folder.RESULT_FORMATS writes them)
 OUTPUT_FORMATS = ("csv", "npy")
@@ -282,7 +282,7 @@ def system_from_dict(data: Mapping[str, Any], path: Path | None = None) -> Syste
         if isinstance(files, str):
             files = [files]
         for raw in files:
-            p = _resolve_path(raw, base, ROOT, f"{where} parameters")
+            p = _resolve_path(raw, base, PACKAGE_ROOT, f"{where} parameters")
             unit.parameter_files.append(p)
             for var, value in read_parameter_file(p).items():
                 unit.set_start(var, value, f"parameter file {p}")

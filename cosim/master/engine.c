@@ -14,6 +14,11 @@
  * bool: fmi3Boolean) to integers and booleans, a boolean taking (value != 0). A value the
  * destination type cannot hold (an int64 beyond int32, a negative into uint64, a uint64
  * above INT64_MAX into int64) is never wrapped: the copy stops with OUT_OF_RANGE.
+ *
+ * setup.py compiles this file into the package as the plain library _qcengine<EXT_SUFFIX>
+ * (cosim/native.py: its flags, QC_SOURCE_DIGEST); engine.py refuses a library whose
+ * qc_engine_interface() differs from its own ctypes view (layout of Op and StepFlags, the
+ * operation, status and type codes) or whose qc_engine_source_digest() is not this file's.
  */
 #define _POSIX_C_SOURCE 199309L /* clock_gettime in C99 */
 #include <math.h>
@@ -21,6 +26,17 @@
 #include <stddef.h>
 #include <stdint.h>
 #include <time.h>
+
+/* the version of the interface below; engine.py's API_VERSION */
+#define QC_ENGINE_API_VERSION 1
+#ifndef QC_SOURCE_DIGEST
+#define QC_SOURCE_DIGEST "" /* not built by setup.py or cosim/native.py: refused */
+#endif
+#if defined(_MSC_VER)
+#define QC_EXPORT __declspec(dllexport)
+#else
+#define QC_EXPORT __attribute__((visibility("default")))
+#endif
 
 /* FMI 2.0 fmi2DoStep / fmi2Get*,fmi2Set*; FMI 3.0 fmi3DoStep / fmi3Get*,fmi3Set* */
 enum { OP_STEP = 0, OP_CALL = 1, OP_FINITE = 2, OP_GATHER = 3, OP_STEP3 = 4, OP_CALL3 = 5 };
@@ -32,6 +48,7 @@ enum { OP_STEP = 0, OP_CALL = 1, OP_FINITE = 2, OP_GATHER = 3, OP_STEP3 = 4, OP_
 /* C types of copied buffers (cosim/master/engine.py: TYPE_CODES) */
 enum { T_F64 = 0, T_I32 = 1, T_I64 = 2, T_U64 = 3, T_B8 = 4 };
 
+typedef void (*any_fn)(void); /* a function of the FMU; called through its real type */
 typedef int (*step_fn)(void *, double, double, int);
 typedef int (*call_fn)(void *, const unsigned int *, size_t, void *);
 typedef int (*step3_fn)(void *, double, double, bool, bool *, bool *, bool *, double *);
@@ -46,7 +63,7 @@ typedef struct {
 typedef struct {
     long kind;
     long clock;             /* slot of times[] that accumulates the call's wall time, or -1 */
-    void *fn;               /* fmi2DoStep or fmi2Get* / fmi2Set* */
+    any_fn fn;              /* fmi2DoStep or fmi2Get* / fmi2Set* */
     void *comp;             /* fmi2Component */
     const unsigned int *vr; /* value references of a call */
     size_t n;               /* values of a call, a check or a copy */
@@ -112,10 +129,33 @@ static double now(void) {
     return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
 }
 
+/* What engine.py checks before it runs a program (cosim/master/engine.py: INTERFACE). */
+static const long interface_table[] = {
+    QC_ENGINE_API_VERSION,
+    (long)sizeof(Op), (long)offsetof(Op, kind), (long)offsetof(Op, clock), (long)offsetof(Op, fn),
+    (long)offsetof(Op, comp), (long)offsetof(Op, vr), (long)offsetof(Op, n),
+    (long)offsetof(Op, buf), (long)offsetof(Op, src), (long)offsetof(Op, src_idx),
+    (long)offsetof(Op, dst_idx), (long)offsetof(Op, dst_type), (long)offsetof(Op, src_type),
+    (long)offsetof(Op, n_values),
+    (long)sizeof(StepFlags), (long)offsetof(StepFlags, event),
+    (long)offsetof(StepFlags, terminate), (long)offsetof(StepFlags, early),
+    (long)offsetof(StepFlags, last),
+    OP_STEP, OP_CALL, OP_FINITE, OP_GATHER, OP_STEP3, OP_CALL3, FLAGS_RAISED, OUT_OF_RANGE,
+    T_F64, T_I32, T_I64, T_U64, T_B8,
+};
+
+/* the interface table and its length (*n) */
+QC_EXPORT const long *qc_engine_interface(size_t *n) {
+    *n = sizeof interface_table / sizeof interface_table[0];
+    return interface_table;
+}
+
+/* SHA-256 of the sources this library was built from (cosim/native.py: source_digest) */
+QC_EXPORT const char *qc_engine_source_digest(void) { return QC_SOURCE_DIGEST; }
+
 /* th: the step's (t, h) */
-__attribute__((visibility("default"))) int qc_run(const Op *ops, int start, int end,
-                                                  const double *th, double *times,
-                                                  int *status) {
+QC_EXPORT int qc_run(const Op *ops, int start, int end, const double *th, double *times,
+                     int *status) {
     const double t = th[0], h = th[1];
     for (int k = start; k < end; k++) {
         const Op *op = &ops[k];

@@ -4,8 +4,8 @@ Per step the master makes, for the trot, two fmi2DoStep calls, about seven fmi2G
 calls, two finiteness checks and the copies of connected outputs into input buffers. Made from
 Python, each costs a ctypes crossing and a few Python calls (together ~15 us per step on a
 2-core VM, more than all our get/set work). The engine makes the same calls, in the same
-order, on the same buffers, from a small C loop (``engine.c``, compiled once per source with
-the machine's C compiler into ``build/engine/``):
+order, on the same buffers, from a small C loop (``engine.c``, which ``setup.py`` compiles
+into the package as the plain library ``_qcengine<EXT_SUFFIX>``: :mod:`cosim.native`):
 
 * the coupling scheme says what one step does (:meth:`Scheme.advance_actions`,
   :meth:`Scheme.exchange_actions`: ``("step" | "get" | "set", unit)``); the engine turns that
@@ -26,25 +26,31 @@ stops the program and Python raises that check's error. It is off for String and
 connections, algebraic loops (their sweeps iterate in Python), FMI 3.0 ports that need Python
 (several FMI 3.0 call types, elements in another order, or a C type other than the port's:
 Float32, Int8 .. UInt32), FMU functions the binding could only reach through FMPy's wrappers,
-without a C compiler, and with ``QUADCOSIM_ENGINE=0``.
+and with ``QUADCOSIM_ENGINE=0``.
+
+The library is never compiled at run time: a missing one is an error naming the file and how to
+build it (``pip install -e .``), and so is one whose interface (``qc_engine_interface()``: the
+layout of ``Op`` and of fmi3DoStep's flags, the operation, status and type codes) differs from
+:data:`INTERFACE`, or that was built from another ``engine.c`` than the one beside this module.
+:func:`build_library` compiles ``engine.c`` with ``$CC`` and any flags (sanitizer builds), and
+``QUADCOSIM_ENGINE_LIBRARY=PATH`` makes the master load such a build instead.
 """
 
 from __future__ import annotations
 
 import ctypes
-import hashlib
 import logging
 import os
-import subprocess
+from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from quadcosim.cosim import native
 from quadcosim.cosim.errors import CosimError
-from quadcosim.cosim.export.binary import BinaryError, c_compiler
 from quadcosim.cosim.fmi.fmu_log import FmuLog
+from quadcosim.cosim.fmi.unit3 import _StepFlags
 from quadcosim.cosim.master.exchange import non_finite_outputs
-from quadcosim.cosim.paths import ROOT
 
 if TYPE_CHECKING:
     from quadcosim.cosim.fmi.unit import Unit
@@ -53,8 +59,13 @@ log = logging.getLogger(__name__)
 
 #: environment variable: "0" runs every step through the master's Python path
 ENGINE_ENV = "QUADCOSIM_ENGINE"
+#: environment variable: a library built by :func:`build_library` to load instead
+LIBRARY_ENV = "QUADCOSIM_ENGINE_LIBRARY"
 SOURCE = Path(__file__).with_name("engine.c")
-BUILD_DIR = ROOT / "build" / "engine"
+#: the library's name beside this module, without EXT_SUFFIX (setup.py builds it)
+LIBRARY_STEM = "_qcengine"
+#: engine.c's QC_ENGINE_API_VERSION
+API_VERSION = 1
 
 OP_STEP, OP_CALL, OP_FINITE, OP_GATHER, OP_STEP3, OP_CALL3 = range(6)
 #: engine.c's status of an fmi3DoStep that returned OK with a flag raised
@@ -79,35 +90,73 @@ class Op(ctypes.Structure):
                 ("n_values", ctypes.c_size_t)]
 
 
-_library: ctypes.CDLL | None = None
-_unavailable: str | None = None
+def declared_interface() -> list[int]:
+    """What ``qc_engine_interface()`` must report: :data:`API_VERSION`, sizeof and member
+    offsets of :class:`Op` and of fmi3DoStep's flags, the operation codes, the two statuses and
+    :data:`TYPE_CODES`, in engine.c's order."""
+    out = [API_VERSION]
+    for struct in (Op, _StepFlags):
+        out.append(ctypes.sizeof(struct))
+        out.extend(getattr(struct, name).offset for name, _ in struct._fields_)
+    return [*out, OP_STEP, OP_CALL, OP_FINITE, OP_GATHER, OP_STEP3, OP_CALL3, FLAGS_RAISED,
+            OUT_OF_RANGE, *sorted(TYPE_CODES.values())]
 
 
-def library() -> ctypes.CDLL | None:
-    """The compiled engine (built on first use), or None (the reason is logged once)."""
-    global _library, _unavailable
-    if _library is not None or _unavailable is not None:
-        return _library
-    source = SOURCE.read_bytes()
-    lib = BUILD_DIR / f"libqcengine-{hashlib.sha256(source).hexdigest()[:16]}.so"
+def load_library(path: Path) -> ctypes.CDLL:
+    """Load an engine library and check it against this module (:func:`declared_interface`,
+    and the digest of :data:`SOURCE`).
+
+    Raises
+    ------
+    cosim.native.NativeLibraryError
+        If it cannot be loaded, reports another interface, or was built from another engine.c.
+    """
     try:
-        if not lib.is_file():
-            BUILD_DIR.mkdir(parents=True, exist_ok=True)
-            part = lib.with_name(f"{lib.name}.{os.getpid()}.part")
-            proc = subprocess.run([c_compiler(), "-O2", "-fPIC", "-shared",
-                                   "-fvisibility=hidden", "-o", str(part), str(SOURCE)],
-                                  capture_output=True, text=True)
-            if proc.returncode != 0:
-                raise BinaryError(proc.stderr.strip()[-2000:])
-            part.replace(lib)
         # keeps the GIL, as the master's own FMI calls do; called with ready ctypes arguments
         # and Python ints (C int), so no argument types are set
-        dll = ctypes.PyDLL(str(lib))
-        dll.qc_run.restype = ctypes.c_int
-        _library = dll
-    except (BinaryError, OSError) as exc:
-        _unavailable = str(exc)
-        log.info("exchange engine unavailable, stepping from Python: %s", exc)
+        dll = ctypes.PyDLL(str(path))
+        interface = dll.qc_engine_interface
+    except (OSError, AttributeError) as exc:
+        raise native.NativeLibraryError(f"the exchange engine {path} cannot be loaded: {exc}; "
+                                        f"{native.REBUILD}") from exc
+    interface.restype, interface.argtypes = ctypes.POINTER(ctypes.c_long), [
+        ctypes.POINTER(ctypes.c_size_t)]
+    n = ctypes.c_size_t(0)
+    table = interface(ctypes.byref(n))
+    reported, declared = [table[i] for i in range(n.value)], declared_interface()
+    if reported != declared:
+        raise native.NativeLibraryError(
+            f"the exchange engine {path} reports the interface {reported}; engine.py is written "
+            f"for {declared} (API version, Op and StepFlags layout, codes); {native.REBUILD}")
+    native.check_source_digest(dll, "qc_engine_source_digest", Path(path), [SOURCE])
+    dll.qc_run.restype = ctypes.c_int
+    return dll
+
+
+def build_library(out: Path, extra_flags: Sequence[str] = (), cc: str | None = None) -> Path:
+    """Compile :data:`SOURCE` into the shared library ``out`` with setup.py's flags, then
+    ``extra_flags`` (e.g. ``("-fsanitize=address,undefined", "-g")``), by ``cc`` or ``$CC``:
+    for sanitized builds; load it with :func:`load_library` or ``QUADCOSIM_ENGINE_LIBRARY``."""
+    return native.build_library([SOURCE], out, extra_flags, cc)
+
+
+_library: ctypes.CDLL | None = None
+
+
+def library() -> ctypes.CDLL:
+    """The engine library ``setup.py`` built beside this module (or ``$QUADCOSIM_ENGINE_LIBRARY``),
+    loaded and checked once (:func:`load_library`).
+
+    Raises
+    ------
+    cosim.native.NativeLibraryError
+        If it is missing or is not the one engine.py and engine.c describe.
+    """
+    global _library
+    if _library is None:
+        chosen = os.environ.get(LIBRARY_ENV)
+        _library = load_library(Path(chosen) if chosen else
+                                native.library_path(SOURCE.parent, LIBRARY_STEM))
     return _library
 
 
@@ -163,8 +212,6 @@ class Engine:
             return None
         units = list(master.units.values())
         lib = library()
-        if lib is None:
-            return None
         slot = {u.name: i for i, u in enumerate(units)}
         try:
             programs = [cls._compile(master, actions, slot) for actions in (advance, exchange)]

@@ -35,7 +35,7 @@ from quadcosim.cosim.fmi.contract_check import CONTRACTS, unit_contract
 from quadcosim.cosim.master.core import Master, RunOutcome
 from quadcosim.cosim.master.interrupts import install_stop_handler
 from quadcosim.cosim.master.monitors import FallMonitor
-from quadcosim.cosim.paths import RESULTS_DIR
+from quadcosim.cosim.paths import results_dir
 from quadcosim.cosim.results.run_folder import (
     SUMMARY_FILE,
     SYSTEM_FILE,
@@ -106,7 +106,7 @@ class RunResult:
 def default_run_dir(name: str) -> Path:
     """``results/YYYYmmdd-HHMMSS-name`` (suffixed if it exists)."""
     stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
-    base = RESULTS_DIR / f"{stamp}-{name}"
+    base = results_dir() / f"{stamp}-{name}"
     p, i = base, 1
     while p.exists():
         i += 1

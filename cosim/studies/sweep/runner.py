@@ -22,7 +22,7 @@ from distributed.diagnostics.plugin import WorkerPlugin
 from quadcosim.cosim.config.load import load_system
 from quadcosim.cosim.config.sweep import SweepSpec
 from quadcosim.cosim.fmi.fmu_file import extract_cached
-from quadcosim.cosim.paths import RESULTS_DIR
+from quadcosim.cosim.paths import results_dir
 from quadcosim.cosim.studies.sweep.evaluate import evaluate_point, make_task, task_base
 from quadcosim.cosim.studies.sweep.search import grid_points, random_points, refine
 from quadcosim.cosim.studies.sweep.store import RESULTS_FILE, end_line, point_key, read_results
@@ -139,7 +139,7 @@ def _extract_fmus(spec: SweepSpec) -> None:
 
 def default_out_dir(spec: SweepSpec) -> Path:
     """``results/sweeps/<sweep name>``: the same sweep resumes in the same folder."""
-    return RESULTS_DIR / "sweeps" / spec.name
+    return results_dir() / "sweeps" / spec.name
 
 
 def run_sweep(spec: SweepSpec, out: Path | None = None, scheduler: str | None = None,
