@@ -3,7 +3,10 @@
 Each (job, variant) pair simulates ``sim_time`` seconds at the communication step ``h`` and is
 repeated ``runs`` times in a fresh process after one short warm-up run; the report gives the
 median, min and max real-time factor (RTF = simulated seconds per wall-clock second of the
-stepping loop) and where the time of one step goes (median over the runs, microseconds).
+stepping loop; the ``user`` variant: of the whole run) and where the time of one step goes
+(median over the runs, microseconds); each RTF also normalized to a machine whose Exudyn tree
+step takes 40 us (:attr:`BenchResult.rtf_normalized`, from the tree baseline measured before
+and after the variant in its process).
 
 Jobs
 ----
@@ -18,6 +21,8 @@ Variants
            co-simulation's one-step delay; no FMI.
 ``fmu``    the plant FMU through FMPy (``getReal``/``setReal``/``doStep``), the C law through
            its binding in the loop.
+``user``   ``quadcosim run`` as users run it (:func:`bench_user`): results.csv and the metrics,
+           timed over the whole run, not only its stepping loop.
 ``full``   plant and controller FMUs through the master (:mod:`cosim.master.core`), recording every
            step to ``results.csv`` as ``quadcosim run`` does (``full-npy``: to ``results.npy``;
            ``full-norecord``: without recording).
@@ -76,6 +81,8 @@ GUARD_REFINEMENT = 20  # reference inner step = default inner step / GUARD_REFIN
 GUARD_DROP = 0.02
 #: command of the trot job: in place (vx, vy in the heading frame, m/s; yaw, rad)
 TROT_COMMAND = (0.0, 0.0, 0.0)
+#: the tree step (us) RTFs are normalized to: the machine the speed goals were set on
+NORMAL_TREE_US = 40.0
 
 
 @dataclass
@@ -101,11 +108,19 @@ class BenchResult:
     def rtf_median(self) -> float:
         return statistics.median(self.rtf)
 
+    @property
+    def rtf_normalized(self) -> float:
+        """The median RTF scaled to a machine whose tree step (:func:`bench_tree_only`)
+        takes :data:`NORMAL_TREE_US`: RTF x (mean of the baselines before and after) / 40."""
+        tree = sum(self.baseline_tree_us) / 2
+        return self.rtf_median * tree / NORMAL_TREE_US if tree > 0 else math.nan
+
     def line(self) -> str:
         cost = ", ".join(f"{k} {v:.1f}" for k, v in self.cost_us.items())
         kind = self.controller.split(" ", 1)[0]
         return (f"{self.variant:13s} {self.job:5s} RTF {self.rtf_median:6.2f} "
-                f"(min {min(self.rtf):.2f}, max {max(self.rtf):.2f}, n={self.runs}, "
+                f"({self.rtf_normalized:.2f} at a {NORMAL_TREE_US:g} us tree step; "
+                f"min {min(self.rtf):.2f}, max {max(self.rtf):.2f}, n={self.runs}, "
                 f"controller {kind}, baseline loop {self.baseline_ns[0]:.0f}/"
                 f"{self.baseline_ns[1]:.0f} ns, tree {self.baseline_tree_us[0]:.0f}/"
                 f"{self.baseline_tree_us[1]:.0f} us)  us/step: {cost}")
@@ -288,9 +303,58 @@ def bench_full_npy(job: str, sim_time: float, h: float) -> tuple[float, dict[str
     return _bench_full(job, sim_time, h, record=True, fmt="npy")
 
 
+def bench_user(job: str, sim_time: float, h: float) -> tuple[float, dict[str, float]]:
+    """``quadcosim run`` as users run it (``--no-plots``): results.csv, the metrics, the
+    summary; the wall time is the whole run (check, instantiation and initialization, the
+    loop, the results writer's last blocks, the metrics), not only the loop's.
+
+    Per step (us): the units' FMI calls as the master times them (``plant.doStep``,
+    ``controller.doStep``, ``exchange``: every get and set summed), ``record`` (the stepping
+    thread's share of the recording: copying a row into its block, handing full blocks to the
+    writer thread), ``master`` (the rest of the loop), ``metrics`` (computed from the rows the
+    recorder kept) and ``setup and close`` (everything else: loading and initializing the
+    FMUs, waiting for the writer, freeing the instances), spread over the steps."""
+    from quadcosim.cosim.run import runner
+
+    for name in ("plant", "standpd" if job == "stand" else "raibert"):  # built if stale
+        build_fmu(FMU_SPECS[name])
+    system = load_system("stand" if job == "stand" else "trot")
+    spent = {"post": 0.0}
+    post = runner._post
+
+    def timed_post(*args, **kwargs) -> None:  # the metrics' time, measured where they run
+        t0 = time.perf_counter()
+        post(*args, **kwargs)
+        spent["post"] += time.perf_counter() - t0
+
+    runner._post = timed_post
+    try:
+        with tempfile.TemporaryDirectory(prefix="quadcosim_bench_") as tmp:
+            t0 = time.perf_counter()
+            result = runner.run(RunRequest(system=system, stop_time=sim_time, step=h,
+                                           out_dir=Path(tmp) / "run", plots=False))
+            wall = time.perf_counter() - t0
+    finally:
+        runner._post = post
+    s = result.summary
+    if s["status"] != "completed" or s.get("fell"):
+        raise RuntimeError(f"bench job {job!r} did not complete: {s['status']}")
+    if not s.get("metrics"):
+        raise RuntimeError(f"bench job {job!r}: no metrics in the summary")
+    timing = s["timing_us_per_step"]
+    n = s["steps"]
+    exchange = sum(v for k, v in timing.items() if k.endswith((".get", ".set")))
+    cost = {k: v for k, v in timing.items() if k.endswith(".doStep")}
+    cost |= {"exchange": exchange, "record": timing["record"], "master": timing["master"],
+             "metrics": 1e6 * spent["post"] / n,
+             "setup and close": 1e6 * (wall - s["loop_wall_time"] - spent["post"]) / n}
+    return wall, cost
+
+
 #: variant name -> one-run function (job, sim_time, h) -> (wall s, us/step breakdown)
 VARIANTS: dict[str, Callable[[str, float, float], tuple[float, dict[str, float]]]] = {
     "core": bench_core,
+    "user": bench_user,
     "fmu": bench_fmu,
     "full": bench_full,
     "full-npy": bench_full_npy,
@@ -302,7 +366,7 @@ JOBS = ("stand", "trot")
 def _controller_build(job: str, variant: str) -> str:
     """How a variant ran the job's controller: its C law through the binding (the library's
     path) or the C controller FMU (its path)."""
-    if variant.startswith("full"):
+    if variant.startswith("full") or variant == "user":
         system = load_system("stand" if job == "stand" else "trot")
         return f"C FMU ({system.unit_with_role('controller').fmu})"
     from quadcosim.controller.c import binding
@@ -553,7 +617,8 @@ def report(results: list[BenchResult], extra: dict | None = None, as_json: bool 
     extra = extra or {}
     if as_json:
         return json.dumps({"machine": machine(),
-                           "results": [asdict(r) | {"rtf_median": r.rtf_median}
+                           "results": [asdict(r) | {"rtf_median": r.rtf_median,
+                                                    "rtf_normalized": r.rtf_normalized}
                                        for r in results],
                            "fmi_costs": fmi_costs(results), **extra}, indent=2)
     m = machine()

@@ -33,13 +33,13 @@ def _bench(*args: str) -> dict:
 
 @pytest.fixture(scope="module")
 def report() -> dict:
-    return _bench("--variant", "core", "--variant", "full", "--job", "trot",
+    return _bench("--variant", "core", "--variant", "user", "--variant", "full", "--job", "trot",
                   "--stop-time", "0.4", "--runs", "2")
 
 
 def test_each_variant_reports_every_run_and_its_breakdown(report):
     results = {r["variant"]: r for r in report["results"]}
-    assert set(results) == {"core", "full"}
+    assert set(results) == {"core", "user", "full"}
     for r in results.values():
         assert r["job"] == "trot" and r["sim_time"] == 0.4 and r["step"] == 1e-3
         assert r["runs"] == 2 and len(r["rtf"]) == 2 and all(x > 0 for x in r["rtf"])
@@ -54,6 +54,23 @@ def test_each_variant_reports_every_run_and_its_breakdown(report):
     # the parts add up to the wall time of a step: 1e6 / RTF us per simulated ms
     per_step = 1e3 / results["full"]["rtf_median"]
     assert sum(full.values()) == pytest.approx(per_step, rel=0.35)
+
+
+def test_the_user_variant_is_the_whole_run_normalized_to_a_40_us_tree_step(report):
+    """`quadcosim run` as users run it: the parts (plant, controller, exchange, recording,
+    master, metrics, setup and close) add up to the whole run's wall time per step; every
+    RTF is also given at a 40 us tree step, from the baselines of its own process."""
+    results = {r["variant"]: r for r in report["results"]}
+    user = results["user"]["cost_us"]
+    assert set(user) == {"plant.doStep", "controller.doStep", "exchange", "record", "master",
+                         "metrics", "setup and close"}
+    assert all(v >= 0 for v in user.values()) and user["metrics"] > 0
+    runs = [1e3 / x for x in results["user"]["rtf"]]  # us per step of each run
+    assert min(runs) * 0.8 <= sum(user.values()) <= max(runs) * 1.2
+    assert results["user"]["controller"] == results["full"]["controller"]
+    for r in results.values():
+        tree = sum(r["baseline_tree_us"]) / 2
+        assert r["rtf_normalized"] == pytest.approx(r["rtf_median"] * tree / 40.0)
 
 
 def test_core_and_full_stack_run_the_c_law(report):
