@@ -17,6 +17,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <sys/mman.h>
+#include <sys/prctl.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -371,6 +372,9 @@ int main(int argc, char **argv) {
         return 2;
     }
     close_others();
+    /* its name in ps and top: MODEL_worker (also when run through the program interpreter) */
+    const char *base = strrchr(argv[0], '/');
+    prctl(PR_SET_NAME, base ? base + 1 : argv[0], 0, 0, 0);
     struct stat st;
     if (fstat(WK_FD_SHM, &st) != 0 || (size_t)st.st_size < sizeof(WkShared)) return 3;
     void *p = mmap(NULL, sizeof(WkShared), PROT_READ | PROT_WRITE, MAP_SHARED, WK_FD_SHM, 0);

@@ -17,8 +17,9 @@
  * `event` and posts to_host: WK_EVENT_DONE ends the request, WK_EVENT_LOG carries one log line
  * of the unit (the proxy hands it to the host's logger and posts to_worker again). The proxy
  * waits in slices (sem_timedwait), checks the worker with waitpid between slices, and gives up
- * after QUADCOSIM_FMU_WORKER_TIMEOUT seconds (default WK_TIMEOUT_DEFAULT): the worker is
- * killed and the call is Error with one log line, never a hang of the host.
+ * after QUADCOSIM_FMU_WORKER_TIMEOUT seconds (default WK_TIMEOUT_DEFAULT; the start, Python
+ * and the unit made: QUADCOSIM_FMU_WORKER_START_TIMEOUT, default WK_START_TIMEOUT_DEFAULT):
+ * the worker is killed and the call is Error with one log line, never a hang of the host.
  *
  * Values. A scalar the unit keeps at an address (QciScalar.address) has a slot in the mirror:
  * the proxy's tables point into the mirror, so instance.c reads and writes there as it would

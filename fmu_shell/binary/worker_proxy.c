@@ -263,8 +263,8 @@ static int await_reply(Conn *c, QcbLog log, void *ctx, double limit) {
         } else if (check_alive(c) == 0) {
             if (now() - start <= limit) continue;
             snprintf(c->gone, sizeof c->gone, "the FMU's worker process (pid %d) did not "
-                     "answer within %g s (QUADCOSIM_FMU_WORKER_TIMEOUT): it was stopped",
-                     (int)c->pid, limit);
+                     "answer within %g s (QUADCOSIM_FMU_WORKER_%sTIMEOUT): it was stopped",
+                     (int)c->pid, limit, c->sh->op == WK_OP_CREATE ? "START_" : "");
         }
         stop_worker(c);
         c->dead = 1;
@@ -574,9 +574,9 @@ static void *p_create(const char *resources, const char *module, const char *cls
     /* the start: the FMU's Python and its unit */
     sh->op = WK_OP_CREATE;
     snprintf(sh->fn, sizeof sh->fn, "instantiate");
-    if (sem_post(&sh->to_worker) != 0 || await_reply(c, NULL, NULL,
-                                                     seconds("QUADCOSIM_FMU_WORKER_TIMEOUT",
-                                                             WK_START_TIMEOUT_DEFAULT)) != 0) {
+    double start_limit = seconds("QUADCOSIM_FMU_WORKER_START_TIMEOUT",
+                                 WK_START_TIMEOUT_DEFAULT);
+    if (sem_post(&sh->to_worker) != 0 || await_reply(c, NULL, NULL, start_limit) != 0) {
         snprintf(err, errlen, "%s", c->gone[0] ? c->gone : "the worker did not start");
         goto fail;
     }

@@ -546,10 +546,10 @@ def test_block_values_are_copied_without_calling_python(slave, status_py):
 
 def test_binary_sources_compile_without_warnings():
     """C99 against the project's FMI headers, strict warnings as errors: both APIs, the bridge,
-    and the test builds (allocation hook, stub bridge)."""
+    the worker process, and the test builds (allocation hook, stub bridge)."""
     import sysconfig
 
-    from quadcosim.cosim.export.binary import COMMON, FMI_HEADERS, SOURCES, c_compiler
+    from quadcosim.cosim.export.binary import COMMON, FMI_HEADERS, SOURCES, WORKER, c_compiler
 
     flags = ["-std=c99", "-fsyntax-only", "-Wall", "-Wextra", "-Wshadow", "-Wstrict-prototypes",
              "-Wmissing-prototypes", "-Werror", "-Wno-unused-parameter", "-I", str(FMI_HEADERS),
@@ -561,6 +561,9 @@ def test_binary_sources_compile_without_warnings():
                            check=True)
     subprocess.run([c_compiler(), *flags, "-I", sysconfig.get_paths()["include"],
                     str(SOURCES / "bridge.c")], check=True)
+    for extra in ([], ["-DQC_ALLOC_FAIL_TEST"]):
+        subprocess.run([c_compiler(), *flags, "-DQC_WORKER_PROCESS", *extra, *map(str, WORKER)],
+                       check=True)
 
 
 def test_fmi3_c_host_in_empty_environment_trots_like_fmi2(c_host, trot_dirs, tmp_path):

@@ -1,0 +1,249 @@
+"""Our FMU binary's worker process (``fmu_shell/binary/worker.c``, ``worker_proxy.c``).
+
+In a host whose Python is not the FMU's very build, the unit runs in ``MODEL_worker``, a
+process of its own exchanging with MODEL.so through shared memory. ``QUADCOSIM_FMU_PROCESS``
+forces either path, so these tests run it from the interpreter that built the FMUs:
+
+* the trot of the plant with the C Raibert controller through the project's master, 1 s at
+  1 ms: every exchanged value of every step equal bit for bit to the in-process run; the cost
+  per step is measured (printed, not a gate);
+* FMU states through the worker: saved, continued, restored, continued: the same bits; a
+  serialized state is the same bytes as in process, and one made in process restores in the
+  worker;
+* the worker killed or stopped (a hang): the next call is fmi2Error with one log line naming
+  it, the host goes on, the instance frees; freeing ends the worker; the host's death ends it;
+* a bad value of ``QUADCOSIM_FMU_PROCESS`` is refused naming the variable and the values.
+
+The host of another Python (FMPy on the system's python3 and on pyenv's 3.12) is in
+``test_foreign_host.py``.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fmpy import read_model_description
+from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+from quadcosim.cosim.config.load import load_system
+from quadcosim.cosim.export.builder import FMU_SPECS, build_fmu
+from quadcosim.cosim.master.core import Master
+
+H = 1e-3
+TROT_TIME = 1.0
+
+
+@pytest.fixture(scope="module")
+def plant_dir(tmp_path_factory) -> Path:
+    fmu = build_fmu(FMU_SPECS["plant"])
+    d = tmp_path_factory.mktemp("plant")
+    with zipfile.ZipFile(fmu) as z:
+        z.extractall(d)
+    return d
+
+
+@pytest.fixture(scope="module")
+def trot_fmus() -> None:
+    build_fmu(FMU_SPECS["plant"])
+    build_fmu(FMU_SPECS["raibert"])
+
+
+def workers() -> list[int]:
+    """Pids of the worker processes that are children of this one."""
+    out = []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            stat = (entry / "stat").read_text()
+            cmd = (entry / "cmdline").read_bytes()
+        except OSError:
+            continue
+        ppid = int(stat.rsplit(")", 1)[1].split()[1])
+        if ppid == os.getpid() and b"--quadcosim-fmu-worker" in cmd:
+            out.append(int(entry.name))
+    return out
+
+
+def trot(mode: str, monkeypatch) -> tuple[list[bytes], float, int]:
+    """Every exchange buffer after every step of 1 s of the trot, the stepping loop's wall
+    time and the number of steps, with the plant in process or in its worker."""
+    monkeypatch.setenv("QUADCOSIM_FMU_PROCESS", mode)
+    rows: list[bytes] = []
+
+    class Snap:
+        def check(self, t: float) -> None:
+            rows.append(b"".join(b.tobytes() for b in m._buffers()))
+
+    with Master(load_system("trot"), stop_time=TROT_TIME, step=H) as m:
+        m.check()
+        m.initialize()
+        if mode == "worker":
+            assert len(workers()) == 1  # the plant's; the controller is a C unit
+        outcome = m.run(monitors=[Snap()])
+    assert outcome.status == "completed", outcome.error
+    assert not workers()  # freeing the instance ended its worker
+    return rows, outcome.wall_time, outcome.steps
+
+
+def test_trot_through_the_worker_is_bit_identical(trot_fmus, monkeypatch):
+    inside, t_in, n = trot("inprocess", monkeypatch)
+    outside, t_out, n_out = trot("worker", monkeypatch)
+    assert n == n_out == round(TROT_TIME / H) == len(inside) - 1 == len(outside) - 1  # and t0
+    assert inside == outside
+    # it trots: the body height moved (the buffers are not all constant)
+    assert len(set(inside)) == n + 1
+    per_step = (t_out - t_in) / n
+    print(f"worker: {1e6 * t_in / n:.0f} us/step in process, {1e6 * t_out / n:.0f} us/step "
+          f"through the worker ({1e6 * per_step:+.0f} us)")
+
+
+def _slave(d: Path, log: list[str]) -> tuple[FMU2Slave, object]:
+    md = read_model_description(str(d))
+    cb = fmi2CallbackFunctions()
+    cb.logger = fmi2CallbackLoggerTYPE(lambda env, name, status, cat, msg:
+                                       log.append(msg.decode()))
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=str(d),
+                    modelIdentifier=md.coSimulation.modelIdentifier, instanceName="p")
+    fmu.instantiate(callbacks=cb)
+    fmu.setupExperiment(startTime=0.0)
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+    q = [v.valueReference for v in md.modelVariables if v.name.startswith("q[")]
+    fmu._cb = cb  # the logger lives as long as the instance
+    return fmu, q
+
+
+def _steps(fmu: FMU2Slave, t: float, n: int, q: list[int]) -> np.ndarray:
+    out = []
+    for k in range(n):
+        fmu.doStep(t + k * H, H)  # raises unless OK
+        out.append(fmu.getReal(q))
+    return np.array(out)
+
+
+def states(mode: str, monkeypatch, d: Path, blob: bytes | None = None) -> dict:
+    monkeypatch.setenv("QUADCOSIM_FMU_PROCESS", mode)
+    log: list[str] = []
+    fmu, q = _slave(d, log)
+    _steps(fmu, 0.0, 50, q)
+    s = fmu.getFMUstate()
+    serial = bytes(fmu.serializeFMUstate(s))
+    first = _steps(fmu, 0.05, 50, q)
+    fmu.setFMUstate(s)
+    again = _steps(fmu, 0.05, 50, q)
+    restored = None
+    if blob is not None:  # a state serialized in the other mode
+        t = fmu.deSerializeFMUstate(blob)
+        fmu.setFMUstate(t)
+        restored = _steps(fmu, 0.05, 50, q)
+        fmu.freeFMUstate(t)
+    fmu.freeFMUstate(s)
+    fmu.terminate()
+    fmu.freeInstance()
+    return {"serial": serial, "first": first, "again": again, "restored": restored}
+
+
+def test_fmu_states_through_the_worker(plant_dir, monkeypatch):
+    inside = states("inprocess", monkeypatch, plant_dir)
+    outside = states("worker", monkeypatch, plant_dir, inside["serial"])
+    assert not workers()
+    assert len(outside["serial"]) > 1000
+    assert outside["serial"] == inside["serial"]
+    for run in (inside, outside):
+        assert run["first"].tobytes() == run["again"].tobytes()
+    assert outside["first"].tobytes() == inside["first"].tobytes()
+    assert outside["restored"].tobytes() == inside["first"].tobytes()
+
+
+def test_dead_or_hung_worker_is_an_error_not_a_crash(plant_dir, monkeypatch):
+    monkeypatch.setenv("QUADCOSIM_FMU_PROCESS", "worker")
+    monkeypatch.setenv("QUADCOSIM_FMU_WORKER_TIMEOUT", "1")
+    for how in (signal.SIGKILL, signal.SIGSTOP):
+        log: list[str] = []
+        fmu, q = _slave(plant_dir, log)
+        (pid,) = workers()
+        last = list(_steps(fmu, 0.0, 3, q)[-1])
+        os.kill(pid, how)
+        t0 = time.monotonic()
+        with pytest.raises(Exception, match="fmi2DoStep failed"):
+            fmu.doStep(3 * H, H)
+        waited = time.monotonic() - t0
+        errors = [m for m in log if "worker process" in m]
+        if how == signal.SIGKILL:
+            assert waited < 1.0
+            assert errors == [f"fmi2DoStep: the FMU's worker process (pid {pid}) was killed by "
+                              "signal 9 (Killed)"], log
+        else:
+            assert 0.9 < waited < 5.0
+            assert errors == [f"fmi2DoStep: the FMU's worker process (pid {pid}) did not answer "
+                              "within 1 s (QUADCOSIM_FMU_WORKER_TIMEOUT): it was stopped"], log
+        # the error state allows reads: the values of the last step, from the exchange
+        assert fmu.getReal(q) == last
+        with pytest.raises(Exception, match="fmi2GetFMUstate failed"):
+            fmu.getFMUstate()  # the binary lets it through; the worker is gone
+        assert log[-1].endswith("this instance can only be freed")
+        fmu.freeInstance()
+        assert not workers()
+
+
+def test_worker_ends_with_its_host(plant_dir, tmp_path):
+    host = tmp_path / "host.py"
+    host.write_text(
+        "import os, sys, time\n"
+        "from fmpy import read_model_description\n"
+        "from fmpy.fmi2 import FMU2Slave\n"
+        f"d = {str(plant_dir)!r}\n"
+        "md = read_model_description(d)\n"
+        "fmu = FMU2Slave(guid=md.guid, unzipDirectory=d, "
+        "modelIdentifier=md.coSimulation.modelIdentifier, instanceName='p')\n"
+        "fmu.instantiate()\n"
+        "print('ready', flush=True)\n"
+        "time.sleep(600)\n")
+    env = {**os.environ, "QUADCOSIM_FMU_PROCESS": "worker"}
+    p = subprocess.Popen([sys.executable, str(host)], stdout=subprocess.PIPE, env=env,
+                         text=True)
+    try:
+        assert p.stdout.readline().strip() == "ready"
+        kids = [int(e.name) for e in Path("/proc").iterdir() if e.name.isdigit()
+                and _ppid(e) == p.pid]
+        assert len(kids) == 1
+        p.kill()
+        p.wait(10)
+        for _ in range(200):  # the life pipe closes with the host: the worker ends
+            if not Path(f"/proc/{kids[0]}").exists() or _state(kids[0]) == "Z":
+                break
+            time.sleep(0.05)
+        assert not Path(f"/proc/{kids[0]}").exists() or _state(kids[0]) == "Z"
+    finally:
+        p.kill()
+
+
+def _ppid(entry: Path) -> int:
+    try:
+        return int((entry / "stat").read_text().rsplit(")", 1)[1].split()[1])
+    except (OSError, ValueError, IndexError):
+        return -1
+
+
+def _state(pid: int) -> str:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return "gone"
+
+
+def test_bad_mode_is_named(plant_dir, monkeypatch):
+    monkeypatch.setenv("QUADCOSIM_FMU_PROCESS", "outside")
+    log: list[str] = []
+    with pytest.raises(Exception, match="instantiate"):
+        _slave(plant_dir, log)
+    assert log == ["fmi2Instantiate: QUADCOSIM_FMU_PROCESS=outside: expected worker, "
+                   "inprocess or auto (the default)"]
