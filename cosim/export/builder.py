@@ -26,9 +26,11 @@ output lists the inputs it depends on directly (taken from the FMU module's
 is an initial unknown, and the ``CoSimulation`` capabilities say what our binary does
 (FMU state get/set and serialization where the unit supports it).
 
-Each Python FMU ships in ``resources/`` its script module and, under ``resources/quadcosim/``,
-the packages it imports (``plant``, always ``params``) and the FMU-side runtime
-``fmu_shell``. The host needs nothing prepared: see README "Running our FMUs elsewhere".
+Each Python FMU ships under ``resources/quadcosim_<hex>/`` (a name unique to the build,
+:mod:`cosim.export.isolate`) its script module, the packages it imports (``plant``, always
+``params``) and the FMU-side runtime ``fmu_shell``; ``resources/slavemodule.txt`` names
+``quadcosim_<hex>.<script>``. The host needs nothing prepared: see README "Running our FMUs
+elsewhere".
 
 A build is skipped when the FMU exists and the SHA-256 of everything that goes into it is the
 one recorded beside it (``.SCRIPT.sha256``; C laws: ``.MODEL.cunit.sha256``), so ``make run``
@@ -40,6 +42,7 @@ from __future__ import annotations
 import hashlib
 import importlib.util
 import logging
+import os
 import shutil
 import sysconfig
 import tempfile
@@ -49,7 +52,7 @@ from pathlib import Path
 from xml.etree import ElementTree as ET
 
 from pythonfmu.builder import FmuBuilder
-from quadcosim.cosim.export import binary
+from quadcosim.cosim.export import binary, isolate
 from quadcosim.cosim.export.fmi3_description import fmi3_description
 from quadcosim.cosim.paths import DEFAULT_FMU3_DIR, DEFAULT_FMU_DIR, ROOT
 
@@ -57,7 +60,8 @@ log = logging.getLogger(__name__)
 
 #: the FMU-side runtime package shipped in every FMU (``import fmu_shell`` in the FMU scripts)
 SHELL_PACKAGE = ROOT / "fmu_shell"
-#: ``resources/quadcosim/__init__.py`` of a Python FMU: the packages it ships live under it
+#: ``__init__.py`` of a Python FMU's package (``resources/quadcosim_<hex>/``, renamed from the
+#: staged ``quadcosim/`` by :mod:`cosim.export.isolate`): the packages it ships live under it
 PACKAGE_INIT = '"""The quadcosim packages this FMU runs on (its resources/)."""\n'
 
 
@@ -83,8 +87,8 @@ class FmuSpec:
 
     @property
     def inputs(self) -> list[Path]:
-        files = [self.script, Path(__file__), *binary.sources_digest_files(),
-                 Path(fmi3_description.__code__.co_filename)]
+        files = [self.script, Path(__file__), Path(isolate.__file__),
+                 *binary.sources_digest_files(), Path(fmi3_description.__code__.co_filename)]
         for pkg in (SHELL_PACKAGE, *self.packages):
             files += sorted(p for p in pkg.rglob("*") if p.is_file() and _shipped(p))
         return files
@@ -243,7 +247,7 @@ def build_fmu(spec: FmuSpec | CUnitSpec, dest_dir: Path = DEFAULT_FMU_DIR, force
             raise BuildError(f"{spec.script.name}: {exc}") from exc
         for lib in libs:
             items[f"binaries/{binary.PLATFORMS[fmi_version]}/{lib.name}"] = lib.read_bytes()
-    part = target.with_suffix(".fmu.part")
+    part = target.with_name(f"{target.name}.{os.getpid()}.part")  # builds in parallel: each its own
     with zipfile.ZipFile(part, "w", compression=zipfile.ZIP_DEFLATED) as zout:
         for name in sorted(items):
             zout.writestr(name, items[name])
@@ -266,20 +270,26 @@ def _stage(spec: FmuSpec) -> tuple[str, dict[str, bytes], str, str]:
         for pkg in (SHELL_PACKAGE, *spec.packages):
             shutil.copytree(pkg, top / pkg.name, ignore=shutil.ignore_patterns(
                 "__pycache__", spec.script.name, "binary", "cunit", "include", "*.c", "*.h"))
-        project = [top]
         script = tmp / "src" / spec.script.name
         if not script.exists():
             script.parent.mkdir(parents=True, exist_ok=True)  # a spec without packages
             shutil.copy2(spec.script, script)
+        try:  # quadcosim -> quadcosim_<hex>, unique to this build (cosim/export/isolate.py)
+            package = isolate.isolate_tree(tmp / "src", script,
+                                           isolate.model_class_name(spec.script))
+        except isolate.IsolationError as exc:
+            raise BuildError(str(exc)) from exc
         try:
-            raw = Path(FmuBuilder.build_FMU(
-                script, dest=tmp, project_files=project,
-                canHandleVariableCommunicationStepSize=True, canGetAndSetFMUstate=fmu_state))
+            with isolate.build_time_imports(tmp / "src", package, script.stem):
+                raw = Path(FmuBuilder.build_FMU(
+                    script, dest=tmp, project_files=[tmp / "src" / package],
+                    canHandleVariableCommunicationStepSize=True, canGetAndSetFMUstate=fmu_state))
         except Exception as exc:
             raise BuildError(f"pythonfmu failed to build {spec.script}: {exc}") from exc
         with zipfile.ZipFile(raw) as zin:
             items = {i.filename: zin.read(i.filename) for i in zin.infolist()
                      if not i.filename.startswith("binaries/") and not i.is_dir()}
+    isolate.move_script(items, package, script.stem)
     description = ET.fromstring(items["modelDescription.xml"])
     identifier = description.find("CoSimulation").get("modelIdentifier")
     items["modelDescription.xml"] = fix_model_description(items["modelDescription.xml"], deps,

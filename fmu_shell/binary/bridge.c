@@ -461,6 +461,31 @@ static int check_interface(PyObject *mod) {
     return r ? 0 : -1;
 }
 
+/* the FMU's own package: what resources/slavemodule.txt names before the first '.'
+ * ("quadcosim_<12 hex>.plant_fmu": the builder gives each build's project code a package name
+ * of its own, cosim/export/isolate.py); its fmu_shell.host is the one this FMU imports.
+ * 0 with package filled, or -1 with a Python ImportError saying what is wrong */
+static int own_package(const char *module, char *package, size_t n) {
+    const char *dot = strchr(module, '.');
+    size_t len = dot ? (size_t)(dot - module) : 0;
+    int ok = len > 0 && len < n && dot[1] != '\0' && !(module[0] >= '0' && module[0] <= '9');
+    for (size_t i = 0; ok && i < len; i++) { /* a Python identifier of ASCII letters */
+        char c = module[i];
+        ok = c == '_' || (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z')
+             || (c >= '0' && c <= '9');
+    }
+    if (!ok) {
+        PyErr_Format(PyExc_ImportError, "it names %s; expected PACKAGE.MODULE, the FMU's own "
+                     "package (quadcosim_ and 12 hex digits, at most %d characters) and its "
+                     "script module, as quadcosim build writes it: rebuild the FMU", module,
+                     (int)n - 1);
+        return -1;
+    }
+    memcpy(package, module, len);
+    package[len] = '\0';
+    return 0;
+}
+
 static void *create(const char *resources, const char *module, const char *cls,
                     const char *instance, int visible, const char *site, QcbTables *t,
                     char *err, size_t errlen) {
@@ -468,13 +493,18 @@ static void *create(const char *resources, const char *module, const char *cls,
     Handle *h = NULL;
     PyObject *dir = NULL, *mod = NULL, *klass = NULL, *obj = NULL;
     const char *step = "adding the site directories of resources/python.cfg";
+    char package[64], name[96], what[160];
     memset(t, 0, sizeof *t);
     if (add_site(site) != 0) goto fail;
     step = "putting resources/ first on sys.path";
     if (!(dir = PYNEW(PyUnicode_DecodeFSDefault(resources))) || put_first(dir) != 0) goto fail;
-    step = "import fmu_shell.host";
-    if (!(mod = import("quadcosim.fmu_shell.host"))) goto fail;
-    step = "the Python/C interface of resources/quadcosim/fmu_shell";
+    step = "resources/slavemodule.txt";
+    if (own_package(module, package, sizeof package) != 0) goto fail;
+    snprintf(name, sizeof name, "%s.fmu_shell.host", package);
+    snprintf(what, sizeof what, "import %s", name);
+    step = what;
+    if (!(mod = import(name))) goto fail;
+    snprintf(what, sizeof what, "the Python/C interface of resources/%s/fmu_shell", package);
     if (check_interface(mod) != 0) goto fail;
     step = "import of the FMU's module";
     klass = PYNEW(PyObject_CallMethod(mod, "load_slave_class", "Oss", dir, module, cls));

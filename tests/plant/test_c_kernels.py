@@ -217,6 +217,7 @@ def test_the_plant_fmus_ship_the_extension_and_no_numba(plant_fmu):
     for fmu in (plant_fmu, build_fmu(FMU_SPECS["leg2d"])):
         with zipfile.ZipFile(fmu) as z:
             names = z.namelist()
-            assert z.read(f"resources/quadcosim/plant/c/_kernels{EXT_SUFFIX}") == built
+            package = z.read("resources/slavemodule.txt").decode().partition(".")[0]
+            assert z.read(f"resources/{package}/plant/c/_kernels{EXT_SUFFIX}") == built
             assert not [n for n in names if "numba" in n or n.endswith("plant/kernels.py")]
             assert not [n for n in names if n.endswith((".nbi", ".nbc"))]

@@ -91,13 +91,19 @@ def test_check_interface_names_both_versions():
 # ------------------------------------------------------------------ at load, from C hosts
 def _instantiate_fails(u, tmp_path) -> str:
     """The one log line of a failed fmi2Instantiate of ``u`` from a C host (a fresh process:
-    the unit's own resources/quadcosim/fmu_shell is imported)."""
+    the unit's own resources/quadcosim_<hex>/fmu_shell is imported)."""
     p = run([driver(), "path", u.library, u.resources, "2",
              driver_config(u, tmp_path / "cfg")], 120)
     assert p.returncode == 2, p.stdout + p.stderr
     m = re.search(r"fmi_driver: fmi2Instantiate returned 3: (.*)", p.stderr)
     assert m, p.stderr[-2000:]
     return m.group(1)
+
+
+def own_package(u) -> str:
+    """The unit's own package (``quadcosim_<hex>``), as ``resources/slavemodule.txt`` names
+    it."""
+    return (u.resources / "slavemodule.txt").read_text().strip().partition(".")[0]
 
 
 def _fresh_copy(tmp_path) -> object:
@@ -109,17 +115,18 @@ def _fresh_copy(tmp_path) -> object:
 
 def test_fmu_shell_of_another_version_fails_at_load(tmp_path):
     u = _fresh_copy(tmp_path)
-    module = u.resources / "quadcosim" / "fmu_shell" / "bridge_interface.py"
+    package = own_package(u)
+    module = u.resources / package / "fmu_shell" / "bridge_interface.py"
     module.write_text(module.read_text().replace(f"VERSION = {qci.VERSION}\n", "VERSION = 99\n"))
     line = _instantiate_fails(u, tmp_path)
     assert line.startswith("fmi2Instantiate: the Python/C interface of "
-                           "resources/quadcosim/fmu_shell: InterfaceError:"), line
+                           f"resources/{package}/fmu_shell: InterfaceError:"), line
     assert f"speaks Python/C interface version {qci.VERSION}" in line and "version 99" in line
 
 
 def test_fmu_shell_without_the_check_fails_at_load(tmp_path):
     u = _fresh_copy(tmp_path)
-    path = u.resources / "quadcosim" / "fmu_shell" / "host.py"
+    path = u.resources / own_package(u) / "fmu_shell" / "host.py"
     path.write_text(path.read_text().replace("def check_interface(", "def _gone("))
     line = _instantiate_fails(u, tmp_path)
     assert "fmu_shell.host has no check_interface: an fmu_shell older than Python/C interface " \
