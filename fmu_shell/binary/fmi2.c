@@ -226,8 +226,12 @@ EXPORT fmi2Status fmi2CancelStep(fmi2Component c) {
                         "fmi2Pending)");
 }
 
-static fmi2Status status_query(Inst *in, const char *fn, fmi2StatusKind s, int supported) {
+/* fmi2OK if the status kind s may be asked, fmi2Discard (logged) if it is not provided; a
+ * NULL value is an illegal call whatever the kind */
+static fmi2Status status_query(Inst *in, const char *fn, fmi2StatusKind s, int supported,
+                               const void *value) {
     if (!inst_allowed(in, fn, QCP_GET_STATUS)) return fmi2Error;
+    if (!value) return inst_illegal(in, fn, "value is NULL");
     if (!supported) {
         inst_logf(in, fmi2Discard, "%s: status kind %d is not provided (only "
                   "fmi2LastSuccessfulTime and fmi2Terminated are)", fn, (int)s);
@@ -238,43 +242,34 @@ static fmi2Status status_query(Inst *in, const char *fn, fmi2StatusKind s, int s
 
 EXPORT fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value) {
     INSTANCE("fmi2GetStatus");
-    (void)value;
-    return status_query(in, fn_, s, 0);
+    return status_query(in, fn_, s, 0, value);
 }
 
 EXPORT fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value) {
     INSTANCE("fmi2GetRealStatus");
-    fmi2Status r = status_query(in, fn_, s, s == fmi2LastSuccessfulTime);
-    if (r == fmi2OK) {
-        if (!value) return inst_illegal(in, fn_, "value is NULL");
-        *value = in->last_time;
-    }
+    fmi2Status r = status_query(in, fn_, s, s == fmi2LastSuccessfulTime, value);
+    if (r == fmi2OK) *value = in->last_time;
     return r;
 }
 
 EXPORT fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s,
                                        fmi2Integer *value) {
     INSTANCE("fmi2GetIntegerStatus");
-    (void)value;
-    return status_query(in, fn_, s, 0);
+    return status_query(in, fn_, s, 0, value);
 }
 
 EXPORT fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s,
                                        fmi2Boolean *value) {
     INSTANCE("fmi2GetBooleanStatus");
-    fmi2Status r = status_query(in, fn_, s, s == fmi2Terminated);
-    if (r == fmi2OK) {
-        if (!value) return inst_illegal(in, fn_, "value is NULL");
-        *value = in->terminated ? fmi2True : fmi2False;
-    }
+    fmi2Status r = status_query(in, fn_, s, s == fmi2Terminated, value);
+    if (r == fmi2OK) *value = in->terminated ? fmi2True : fmi2False;
     return r;
 }
 
 EXPORT fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s,
                                       fmi2String *value) {
     INSTANCE("fmi2GetStringStatus");
-    (void)value;
-    return status_query(in, fn_, s, 0);
+    return status_query(in, fn_, s, 0, value);
 }
 
 /* capabilities this FMU declares false (modelDescription.xml): calling them is illegal */

@@ -91,6 +91,8 @@ struct QcUnit {
     double last_time, stop_time, t0, h;
     uint64_t every, n;
     size_t image_size;
+    unsigned char *s_image; /* scratch: the instance's own image, checked before it is kept */
+    int own_check;          /* checking its own image: a refusal is a failed save, not illegal */
     struct Snapshot *snapshots; /* every FMU state this instance made and did not free */
 };
 
@@ -173,6 +175,12 @@ int qcu_illegal(QcUnit *u, const char *fn, const char *fmt, ...) {
     va_start(ap, fmt);
     vsnprintf(why, sizeof why, fmt, ap);
     va_end(ap);
+    if (u->own_check) { /* qcu_state_get: the host asked nothing illegal */
+        qcu_logf(u, QCU_ERROR, "%s: the instance's state cannot be saved as one it could be "
+                 "restored from: %s", fn, why);
+        to_error(u);
+        return QCU_ERROR;
+    }
     qcu_logf(u, QCU_ERROR, "illegal call: %s in state %s: %s", fn, u->state_names[u->state],
              why);
     to_error(u);
@@ -358,6 +366,7 @@ void qcu_free(QcUnit *u) {
     free(u->s_state);
     free(u->torque_new);
     free(u->diag_new);
+    free(u->s_image);
     free(u);
 }
 
@@ -434,6 +443,7 @@ QcUnit *qcu_new(const char *instance_name, int fmi3, QcuSink sink, void (*logger
         }
     u->image_size = IMAGE_HEADER + IMAGE_SHELL + 8 * u->c.n_reals + 4 * u->c.n_ints
                     + law->state_size;
+    if (!(u->s_image = zalloc(1, u->image_size))) goto oom;
     fresh(u);
     if (load_starts(u, err, sizeof err) != 0) {
         qcu_logf(u, QCU_ERROR, "%s: %s", fn, err);
@@ -1009,12 +1019,17 @@ int qcu_state_get(QcUnit *u, const char *fn, void **state) {
     if (!qcu_allowed(u, fn, QCP_FMU_STATE)) return QCU_ERROR;
     if (!state) return qcu_illegal(u, fn, "the FMU state pointer is NULL");
     Snapshot *s = NULL;
-    if (*state) { /* a state of an earlier call: overwritten */
-        if (!(s = ours(u, fn, *state))) return QCU_ERROR;
-    } else if (!(s = new_snapshot(u, fn))) {
-        return QCU_ERROR;
-    }
-    encode(u, s->bytes);
+    if (*state && !(s = ours(u, fn, *state))) return QCU_ERROR; /* an earlier call's: reused */
+    /* only a state it can be restored from is kept: its image is held to every rule of
+     * qcu_state_set first (a law's state made non-finite by extreme inputs is refused here,
+     * with Error, and the host's earlier state stays as it was) */
+    encode(u, u->s_image);
+    u->own_check = 1;
+    int r = decode(u, fn, u->s_image, u->image_size, 0);
+    u->own_check = 0;
+    if (r != QCU_OK) return r;
+    if (!s && !(s = new_snapshot(u, fn))) return QCU_ERROR;
+    memcpy(s->bytes, u->s_image, u->image_size);
     *state = s;
     return QCU_OK;
 }

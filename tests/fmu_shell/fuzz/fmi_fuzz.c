@@ -1,4 +1,5 @@
-/* A call-sequence fuzzer of our FMU binary (fmu_shell/binary/): seeded and deterministic.
+/* A call-sequence fuzzer of our FMU binaries (the Python-backed one, fmu_shell/binary/, and the
+ * C-law shell, fmu_shell/cunit/): seeded and deterministic.
  *
  *   fmi_fuzz LIB RESOURCES 2|3 VARS SEED CALLS [SECONDS]
  *
@@ -10,8 +11,9 @@
  * states at all, new instances with good and bad arguments, frees.
  *
  * Its own model of the state machine (FMI 2.0 section 4.2.4, FMI 3.0 section 4.2, and the get
- * and set rules by causality, variability and initial, as README.md's "FMI 2.0 conformance"
- * and "FMI 3.0" describe this binary) says of each call whether it is illegal; an illegal
+ * and set rules by causality, variability and initial: the permission table both binaries
+ * use, fmu_shell/include/permissions.h, written out here again on purpose, so that a wrong
+ * table shows) says of each call whether it is illegal; an illegal
  * call must return Error with exactly one log line "illegal call: ..." (a call with a NULL
  * instance: Error and nothing, there is nobody to log through), and a legal call must never
  * be called illegal. What a legal call returns is the unit's: the model follows it (Error:
@@ -28,10 +30,15 @@
  *   guid TOKEN
  *   categories NAME...
  *   max_step H          (steps longer than H are not made: a unit that cannot take them)
- *   var VR R|I|B|S CAUSALITY VARIABILITY INITIAL COUNT NAME [direct|python|direct32]
+ *   step H              (the communication step of legal steps; default 0.01)
+ *   format qcfs|cunit   (the FMU state image: the Python-backed binary's "QCFS" header, the
+ *                        default, or the C-law shell's "QCUNITFS" image, unit.c)
+ *   var VR R|I|B|S CAUSALITY VARIABILITY INITIAL COUNT NAME [direct|python|direct32] [FLAG..]
  *       (INITIAL: none, exact, approx or calculated; COUNT: FMI 3.0 array elements, else 1;
  *       where the binary sets it: at a direct address (direct32: an Integer kept in 32 bits),
- *       or through the unit's setter)
+ *       or through the unit's setter; FLAGs: noinf (a parameter that must be finite), posinf
+ *       (a parameter that may be +inf only; without either any parameter may be infinite),
+ *       choices=A,B,.. (a String that takes only these values))
  */
 #define _GNU_SOURCE
 #include <dlfcn.h>
@@ -98,6 +105,9 @@ typedef struct {
     int caus, vari, init;
     size_t count;
     int direct; /* 0 through Python, 1 at an address, 2 at an address in 32 bits */
+    int inf;    /* a parameter: 2 may be +-inf, 1 +inf only, 0 finite only */
+    char choices[8][32]; /* a String with choices: its values */
+    int nchoices;
 } Var;
 
 #define MAX_VARS 1024
@@ -108,6 +118,8 @@ static char guid[128];
 static char categories[16][64];
 static int ncategories;
 static double max_step = INFINITY;
+static double h_step = 0.01; /* the communication step of legal steps */
+static int cunit_format;     /* FMU state images of the C-law shell */
 
 static int code_of(const char *s, const char *const names[], int n) {
     for (int i = 0; i < n; i++)
@@ -131,6 +143,13 @@ static void read_vars(const char *path) {
             sscanf(line, "guid %127s", guid);
         } else if (!strcmp(kind, "max_step")) {
             sscanf(line, "max_step %lf", &max_step);
+        } else if (!strcmp(kind, "step")) {
+            sscanf(line, "step %lf", &h_step);
+        } else if (!strcmp(kind, "format")) {
+            char f[16] = "";
+            sscanf(line, "format %15s", f);
+            if (strcmp(f, "qcfs") && strcmp(f, "cunit")) die("unknown format %s", f);
+            cunit_format = !strcmp(f, "cunit");
         } else if (!strcmp(kind, "categories")) {
             char *p = line + strlen("categories");
             int used;
@@ -140,9 +159,23 @@ static void read_vars(const char *path) {
             }
         } else if (!strcmp(kind, "var")) {
             if (nvars == MAX_VARS) die("too many variables");
-            if (sscanf(line, "var %u %c %31s %31s %31s %zu %127s %15s", &v.vr, &t, ca, va, in,
-                       &v.count, name, extra) < 7)
+            int used = 0;
+            memset(&v, 0, sizeof v);
+            if (sscanf(line, "var %u %c %31s %31s %31s %zu %127s %15s%n", &v.vr, &t, ca, va, in,
+                       &v.count, name, extra, &used) < 7)
                 die("bad line %s", line);
+            v.inf = 2;
+            char flag[300];
+            int more;
+            for (const char *p = used ? line + used : ""; sscanf(p, "%299s%n", flag, &more) == 1;
+                 p += more) {
+                if (!strcmp(flag, "noinf")) v.inf = 0;
+                else if (!strcmp(flag, "posinf")) v.inf = 1;
+                else if (!strncmp(flag, "choices=", 8)) {
+                    for (char *c = strtok(flag + 8, ","); c && v.nchoices < 8; c = strtok(NULL, ","))
+                        snprintf(v.choices[v.nchoices++], sizeof v.choices[0], "%s", c);
+                } else die("unknown flag %s in %s", flag, line);
+            }
             v.direct = !strcmp(extra, "python") ? 0 : !strcmp(extra, "direct32") ? 2 : 1;
             v.type = t;
             v.caus = code_of(ca, CA, 6);
@@ -178,6 +211,8 @@ typedef struct {
     St st;
     int terminated;
     double time;
+    int set_up;  /* the C-law shell's image holds the experiment too: set up, stop time */
+    double stop;
 } Snap;
 
 typedef struct {
@@ -282,7 +317,8 @@ static int judge(Ins *x, Log before, int status, Verdict v) {
         break;
     case LEGAL:
         n_legal++;
-        if (illegal) violation("a legal call in state %d was called illegal", x->st);
+        if (illegal)
+            violation("a legal call in state %d was called illegal (%s)", x->st, x->log.last);
         break;
     }
     if (status == 3 && x->st != S_FATAL) x->st = S_ERROR;
@@ -373,7 +409,9 @@ static int make_values(char t, size_t n, const Var *const *of) {
             double d = guided || chance(70) ? ((double)below(2000) - 1000.0) / 500.0
                                             : any_double();
             d_buf[i] = d;
-            if (of[i] && (isnan(d) || (isinf(d) && of[i]->caus != CA_PARAMETER))) ok = 0;
+            if (of[i] && (isnan(d) || (isinf(d) && (of[i]->caus != CA_PARAMETER || !of[i]->inf
+                                                    || (of[i]->inf == 1 && d < 0)))))
+                ok = 0;
             break;
         }
         case 'I': {
@@ -392,10 +430,18 @@ static int make_values(char t, size_t n, const Var *const *of) {
             if (BAD(5)) {
                 s_buf[i] = NULL;
                 if (of[i]) ok = 0;
+            } else if (of[i] && of[i]->nchoices && (guided || chance(60))) {
+                s_buf[i] = of[i]->choices[below((unsigned)of[i]->nchoices)];
             } else {
                 random_string(s_text[i], sizeof s_text[i]);
                 s_buf[i] = s_text[i];
                 if (of[i] && !utf8_ok(s_text[i])) ok = 0;
+                if (of[i] && of[i]->nchoices) { /* then only a choice is a value */
+                    int found = 0;
+                    for (int c = 0; c < of[i]->nchoices; c++)
+                        found |= !strcmp(s_text[i], of[i]->choices[c]);
+                    if (!found) ok = 0;
+                }
             }
         }
     }
@@ -705,8 +751,8 @@ static void c_access(Ins *x, char t, int setting) {
 static void c_step(Ins *x) {
     double t = guided ? x->time : some_time(x->time);
     static const double H[] = {0.01, 0.001, 0.01, 0.0, -0.01, NAN, INFINITY, 1e300, 5e-324};
-    double h = guided || chance(70) ? 0.01 : H[below(sizeof H / sizeof *H)];
-    if (h > max_step && isfinite(h)) h = 0.01;
+    double h = guided || chance(70) ? h_step : H[below(sizeof H / sizeof *H)];
+    if (h > max_step && isfinite(h)) h = h_step;
     double tol = 1e-9 * fmax(1.0, fabs(t));
     int ok = x->st == S_STEP && isfinite(t) && h > 0 && isfinite(h) && isfinite(t + h)
              && fabs(t - x->time) <= tol && t + h <= x->stop + tol;
@@ -763,7 +809,7 @@ static void c_status(Ins *x) {
     case 1: {
         BEGIN("fmi2GetRealStatus");
         fmi2Real out = -1;
-        if (in_state && kind == fmi2LastSuccessfulTime && null) v = ILLEGAL;
+        if (in_state && null) v = ILLEGAL; /* a NULL value, whatever the kind */
         s = L.getRealStatus2(x->inst, kind, null ? NULL : &out);
         if (judge(x, before_, s, v) == 0 && v == LEGAL) mix(&out, sizeof out);
         break;
@@ -778,7 +824,7 @@ static void c_status(Ins *x) {
     case 3: {
         BEGIN("fmi2GetBooleanStatus");
         fmi2Boolean out = -1;
-        if (in_state && kind == fmi2Terminated && null) v = ILLEGAL;
+        if (in_state && null) v = ILLEGAL;
         s = L.getBooleanStatus2(x->inst, kind, null ? NULL : &out);
         if (judge(x, before_, s, v) == 0 && v == LEGAL) mix_int(out);
         break;
@@ -846,9 +892,10 @@ static void c_unsupported(Ins *x) {
         fmi3ValueReference vr[2] = {0, (fmi3ValueReference)below(5)};
         fmi3Float32 f[2];
         fmi3Int32 k[2] = {1, 2};
-        int ok = x->st != S_FATAL && x->st != S_CONFIG && n == 0;
-        s = chance(50) ? L.getF32(x->inst, n ? vr : NULL, n, f, n)
-                       : L.setI32(x->inst, chance(20) ? NULL : vr, n, k, n);
+        int get = chance(50); /* allowed where a get (a set) of any type is */
+        int ok = (get ? CAN_GET(x->st) : CAN_SET(x->st)) && n == 0;
+        s = get ? L.getF32(x->inst, n ? vr : NULL, n, f, n)
+                : L.setI32(x->inst, chance(20) ? NULL : vr, n, k, n);
         judge(x, before_, s, ok ? LEGAL : ILLEGAL);
         break;
     }
@@ -888,10 +935,11 @@ static void *some_state(Ins *x, int *valid) {
 
 /* a state the instance made, or made anew (its entry by position: the table evolves the same
  * way whatever addresses the allocator hands out) */
-static void add_snap(Ins *x, void *p, St st, int terminated, double time) {
+static void add_snap(Ins *x, void *p, St st, int terminated, double time, int set_up,
+                     double stop) {
     Snap *s = snap_of(x, p);
     if (s) { /* overwritten in place */
-        *s = (Snap){p, 1, st, terminated, time};
+        *s = (Snap){p, 1, st, terminated, time, set_up, stop};
         return;
     }
     for (int i = 0; i < x->nsnap; i++) /* an address freed and handed out again */
@@ -903,7 +951,7 @@ static void add_snap(Ins *x, void *p, St st, int terminated, double time) {
         memmove(&x->snap[i], &x->snap[i + 1], (size_t)(MAX_SNAPS - 1 - i) * sizeof(Snap));
         x->nsnap--;
     }
-    x->snap[x->nsnap++] = (Snap){p, 1, st, terminated, time};
+    x->snap[x->nsnap++] = (Snap){p, 1, st, terminated, time, set_up, stop};
 }
 
 static int alive_snaps(const Ins *x) {
@@ -923,7 +971,7 @@ static void c_get_state(Ins *x) {
     int s = !v3 ? L.gets2(x->inst, null_arg ? NULL : &p) : L.gets3(x->inst, null_arg ? NULL : &p);
     if (judge(x, before_, s, ok ? LEGAL : ILLEGAL) == 0 && ok) {
         if (!p) violation("no FMU state returned");
-        else add_snap(x, p, st, x->terminated, x->time);
+        else add_snap(x, p, st, x->terminated, x->time, x->set_up, x->stop);
     }
 }
 
@@ -939,6 +987,10 @@ static void c_set_state(Ins *x) {
         x->st = sn->st;
         x->terminated = sn->terminated;
         x->time = sn->time;
+        if (cunit_format) { /* the shell restores the experiment as well */
+            x->set_up = sn->set_up;
+            x->stop = sn->stop;
+        }
     }
 }
 
@@ -1027,6 +1079,27 @@ static int header_ok(const unsigned char *b, size_t n, int *state, int *terminat
     return 1;
 }
 
+/* the C-law shell's image (fmu_shell/cunit/unit.c): magic, then at offset 176 the machine
+ * state, at 180 its flags (1: terminated), at 184 the time (little-endian); every other check
+ * of it is the shell's, each refusal an illegal call */
+#define CUNIT_SHELL 232
+static uint64_t le(const unsigned char *p, int n) {
+    uint64_t x = 0;
+    for (int i = n - 1; i >= 0; i--) x = x << 8 | p[i];
+    return x;
+}
+static int cunit_header_ok(const unsigned char *b, size_t n, int *state, int *terminated,
+                           double *time, int *set_up, double *stop) {
+    if (n < CUNIT_SHELL || memcmp(b, "QCUNITFS", 8) != 0) return 0;
+    uint64_t bits = le(b + 184, 8), stop_bits = le(b + 192, 8);
+    *state = (int)le(b + 176, 4);
+    *terminated = (int)(le(b + 180, 4) & 1u);
+    *set_up = (le(b + 180, 4) & 4u) != 0;
+    memcpy(time, &bits, sizeof *time);
+    memcpy(stop, &stop_bits, sizeof *stop);
+    return 1;
+}
+
 static St model_state(int binary_state) { return (St)binary_state; }
 
 static void c_deserialize(Ins *x) {
@@ -1058,12 +1131,14 @@ static void c_deserialize(Ins *x) {
     } else {
         n = below(sizeof scratch);
         for (size_t i = 0; i < n; i++) scratch[i] = (unsigned char)next();
-        if (n >= 8 && chance(50)) memcpy(scratch, "QCFS\x02\0\0\0", 8);
+        if (n >= 8 && chance(50))
+            memcpy(scratch, cunit_format ? "QCUNITFS" : "QCFS\x02\0\0\0", 8);
     }
     size = n;
-    int st = 0, term = 0;
-    double time = 0;
-    int genuine_header = header_ok(data, n, &st, &term, &time);
+    int st = 0, term = 0, set_up = x->set_up;
+    double time = 0, stop = x->stop;
+    int genuine_header = cunit_format ? cunit_header_ok(data, n, &st, &term, &time, &set_up, &stop)
+                                      : header_ok(data, n, &st, &term, &time);
     if (chance(5) && n >= HEADER) { /* a huge size: the header's own payload never matches */
         size = SIZE_MAX - below(16);
         uint64_t payload;
@@ -1082,7 +1157,7 @@ static void c_deserialize(Ins *x) {
                 : L.deser3(x->inst, null_data ? NULL : data, size, null_arg ? NULL : &p);
     if (judge(x, before_, s, v) == 0 && v == EITHER) {
         if (!p) violation("no FMU state returned");
-        else add_snap(x, p, model_state(st), term, time);
+        else add_snap(x, p, model_state(st), term, time, set_up, stop);
         deserialized++;
     }
     free(owned);
@@ -1106,7 +1181,7 @@ static void guide(Ins *x) {
         break;
     case S_STEP:
         if (k < 55) {
-            if (x->time + 0.01 > x->stop) c_transition(x, 2);
+            if (x->time + h_step > x->stop) c_transition(x, 2);
             else c_step(x);
         } else if (k < 75) c_access(x, t, 1);
         else if (k < 90) c_access(x, t, 0);
