@@ -3,15 +3,17 @@
  *
  * The text is byte for byte what the Python formatting of run_folder.CsvRecorder gives:
  *   - column 0 (time): the caller's text (Python's repr of each time, one line each);
- *   - a Real column: "%.12g" (glibc's printf and Python's formatting both round correctly,
- *     the same %g rules), NaN always "nan" and infinities "inf" / "-inf" as Python writes them;
+ *   - a Real column: "%.12g" (Python's formatting and C's printf both round correctly, the
+ *     same %g rules): made from the correctly rounded 12 digits directly where they are
+ *     certain (twelve_digits), else by printf; NaN always "nan", infinities "inf" / "-inf",
+ *     zeros "0" / "-0", as Python writes them;
  *   - an integer held as its float64 value (FMI 2.0 Integer, Boolean): "%d" of it;
  *   - an int64 or uint64 held as its bits (FMI 3.0 Int64, Enumeration, UInt64): every digit.
  * A column whose cells are bit-equal over the block is formatted once (the text is the same).
  *
- * `parsed` gets, for every Real column, the value its text reads back as (strtod rounds
- * correctly, as Python's float() does: what fmpy.util.read_csv gives for the column); for
- * every other column the cell itself.
+ * `parsed` gets, for every Real column, the value its text reads back as (correctly rounded,
+ * as Python's float() reads it: what fmpy.util.read_csv gives for the column); for every
+ * other column the cell itself.
  *
  * C99, no allocation: the caller passes every buffer. Returns the bytes written, or -1 when
  * `out` would overflow, -2 when a time line is missing. */
@@ -38,24 +40,150 @@ static uint64_t bits_of(double x) {
     return b;
 }
 
-/* one cell's text into f (FIELD bytes); its length */
-static int field(double x, int kind, char *f) {
-    int n;
-    if (kind == K_REAL) {
-        if (isnan(x)) {
-            memcpy(f, "nan", 4);
+/* 10^0 .. 10^22: every one exact in a double */
+static const double POW10[23] = {1e0,  1e1,  1e2,  1e3,  1e4,  1e5,  1e6,  1e7,
+                                 1e8,  1e9,  1e10, 1e11, 1e12, 1e13, 1e14, 1e15,
+                                 1e16, 1e17, 1e18, 1e19, 1e20, 1e21, 1e22};
+
+/* The 12 significant digits of a (> 0) rounded correctly, as N (10^11 <= N < 10^12) and the
+ * decimal exponent X of N's first digit (a ~ N 10^(X-11)), without printf: a 10^k (k = 11 - X,
+ * 0 <= k <= 22, so 10^k is exact) is hi + lo exactly (fma), rounded to the nearest integer;
+ * 0 when the rounding is not certain (the exact fraction within 2^-10 of one half: printf
+ * decides those) or a is outside 1e-11 .. 1e12. */
+static int twelve_digits(double a, int64_t *n_out, int *x_out) {
+    /* the binary exponent times log10(2): the decimal exponent or one below it */
+    int x = (int)floor((double)((int)((bits_of(a) >> 52) & 0x7ff) - 1023) * 0.30102999566398120);
+    for (int tries = 0; tries < 3; ++tries) {
+        int k = 11 - x;
+        if (k < 0 || k > 22)
+            return 0;
+        double hi = a * POW10[k];
+        double lo = fma(a, POW10[k], -hi); /* a 10^k = hi + lo exactly */
+        double n0 = nearbyint(hi);
+        double frac = (hi - n0) + lo;
+        if (fabs(fabs(frac) - 0.5) < 0x1p-10)
+            return 0;
+        double n = fabs(frac) > 0.5 ? n0 + (frac > 0 ? 1.0 : -1.0) : n0;
+        if (n < 1e11) {
+            ++x; /* a 10^k below 10^11: the exponent was one too low */
+            continue;
+        }
+        if (n > 1e12) {
+            --x;
+            continue;
+        }
+        if (n == 1e12) { /* rounded up to the next power of ten */
+            n = 1e11;
+            ++x;
+        }
+        *n_out = (int64_t)n;
+        *x_out = x;
+        return 1;
+    }
+    return 0;
+}
+
+/* "%.12g" of N 10^(X-11) (N from twelve_digits) into f, C's (and Python's) rules: fixed
+ * notation for -4 <= X < 12, else d.ddd e+XX; trailing zeros and a bare point removed */
+static int format_twelve(int negative, int64_t n, int x, char *f) {
+    char d[12];
+    int len = 12, pos = 0;
+    for (int i = 11; i >= 0; --i) {
+        d[i] = (char)('0' + n % 10);
+        n /= 10;
+    }
+    while (len > 1 && d[len - 1] == '0')
+        --len;
+    if (negative)
+        f[pos++] = '-';
+    if (x >= -4 && x < 12) {
+        if (x >= 0) {
+            for (int i = 0; i <= x; ++i)
+                f[pos++] = i < len ? d[i] : '0';
+            if (len > x + 1) {
+                f[pos++] = '.';
+                for (int i = x + 1; i < len; ++i)
+                    f[pos++] = d[i];
+            }
+        } else {
+            f[pos++] = '0';
+            f[pos++] = '.';
+            for (int i = 0; i < -x - 1; ++i)
+                f[pos++] = '0';
+            for (int i = 0; i < len; ++i)
+                f[pos++] = d[i];
+        }
+    } else {
+        int e = x < 0 ? -x : x;
+        f[pos++] = d[0];
+        if (len > 1) {
+            f[pos++] = '.';
+            for (int i = 1; i < len; ++i)
+                f[pos++] = d[i];
+        }
+        f[pos++] = 'e';
+        f[pos++] = x < 0 ? '-' : '+';
+        if (e >= 100)
+            f[pos++] = (char)('0' + e / 100);
+        f[pos++] = (char)('0' + e / 10 % 10);
+        f[pos++] = (char)('0' + e % 10);
+    }
+    f[pos] = '\0';
+    return pos;
+}
+
+/* A Real cell's text into f and, into *back, what the text reads back as (strtod's correctly
+ * rounded value; from the digits directly when N and 10^|X-11| are exact doubles, so that one
+ * multiplication or division rounds once: the same value) */
+static int real_field(double v, char *f, double *back) {
+    int64_t n;
+    int x;
+    if (v == 0.0) {
+        *back = v;
+        if (signbit(v)) {
+            memcpy(f, "-0", 3);
+            return 2;
+        }
+        memcpy(f, "0", 2);
+        return 1;
+    }
+    if (isfinite(v) && twelve_digits(fabs(v), &n, &x)) {
+        int len = format_twelve(v < 0, n, x, f);
+        double m = (double)n;
+        int e = x - 11;
+        double a = e >= 0 ? m * POW10[e] : m / POW10[-e];
+        *back = v < 0 ? -a : a;
+        return len;
+    }
+    if (isnan(v)) {
+        memcpy(f, "nan", 4);
+        *back = NAN;
+        return 3;
+    }
+    if (isinf(v)) {
+        *back = v;
+        if (v > 0) {
+            memcpy(f, "inf", 4);
             return 3;
         }
-        if (isinf(x)) {
-            if (x > 0) {
-                memcpy(f, "inf", 4);
-                return 3;
-            }
-            memcpy(f, "-inf", 5);
-            return 4;
-        }
-        n = snprintf(f, FIELD, "%.12g", x);
-    } else if (kind == K_INT_VALUE) {
+        memcpy(f, "-inf", 5);
+        return 4;
+    }
+    int len = snprintf(f, FIELD, "%.12g", v);
+    if (len < 0 || len >= FIELD)
+        return -1;
+    *back = strtod(f, NULL);
+    return len;
+}
+
+/* one cell's text into f (FIELD bytes), its length; *back: what the text reads back as (a
+ * Real's, see real_field; the other kinds' cells are kept as they are) */
+static int field(double x, int kind, char *f, double *back) {
+    int n;
+    *back = x;
+    if (kind == K_REAL)
+        return real_field(x, f, back);
+    if (kind == K_INT_VALUE) {
         n = snprintf(f, FIELD, "%lld", (long long)x);
     } else if (kind == K_INT64_BITS) {
         int64_t v;
@@ -87,8 +215,8 @@ QC_EXPORT long qc_csv_text(const double *block, long rows, long cols, const int 
         for (long i = 1; i < rows && c; ++i)
             c = bits_of(block[i * cols + j]) == b0;
         constant[j] = c;
-        if (c) {
-            int n = field(block[j], kinds[j], cache + j * FIELD);
+        if (c) { /* formatted once; its value read back kept in row 0 of parsed */
+            int n = field(block[j], kinds[j], cache + j * FIELD, parsed + j);
             if (n < 0)
                 return -1;
             cache_len[j] = n;
@@ -115,22 +243,11 @@ QC_EXPORT long qc_csv_text(const double *block, long rows, long cols, const int 
             if (constant[j]) {
                 n = cache_len[j];
                 memcpy(f, cache + j * FIELD, (size_t)n);
+                prow[j] = parsed[j];
             } else {
-                n = field(row[j], kinds[j], f);
+                n = field(row[j], kinds[j], f, prow + j);
                 if (n < 0)
                     return -1;
-            }
-            if (kinds[j] == K_REAL) {
-                if (constant[j] && i > 0) {
-                    prow[j] = parsed[j];
-                } else {
-                    char tmp[FIELD];
-                    memcpy(tmp, f, (size_t)n);
-                    tmp[n] = '\0';
-                    prow[j] = strtod(tmp, NULL);
-                }
-            } else {
-                prow[j] = row[j];
             }
             pos += 1 + n;
         }

@@ -31,8 +31,11 @@ SOURCE = Path(__file__).with_name("csv_text.c")
 BUILD_DIR = ROOT / "build" / "csvtext"
 #: csv_text.c's column kinds
 K_REAL, K_INT_VALUE, K_INT64_BITS, K_UINT64_BITS = range(4)
-#: bytes of one field in csv_text.c (its FIELD), and a separator
+#: bytes of one field in csv_text.c (its FIELD)
 FIELD = 32
+#: compiler flags: C99, no fused multiply-add contracted by the compiler (the digits' exactness
+#: argument in csv_text.c counts every rounding)
+FLAGS = ["-std=c99", "-O2", "-ffp-contract=off", "-fPIC", "-shared", "-fvisibility=hidden"]
 
 _library: ctypes.CDLL | None = None
 _unavailable: str | None = None
@@ -53,8 +56,7 @@ def library() -> ctypes.CDLL | None:
         if not lib.is_file():
             BUILD_DIR.mkdir(parents=True, exist_ok=True)
             part = lib.with_name(f"{lib.name}.{os.getpid()}.part")
-            proc = subprocess.run([c_compiler(), "-std=c99", "-O2", "-fPIC", "-shared",
-                                   "-fvisibility=hidden", "-o", str(part), str(SOURCE)],
+            proc = subprocess.run([c_compiler(), *FLAGS, "-o", str(part), str(SOURCE), "-lm"],
                                   capture_output=True, text=True)
             if proc.returncode != 0:
                 raise BinaryError(proc.stderr.strip()[-2000:])

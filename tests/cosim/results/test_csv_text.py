@@ -93,6 +93,33 @@ def test_c_text_is_the_python_text_and_memory_is_the_file_read_back(tmp_path, mo
     _same_bits(rec.results(), read_run(tmp_path / "c").results)
 
 
+@pytest.mark.parametrize("kind", ["moderate", "near-ties", "near-powers-of-ten"])
+def test_the_digits_made_without_printf_are_printfs(kind):
+    """csv_text.c makes the 12 digits of values from 1e-11 to 1e12 itself (and leaves the
+    uncertain ones, within 2^-10 of a tie, to printf): against Python's %.12g and float() on
+    values where that matters: every magnitude of the range, decimal ties at the 12th digit
+    and the last bits below and above powers of ten."""
+    rng = np.random.default_rng(["moderate", "near-ties", "near-powers-of-ten"].index(kind))
+    shape = (64, 100)
+    sign = np.where(rng.random(shape) < 0.5, -1.0, 1.0)
+    if kind == "moderate":
+        v = rng.random(shape) * 10.0 ** rng.integers(-13, 14, shape) * sign
+    elif kind == "near-ties":
+        n = rng.integers(10**11, 10**12, shape).astype(float)
+        v = (n + 0.5 + rng.integers(-2, 3, shape) * 2.0**-11) * 10.0 ** rng.integers(-22, 1, shape)
+        v *= sign
+    else:
+        v = 10.0 ** rng.integers(-12, 14, shape) * (1 + rng.integers(-4, 5, shape) * 2.0**-52)
+        v *= sign
+    block = np.concatenate([1e-3 * np.arange(shape[0])[:, None], v], axis=1)
+    text, back = csv_text.BlockText(csv_text.library(), [0] * block.shape[1], len(block))(block)
+    fmt = ",".join(["%r"] + ["%.12g"] * shape[1])
+    want = "".join(fmt % tuple(r) + "\n" for r in block.tolist())
+    assert bytes(text).decode() == want
+    read = np.array([[float(x) for x in line.split(",")] for line in want.splitlines()])
+    assert back.tobytes() == read.tobytes()
+
+
 def test_npy_memory_is_the_file_read_back(tmp_path):
     rec = _record(tmp_path / "results.npy", NpyRecorder, 100, 16)
     _same_bits(rec.results(), np.load(tmp_path / "results.npy"))
