@@ -201,14 +201,58 @@ def load_slave_class(resources: str, module: str, class_name: str) -> type:
                           f"class {class_name!r}") from None
 
 
+#: resources/ file of a recording build (cosim/export/runtime.py): the folder to list imports in
+RECORD_FILE = "import_record.txt"
+_recorded: set[str] = set()
+_record_to: list[str] = []
+
+
+def _record_flush() -> None:
+    """Append the modules imported since the last flush to this process's record."""
+    if not _record_to:
+        return
+    new = set(sys.modules) - _recorded
+    if new:
+        _recorded.update(new)
+        with open(_record_to[0], "a") as f:
+            f.write("\n".join(sorted(new)) + "\n")
+
+
+def _record_imports(resources: str) -> None:
+    """In a recording build, and only in an interpreter our binary started (its ``__main__``
+    has no file), list every module imported (also those an error path tries and fails) in
+    the folder the build names. Other FMUs lack the file: one failed stat per instance."""
+    import os
+
+    target = os.path.join(resources, RECORD_FILE)
+    if _record_to or not os.path.isfile(target) or hasattr(sys.modules["__main__"], "__file__"):
+        return
+    with open(target) as f:
+        folder = f.read().strip()
+    _record_to.append(os.path.join(folder, f"{os.getpid()}.txt"))
+
+    def hook(event: str, args: tuple) -> None:
+        if event == "import" and args and isinstance(args[0], str):
+            if args[0] not in _recorded:
+                _recorded.add(args[0])
+                with open(_record_to[0], "a") as f:
+                    f.write(args[0] + "\n")
+            _record_flush()
+
+    sys.addaudithook(hook)
+    _record_flush()
+
+
 class SlaveHost:
     """One FMU instance: the unit object and the calls the binary makes on it."""
 
     def __init__(self, cls: type, instance_name: str, resources: str, visible: bool) -> None:
+        _record_imports(resources)
         self._cls = cls
         self._kwargs = {"instance_name": instance_name, "resources": resources,
                         "visible": bool(visible)}
         self.slave = cls(**self._kwargs)
+        _record_flush()
         self.terminated = False
         self._pinned: list = []  # the arrays whose addresses the binary holds
 
@@ -300,6 +344,7 @@ class SlaveHost:
         result = self._finish(None)
         logs = result[1] if isinstance(result, tuple) else []
         logs.append((ERROR, "logStatusError", f"{what}: {_describe(exc)}"))
+        _record_flush()
         return ERROR, logs
 
     def op(self, code: int, *args: float) -> int | tuple[int, list]:

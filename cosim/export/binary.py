@@ -141,6 +141,14 @@ def runtime_record() -> str:
     return "\n".join(lines) + "\n"
 
 
+def prefix_maps() -> list[str]:
+    """``-ffile-prefix-map`` flags: the file names that ``assert`` and ``__FILE__`` put into
+    a binary (ours, and those of Python.h's inline functions) name no folder of this machine."""
+    maps = {str(ROOT): ".", sys.prefix: "python", sys.base_prefix: "python"}
+    return [f"-ffile-prefix-map={k}={v}" for k, v in sorted(maps.items(), key=lambda kv:
+                                                             -len(kv[0])) if k not in ("/", "/usr")]
+
+
 def sources_digest_files() -> list[Path]:
     """The files a build's digest must cover."""
     return [*sorted(SOURCES.glob("*.[ch]")), *sorted(FMI_HEADERS.glob("*.h")), Path(__file__)]
@@ -149,8 +157,8 @@ def sources_digest_files() -> list[Path]:
 def _compile(out: Path, sources: list[Path], flags: list[str], libs: tuple[str, ...] = (),
              source_dir: Path = SOURCES, shared: bool = True) -> None:
     kind = ("-shared",) if shared else ()
-    cmd = [c_compiler(), *CFLAGS, *kind, "-I", str(FMI_HEADERS), "-I", str(source_dir), *flags,
-           "-o", str(out), *map(str, sources), *libs]
+    cmd = [c_compiler(), *CFLAGS, *prefix_maps(), *kind, "-I", str(FMI_HEADERS), "-I",
+           str(source_dir), *flags, "-o", str(out), *map(str, sources), *libs]
     proc = subprocess.run(cmd, capture_output=True, text=True)
     if proc.returncode != 0:
         names = ", ".join(p.name for p in sources)

@@ -52,9 +52,11 @@ from pathlib import Path
 from xml.etree import ElementTree as ET
 
 from pythonfmu.builder import FmuBuilder
-from quadcosim.cosim.export import binary, isolate
+from quadcosim.cosim.export import binary, isolate, runtime
 from quadcosim.cosim.export.fmi3_description import fmi3_description
 from quadcosim.cosim.paths import DEFAULT_FMU3_DIR, DEFAULT_FMU_DIR, ROOT
+
+from quadcosim import __version__
 
 log = logging.getLogger(__name__)
 
@@ -88,7 +90,8 @@ class FmuSpec:
     @property
     def inputs(self) -> list[Path]:
         files = [self.script, Path(__file__), Path(isolate.__file__),
-                 *binary.sources_digest_files(), Path(fmi3_description.__code__.co_filename)]
+                 *binary.sources_digest_files(), Path(fmi3_description.__code__.co_filename),
+                 *runtime.digest_files()]
         for pkg in (SHELL_PACKAGE, *self.packages):
             files += sorted(p for p in pkg.rglob("*") if p.is_file() and _shipped(p))
         return files
@@ -130,6 +133,7 @@ def _digest(spec: FmuSpec) -> str:
     h = hashlib.sha256()
     h.update(binary.python_record().encode())  # another interpreter: another FMU
     h.update(binary.runtime_record().encode())
+    h.update(b"recording" if runtime.recording() else b"bundled")
     for f in spec.inputs:
         h.update(str(f.relative_to(ROOT) if f.is_relative_to(ROOT) else f).encode())
         h.update(f.read_bytes())
@@ -163,8 +167,8 @@ def fix_model_description(xml_bytes: bytes, output_dependencies: dict[str, list[
     """
     root = ET.fromstring(xml_bytes)
     tool = root.get("generationTool", "")
-    root.set("generationTool", f"quadcosim (FMU binary fmu_shell/binary; model description "
-                               f"by {tool or 'pythonfmu'})")
+    root.set("generationTool", f"quadcosim {__version__} (FMU binary fmu_shell/binary; model "
+                               f"description by {tool or 'pythonfmu'})")
     cs = root.find("CoSimulation")
     if cs is not None:
         flag = "true" if fmu_state else "false"
@@ -221,9 +225,9 @@ def build_fmu(spec: FmuSpec | CUnitSpec, dest_dir: Path = DEFAULT_FMU_DIR, force
     """
     if fmi_version not in FMI_VERSIONS:
         raise BuildError(f"FMI version {fmi_version!r}: expected one of {', '.join(FMI_VERSIONS)}")
+    dest_dir = runtime.record_dest(dest_dir) if runtime.recording() else Path(dest_dir)
     if isinstance(spec, CUnitSpec):
-        return _build_c_unit(spec, Path(dest_dir), force, fmi_version)
-    dest_dir = Path(dest_dir)
+        return _build_c_unit(spec, dest_dir, force, fmi_version)
     dest_dir.mkdir(parents=True, exist_ok=True)
     digest = _digest(spec)
     stamp = dest_dir / f".{spec.script.stem}.sha256"
@@ -238,6 +242,7 @@ def build_fmu(spec: FmuSpec | CUnitSpec, dest_dir: Path = DEFAULT_FMU_DIR, force
     fmu_name, staged, identifier, guid = _STAGED[digest]
     items = dict(staged)
     if fmi_version == "3.0":
+        items["documentation/.fmi2.xml"] = items["modelDescription.xml"]  # its variables
         items["modelDescription.xml"] = fmi3_description(items["modelDescription.xml"])
     target = dest_dir / fmu_name
     with tempfile.TemporaryDirectory(prefix="quadcosim_bin_") as tmp:
@@ -247,6 +252,7 @@ def build_fmu(spec: FmuSpec | CUnitSpec, dest_dir: Path = DEFAULT_FMU_DIR, force
             raise BuildError(f"{spec.script.name}: {exc}") from exc
         for lib in libs:
             items[f"binaries/{binary.PLATFORMS[fmi_version]}/{lib.name}"] = lib.read_bytes()
+    runtime.add_documentation(items)  # documentation/index.html, the glibc it needs
     part = target.with_name(f"{target.name}.{os.getpid()}.part")  # builds in parallel: each its own
     with zipfile.ZipFile(part, "w", compression=zipfile.ZIP_DEFLATED) as zout:
         for name in sorted(items):
@@ -294,10 +300,25 @@ def _stage(spec: FmuSpec) -> tuple[str, dict[str, bytes], str, str]:
     identifier = description.find("CoSimulation").get("modelIdentifier")
     items["modelDescription.xml"] = fix_model_description(items["modelDescription.xml"], deps,
                                                           fmu_state)
-    items["resources/python.cfg"] = binary.python_record().encode()
+    items.update(_runtime(spec, items, identifier))
     # which Python host may share the unit's runtime (fmu_shell/binary/worker_proxy.h)
     items["resources/runtime_build.cfg"] = binary.runtime_record().encode()
     return raw.name, items, identifier, description.get("guid")
+
+
+def _runtime(spec: FmuSpec, items: dict[str, bytes], identifier: str) -> dict[str, bytes]:
+    """The runtime the FMU carries (:mod:`cosim.export.runtime`: ``resources/python/``, its
+    ``python.cfg``, ``resources/licenses/``), given the staged FMU's members."""
+    module = items["resources/slavemodule.txt"].decode().strip()
+    with tempfile.TemporaryDirectory(prefix="quadcosim_probe_") as tmp:
+        for name, data in items.items():
+            if name.startswith("resources/"):
+                (Path(tmp) / name).parent.mkdir(parents=True, exist_ok=True)
+                (Path(tmp) / name).write_bytes(data)
+        try:
+            return runtime.bundle(Path(tmp) / "resources", module, identifier)
+        except runtime.BundleError as exc:
+            raise BuildError(f"{spec.script.name}: {exc}") from exc
 
 
 def _build_c_unit(spec: CUnitSpec, dest_dir: Path, force: bool, fmi_version: str) -> Path:

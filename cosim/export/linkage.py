@@ -22,7 +22,8 @@ import struct
 from dataclasses import dataclass, field
 from pathlib import Path
 
-__all__ = ["BinaryFormatError", "Linkage", "allowed_imports", "read_binary"]
+__all__ = ["BinaryFormatError", "Linkage", "allowed_imports", "glibc_needed", "read_binary",
+           "read_elf_bytes", "strip_absolute_runpath"]
 
 #: ELF e_machine and PE Machine values of the machines we build for
 ELF_MACHINES = {62: "x86_64", 183: "aarch64"}
@@ -53,6 +54,10 @@ class Linkage:
     imported_functions: dict[str, list[str]] = field(default_factory=dict)
     #: exported function (and data) names, sorted
     exports: list[str] = field(default_factory=list)
+    #: ELF only: the entries of DT_RUNPATH and DT_RPATH, in order
+    runpath: list[str] = field(default_factory=list)
+    #: ELF only: the symbol versions it needs (.gnu.version_r), e.g. "GLIBC_2.14"
+    versions: list[str] = field(default_factory=list)
 
 
 def read_binary(path: str | Path) -> Linkage:
@@ -64,6 +69,11 @@ def read_binary(path: str | Path) -> Linkage:
     if data[:2] == b"MZ":
         return _read_pe(p, data)
     raise BinaryFormatError(f"{p}: neither ELF nor PE")
+
+
+def read_elf_bytes(data: bytes, name: str) -> Linkage:
+    """:func:`read_binary` of an ELF file's bytes (a zip member), ``name`` for messages."""
+    return _read_elf(Path(name), data)
 
 
 def allowed_imports(link: Linkage) -> list[str]:
@@ -119,7 +129,7 @@ def _read_elf(path: Path, data: bytes) -> Linkage:
         raise BinaryFormatError(f"{what}: address {vaddr:#x} is in no loaded segment")
 
     if dynamic is not None:
-        needed_offsets, strtab = [], None
+        needed_offsets, runpath_offsets, strtab = [], [], None
         off, size = dynamic
         for k in range(size // 16):
             tag, val = _unpack(e + "qQ", data, off + 16 * k, what)
@@ -129,9 +139,13 @@ def _read_elf(path: Path, data: bytes) -> Linkage:
                 needed_offsets.append(val)
             elif tag == 5:  # DT_STRTAB
                 strtab = file_offset(val)
-        if needed_offsets and strtab is None:
+            elif tag in (15, 29):  # DT_RPATH, DT_RUNPATH
+                runpath_offsets.append(val)
+        if (needed_offsets or runpath_offsets) and strtab is None:
             raise BinaryFormatError(f"{what}: DT_NEEDED without DT_STRTAB")
         link.needed = [_cstring(data, strtab + n, what) for n in needed_offsets]
+        link.runpath = [entry for n in runpath_offsets
+                        for entry in _cstring(data, strtab + n, what).split(":") if entry]
 
     # the dynamic symbol table: what the binary exports
     sections = [_unpack(e + "IIQQQQIIQQ", data, shoff + i * shentsize, what)
@@ -151,7 +165,76 @@ def _read_elf(path: Path, data: bytes) -> Linkage:
             if st_shndx != 0 and bind in (1, 2) and vis in (0, 3) and kind in (1, 2):
                 exports.add(_cstring(data, str_off + st_name, what))
     link.exports = sorted(exports)
+    versions = set()
+    for sh in sections:
+        (_name, sh_type, _fl, _addr, sh_offset, _size, sh_link, sh_info, _al, _es) = sh
+        if sh_type != 0x6FFFFFFE or not 0 <= sh_link < len(sections):  # SHT_GNU_verneed
+            continue
+        str_off, k = sections[sh_link][4], sh_offset
+        for _ in range(sh_info):  # Elf64_Verneed records, each with its Elf64_Vernaux
+            _ver, cnt, _file, aux, nxt = _unpack(e + "HHIII", data, k, what)
+            a = k + aux
+            for _ in range(cnt):
+                _hash, _flags, _other, name, anext = _unpack(e + "IHHII", data, a, what)
+                versions.add(_cstring(data, str_off + name, what))
+                a += anext
+            if not nxt:
+                break
+            k += nxt
+    link.versions = sorted(versions)
     return link
+
+
+def glibc_needed(links: list[Linkage]) -> tuple[int, ...]:
+    """The highest ``GLIBC_x.y`` symbol version the binaries need, as ``(x, y)``: the oldest
+    glibc they run on (``()`` when none names one)."""
+    found = [tuple(int(n) for n in v[6:].split(".")) for link in links for v in link.versions
+             if re.fullmatch(r"GLIBC_\d+(\.\d+)*", v)]
+    return max(found, default=())
+
+
+def strip_absolute_runpath(data: bytes, what: str = "ELF file") -> bytes:
+    """``data`` (a 64-bit little-endian ELF file) without the DT_RUNPATH/DT_RPATH entries
+    that are absolute paths: ``$ORIGIN``-relative ones stay. A tag left with no entry is
+    taken out of the dynamic section (the later tags move up); every removed path's bytes in
+    the string table are overwritten with NUL bytes, so the file names none of them."""
+    if data[:4] != b"\x7fELF" or data[4] != 2 or data[5] != 1:
+        raise BinaryFormatError(f"{what}: not a 64-bit little-endian ELF file")
+    out = bytearray(data)
+    (phoff,) = struct.unpack_from("<Q", data, 32)
+    phentsize, phnum = struct.unpack_from("<HH", data, 54)
+    loads, dynamic = [], None
+    for i in range(phnum):
+        (p_type, _pf, p_offset, p_vaddr, _pa, p_filesz, _m, _a) = _unpack(
+            "<IIQQQQQQ", data, phoff + i * phentsize, what)
+        if p_type == 1:
+            loads.append((p_vaddr, p_offset, p_filesz))
+        elif p_type == 2:
+            dynamic = (p_offset, p_filesz)
+    if dynamic is None:
+        return data
+    off, size = dynamic
+    entries = [_unpack("<qQ", data, off + 16 * k, what) for k in range(size // 16)]
+    strtab = next((v for t, v in entries if t == 5), None)
+    strtab = next((o + strtab - va for va, o, n in loads if strtab is not None
+                   and va <= strtab < va + n), None)
+    kept = []
+    for tag, val in entries:
+        if tag in (15, 29) and strtab is not None:
+            start = strtab + val
+            text = _cstring(data, start, what)
+            stay = [p for p in text.split(":") if p and not p.startswith("/")]
+            new = ":".join(stay).encode()
+            out[start:start + len(text)] = new + b"\0" * (len(text) - len(new))
+            if not stay:
+                continue
+        kept.append((tag, val))
+        if tag == 0:
+            break
+    kept += [(0, 0)] * (len(entries) - len(kept))
+    for k, (tag, val) in enumerate(kept):
+        struct.pack_into("<qQ", out, off + 16 * k, tag, val)
+    return bytes(out)
 
 
 # ------------------------------------------------------------------------------------ PE

@@ -179,16 +179,54 @@ static int init(const QcbHost *h, char *err, size_t errlen) {
 
 static int running(void) { return Py_IsInitialized(); }
 
+/* the ':'-separated dirs of list appended to config's module search path */
+static PyStatus search_path(PyConfig *config, const char *list) {
+    PyStatus st = PyStatus_Ok();
+    for (const char *p = list; !PyStatus_Exception(st);) {
+        const char *end = strchr(p, ':');
+        size_t len = end ? (size_t)(end - p) : strlen(p);
+        if (len) {
+            char *dir = host->alloc(len + 1);
+            if (!dir) return PyStatus_NoMemory();
+            memcpy(dir, p, len);
+            dir[len] = '\0';
+            wchar_t *w = Py_DecodeLocale(dir, NULL); /* usable before Python runs */
+            host->release(dir);
+            if (!w) return PyStatus_NoMemory();
+            st = PyWideStringList_Append(&config->module_search_paths, w);
+            PyMem_RawFree(w);
+        }
+        if (!end) break;
+        p = end + 1;
+    }
+    return st;
+}
+
 static int start(const QcbPython *py, char *err, size_t errlen) {
     PyConfig config;
     PyConfig_InitIsolatedConfig(&config); /* no PYTHON* variables, no user site, no argv */
     config.install_signal_handlers = 0;   /* the host's signals stay the host's */
-    config.site_import = 1;
+    int bundled = py->path && *py->path;  /* the FMU's own runtime, nothing of the machine */
+    config.site_import = !bundled;
     PyStatus st = PyConfig_SetBytesString(&config, &config.home, py->home);
     if (!PyStatus_Exception(st))
         st = PyConfig_SetBytesString(&config, &config.executable, py->executable);
     if (!PyStatus_Exception(st))
         st = PyConfig_SetBytesString(&config, &config.program_name, py->executable);
+    if (bundled && !PyStatus_Exception(st)) {
+        config.write_bytecode = 0; /* nothing written into the FMU's folder */
+        config.user_site_directory = 0;
+        config.use_environment = 0;
+        config.module_search_paths_set = 1;
+        st = search_path(&config, py->path);
+        if (!PyStatus_Exception(st))
+            st = PyConfig_SetBytesString(&config, &config.base_executable, py->executable);
+        const char *prefix = py->home;
+        wchar_t **fields[] = {&config.prefix, &config.exec_prefix, &config.base_prefix,
+                              &config.base_exec_prefix};
+        for (size_t i = 0; i < sizeof fields / sizeof *fields && !PyStatus_Exception(st); i++)
+            st = PyConfig_SetBytesString(&config, fields[i], prefix);
+    }
     if (!PyStatus_Exception(st)) st = Py_InitializeFromConfig(&config);
     PyConfig_Clear(&config);
     if (PyStatus_Exception(st)) {

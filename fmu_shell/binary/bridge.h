@@ -48,11 +48,13 @@ typedef struct {
     QciGroup *group; /* FMI 3.0 variables, covering the scalars in order */
 } QcbTables;
 
-/* where Python is and what the FMU needs of it (resources/python.cfg) */
+/* where Python is and what the FMU needs of it (resources/python.cfg, its relative paths
+ * made absolute against resources/) */
 typedef struct {
-    const char *home;       /* sys.base_prefix of the building interpreter */
-    const char *executable; /* its sys.executable (a venv's python finds the venv) */
-    const char *site;       /* site directories, separated by ':' */
+    const char *home;       /* the bundled runtime (resources/python): prefix of the stdlib */
+    const char *executable; /* a name under home (no file needed: Python derives paths) */
+    const char *site;       /* site directories, separated by ':' (a Python host: appended) */
+    const char *path;       /* the module search path, separated by ':' ("": Python's own) */
 } QcbPython;
 
 typedef struct {
@@ -64,7 +66,11 @@ typedef struct {
     int (*init)(const QcbHost *host, char *err, size_t errlen);
     /* 1 if an interpreter runs in the process */
     int (*running)(void);
-    /* start the interpreter (none runs): 0 or -1 with err filled */
+    /* start the interpreter (none runs): 0 or -1 with err filled. With py->path set, an
+     * isolated one: home and module search path as given, no site, no user site, no
+     * environment variables, no bytecode written, the process's signal handlers left alone.
+     * It keeps nothing of py and no state but the calling thread's: a worker executable
+     * that dlopens MODEL_python.so calls it the same way (QCB_ENTRY()->start). */
     int (*start)(const QcbPython *py, char *err, size_t errlen);
     /* make an instance: a handle or NULL (err filled); tables filled */
     void *(*create)(const char *resources, const char *module, const char *cls,

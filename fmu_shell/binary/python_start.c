@@ -81,6 +81,25 @@ static int field(char *dst, size_t n, const char *v) {
     return snprintf(dst, n, "%s", v) < (int)n ? 0 : -1;
 }
 
+/* a ':'-separated list of paths into dst, each relative one made absolute against
+ * resources: 0, or -1 when it does not fit */
+static int paths(char *dst, size_t n, const char *resources, const char *v) {
+    size_t k = 0;
+    dst[0] = '\0';
+    for (const char *p = v;;) {
+        const char *end = strchr(p, ':');
+        int len = (int)(end ? (size_t)(end - p) : strlen(p));
+        if (len > 0) {
+            int w = snprintf(dst + k, n - k, "%s%s%s%.*s", k ? ":" : "",
+                             p[0] == '/' ? "" : resources, p[0] == '/' ? "" : "/", len, p);
+            if (w < 0 || (size_t)w >= n - k) return -1;
+            k += (size_t)w;
+        }
+        if (!end) return 0;
+        p = end + 1;
+    }
+}
+
 int read_cfg(const char *resources, PythonCfg *cfg, char *err, size_t errlen) {
     char path[4200];
     snprintf(path, sizeof path, "%s/python.cfg", resources);
@@ -104,12 +123,14 @@ int read_cfg(const char *resources, PythonCfg *cfg, char *err, size_t errlen) {
         if (line[0] == '#' || !eq) continue;
         *eq = '\0';
         const char *v = eq + 1;
+#define PATHS(f) paths(cfg->f, sizeof cfg->f, resources, v)
         if (!strcmp(line, "version")) rc = field(cfg->version, sizeof cfg->version, v);
-        else if (!strcmp(line, "libpython")) rc = field(cfg->libpython, sizeof cfg->libpython, v);
-        else if (!strcmp(line, "home")) rc = field(cfg->home, sizeof cfg->home, v);
-        else if (!strcmp(line, "executable"))
-            rc = field(cfg->executable, sizeof cfg->executable, v);
-        else if (!strcmp(line, "site")) rc = field(cfg->site, sizeof cfg->site, v);
+        else if (!strcmp(line, "libpython")) rc = PATHS(libpython);
+        else if (!strcmp(line, "home")) rc = PATHS(home);
+        else if (!strcmp(line, "executable")) rc = PATHS(executable);
+        else if (!strcmp(line, "site")) rc = PATHS(site);
+        else if (!strcmp(line, "path")) rc = PATHS(path);
+#undef PATHS
         if (rc != 0) snprintf(err, errlen, "%s: %s is too long", path, line);
     }
     fclose(f);
@@ -177,8 +198,9 @@ int python_ready(const PythonCfg *cfg, const QcbApi **api, char *err, size_t err
                      "was built with, resources/python.cfg)", cfg->version, cfg->libpython);
             goto done;
         }
-        char stdlib[1200];
-        snprintf(stdlib, sizeof stdlib, "%s/lib/python%s/os.py", cfg->home, cfg->version);
+        char stdlib[4300];
+        snprintf(stdlib, sizeof stdlib, "%s/lib/python%s/os.pyc", cfg->home, cfg->version);
+        if (access(stdlib, R_OK) != 0) stdlib[strlen(stdlib) - 1] = '\0'; /* os.py */
         if (access(stdlib, R_OK) != 0) {
             snprintf(err, errlen, "cannot start Python %s: its standard library %s is missing "
                      "(resources/python.cfg)", cfg->version, stdlib);
@@ -219,7 +241,7 @@ int python_ready(const PythonCfg *cfg, const QcbApi **api, char *err, size_t err
     const QcbApi *a = entry();
     if (adopt(a, bridge, err, errlen) != 0) goto done;
     if (!a->running()) {
-        QcbPython py = {cfg->home, cfg->executable, cfg->site};
+        QcbPython py = {cfg->home, cfg->executable, cfg->site, cfg->path};
         if (a->start(&py, err, errlen) != 0) goto done;
     }
     loaded = a; /* the bridge stays loaded: Python objects outlive any one instance */

@@ -2,9 +2,10 @@
  *
  * A process that runs a Python interpreter (FMPy, libcosimpy, our master) is used as it is, if
  * its version is the one the FMU was built with (resources/python.cfg), else refused; a process
- * without Python gets the interpreter the FMU was built with: its libpython is loaded globally
- * and started with the recorded home and site directories (isolated: no PYTHON* environment
- * variables are read, the host's signal handlers stay). Then the bridge library
+ * without Python gets the runtime the FMU carries (resources/python/, cosim/export/runtime.py):
+ * its libpython is loaded globally and started isolated (QcbApi.start: home and module search
+ * path from python.cfg, no site, no PYTHON* environment variables, the host's signal handlers
+ * stay). python.cfg names paths relative to resources/; an absolute one is taken as it is. Then the bridge library
  * (MODEL_python.so, bridge.h) is loaded, held to this binary's interface version and sizes,
  * and lent the allocator (qc_alloc.h).
  *
@@ -18,8 +19,9 @@
 
 #include "bridge.h"
 
+/* paths as absolute ones: a relative entry of python.cfg is relative to resources/ */
 typedef struct {
-    char version[32], libpython[1024], home[1024], executable[1024], site[4096];
+    char version[32], libpython[4200], home[4200], executable[4200], site[8400], path[17000];
 } PythonCfg;
 
 /* the FMU's resources folder: from a file URI (FMI 2.0), or NULL: beside binaries/linux64 */
