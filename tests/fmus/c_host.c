@@ -1,16 +1,19 @@
 /* A plain C co-simulation host: no Python, nothing prepared in the environment.
  *
- * Loads two unzipped co-simulation FMUs (a plant and a controller) with
+ * Loads unzipped co-simulation FMUs (a plant and a controller; up to MAX_UNITS) with
  * dlopen(RTLD_NOW | RTLD_LOCAL), instantiates them, exchanges their outputs and inputs in
- * initialization mode, then steps both Jacobi-style (every input from the outputs at t_n,
- * both units step from t_n) and writes `t,value` of one plant output per communication point.
+ * initialization mode, then steps all Jacobi-style (every input from the outputs at t_n,
+ * every unit steps from t_n) and writes `t,value` of the watched outputs per communication
+ * point.
  *
  *   c_host WIRING OUT.csv STEPS H [threads]
  *
  * WIRING, one item per line:
- *   unit NAME DIR MODEL_IDENTIFIER GUID       (the plant first, then the controller)
+ *   unit NAME DIR MODEL_IDENTIFIER GUID       (e.g. the plant first, then the controller)
  *   link TYPE FROM_UNIT VR TO_UNIT VR         (TYPE: R real, B boolean)
- *   watch UNIT VR                             (the Real written to OUT.csv)
+ *   set UNIT VR VALUE                         (a Real set in initialization mode)
+ *   watch UNIT VR                             (a Real written to OUT.csv: columns value,
+ *                                              value2, ... in the order of the lines)
  * With "threads", every FMI call after fmi2Instantiate is made from a new worker thread that
  * is joined before the next call (as thread-pool hosts do; no thread is ever reused).
  */
@@ -24,6 +27,8 @@
 #include "fmi2Functions.h"
 
 #define MAX_LINKS 256
+#define MAX_UNITS 4
+#define MAX_WATCH 8
 
 typedef struct {
     char name[64], dir[2048], id[256], guid[128];
@@ -42,12 +47,14 @@ typedef struct {
     fmi2ValueReference from_vr, to_vr;
 } Link;
 
-static Unit units[2];
+static Unit units[MAX_UNITS];
 static int nunits;
 static Link links[MAX_LINKS];
 static int nlinks;
-static int watch_unit;
-static fmi2ValueReference watch_vr;
+static int watch_unit[MAX_WATCH], nwatch;
+static fmi2ValueReference watch_vr[MAX_WATCH];
+static struct { int unit; fmi2ValueReference vr; fmi2Real value; } sets[MAX_LINKS];
+static int nsets;
 static int threaded;
 
 static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status,
@@ -152,7 +159,7 @@ int main(int argc, char **argv) {
         char kind[16];
         if (sscanf(line, "%15s", kind) != 1) continue;
         if (!strcmp(kind, "unit")) {
-            if (nunits == 2) die("too many units", line);
+            if (nunits == MAX_UNITS) die("too many units", line);
             Unit *u = &units[nunits++];
             if (sscanf(line, "unit %63s %2047s %255s %127s", u->name, u->dir, u->id, u->guid) != 4)
                 die("bad unit line", line);
@@ -163,13 +170,22 @@ int main(int argc, char **argv) {
             if (sscanf(line, "link %c %63s %u %63s %u", &t, from, &fv, to, &tv) != 5)
                 die("bad link line", line);
             links[nlinks++] = (Link){t, unit_index(from), unit_index(to), fv, tv};
+        } else if (!strcmp(kind, "set")) {
+            char u[64];
+            if (nsets == MAX_LINKS) die("too many set lines", line);
+            if (sscanf(line, "set %63s %u %lf", u, &sets[nsets].vr, &sets[nsets].value) != 3)
+                die("bad set line", line);
+            sets[nsets++].unit = unit_index(u);
         } else if (!strcmp(kind, "watch")) {
             char u[64];
-            if (sscanf(line, "watch %63s %u", u, &watch_vr) != 2) die("bad watch line", line);
-            watch_unit = unit_index(u);
+            if (nwatch == MAX_WATCH) die("too many watch lines", line);
+            if (sscanf(line, "watch %63s %u", u, &watch_vr[nwatch]) != 2)
+                die("bad watch line", line);
+            watch_unit[nwatch++] = unit_index(u);
         }
     }
     fclose(w);
+    if (nwatch == 0) die("no watch line in", argv[1]);
     long steps = atol(argv[3]);
     double h = atof(argv[4]);
 
@@ -192,22 +208,37 @@ int main(int argc, char **argv) {
     }
     for (int i = 0; i < nunits; i++) call(0, &units[i], 0, 0);
     for (int i = 0; i < nunits; i++) call(1, &units[i], 0, 0);
+    for (int i = 0; i < nsets; i++) {
+        Unit *u = &units[sets[i].unit];
+        if (u->setReal(u->c, &sets[i].vr, 1, &sets[i].value) != fmi2OK)
+            die("set failed", u->name);
+    }
     exchange(); /* both have no feedthrough: one pass settles */
     for (int i = 0; i < nunits; i++) call(2, &units[i], 0, 0);
     exchange();
 
     FILE *out = fopen(argv[2], "w");
     if (!out) die("cannot write", argv[2]);
-    Unit *wu = &units[watch_unit];
-    fmi2Real z;
-    wu->getReal(wu->c, &watch_vr, 1, &z);
-    fprintf(out, "time,value\n%.17g,%.17g\n", 0.0, z);
-    for (long n = 0; n < steps; n++) {
-        double t = n * h;
-        for (int i = 0; i < nunits; i++) call(3, &units[i], t, h);
-        exchange();
-        wu->getReal(wu->c, &watch_vr, 1, &z);
-        fprintf(out, "%.17g,%.17g\n", (n + 1) * h, z);
+    fprintf(out, "time");
+    for (int k = 0; k < nwatch; k++) {
+        if (k) fprintf(out, ",value%d", k + 1);
+        else fprintf(out, ",value");
+    }
+    fprintf(out, "\n");
+    for (long n = 0; n <= steps; n++) {
+        if (n > 0) {
+            for (int i = 0; i < nunits; i++) call(3, &units[i], (n - 1) * h, h);
+            exchange();
+        }
+        fprintf(out, "%.17g", n * h);
+        for (int k = 0; k < nwatch; k++) {
+            Unit *wu = &units[watch_unit[k]];
+            fmi2Real z;
+            if (wu->getReal(wu->c, &watch_vr[k], 1, &z) != fmi2OK)
+                die("getReal failed", wu->name);
+            fprintf(out, ",%.17g", z);
+        }
+        fprintf(out, "\n");
     }
     fclose(out);
     for (int i = 0; i < nunits; i++) {
