@@ -15,14 +15,18 @@
  * as Python's float() reads it: what fmpy.util.read_csv gives for the column); for every
  * other column the cell itself.
  *
- * C99, no allocation: the caller passes every buffer. Returns the bytes written, or -1 when
- * `out` would overflow, -2 when a time line is missing. */
+ * One call formats a block and writes it to the file descriptor (the writer thread's whole
+ * work on a block, without the GIL). C99 and POSIX write(); no allocation: the caller passes
+ * every buffer. */
+#define _POSIX_C_SOURCE 200809L /* write() */
+#include <errno.h>
 #include <inttypes.h>
 #include <math.h>
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <unistd.h>
 
 #if defined(_WIN32)
 #define QC_EXPORT __declspec(dllexport)
@@ -31,6 +35,8 @@
 #endif
 
 enum { K_REAL = 0, K_INT_VALUE = 1, K_INT64_BITS = 2, K_UINT64_BITS = 3 };
+/* a failed write returns -(QC_WRITE_ERROR + errno) */
+#define QC_WRITE_ERROR 1000
 /* the longest field: "-9223372036854775808", "18446744073709551615", "-1.23456789012e-308" */
 #define FIELD 32
 
@@ -197,16 +203,35 @@ static int field(double x, int kind, char *f, double *back) {
     return (n < 0 || n >= FIELD) ? -1 : n;
 }
 
-QC_EXPORT int qc_csv_text_version(void) { return 1; }
+QC_EXPORT int qc_csv_text_version(void) { return 2; }
+
+/* Write n bytes to the file descriptor fd (short writes and EINTR retried): 0, or -errno. */
+static long write_all(int fd, const char *buf, long n) {
+    while (n > 0) {
+        ssize_t w = write(fd, buf, (size_t)n);
+        if (w < 0) {
+            if (errno == EINTR)
+                continue;
+            return -(long)errno;
+        }
+        buf += w;
+        n -= (long)w;
+    }
+    return 0;
+}
 
 /* block: rows x cols float64 cells, row-major (column 0 is time); kinds[cols] (kinds[0] is
  * not read); times: rows lines of text, each ended by '\n'; out: cap bytes; parsed: rows x
- * cols; constant: cols flags; cache: cols * FIELD bytes; cache_len: cols ints (scratch). */
+ * cols, or NULL; constant, cache, cache_len, cache_back: scratch of cols entries (cache:
+ * cols * FIELD bytes); fd: the text is written there too when fd >= 0.
+ * Returns the bytes of text, -1 when out would overflow, -2 when a time line is missing, or
+ * -(QC_WRITE_ERROR + errno) when writing failed. */
 QC_EXPORT long qc_csv_text(const double *block, long rows, long cols, const int *kinds,
                            const char *times, long times_len, char *out, long cap,
                            double *parsed, unsigned char *constant, char *cache,
-                           int *cache_len) {
+                           int *cache_len, double *cache_back, int fd) {
     long pos = 0, tpos = 0;
+    double scratch;
     if (rows <= 0 || cols <= 0)
         return 0;
     for (long j = 1; j < cols; ++j) {
@@ -215,8 +240,8 @@ QC_EXPORT long qc_csv_text(const double *block, long rows, long cols, const int 
         for (long i = 1; i < rows && c; ++i)
             c = bits_of(block[i * cols + j]) == b0;
         constant[j] = c;
-        if (c) { /* formatted once; its value read back kept in row 0 of parsed */
-            int n = field(block[j], kinds[j], cache + j * FIELD, parsed + j);
+        if (c) { /* formatted once */
+            int n = field(block[j], kinds[j], cache + j * FIELD, cache_back + j);
             if (n < 0)
                 return -1;
             cache_len[j] = n;
@@ -224,7 +249,7 @@ QC_EXPORT long qc_csv_text(const double *block, long rows, long cols, const int 
     }
     for (long i = 0; i < rows; ++i) {
         const double *row = block + i * cols;
-        double *prow = parsed + i * cols;
+        double *prow = parsed ? parsed + i * cols : NULL;
         long end = tpos;
         while (end < times_len && times[end] != '\n')
             ++end;
@@ -235,7 +260,8 @@ QC_EXPORT long qc_csv_text(const double *block, long rows, long cols, const int 
         memcpy(out + pos, times + tpos, (size_t)(end - tpos));
         pos += end - tpos;
         tpos = end + 1;
-        prow[0] = row[0];
+        if (prow)
+            prow[0] = row[0];
         for (long j = 1; j < cols; ++j) {
             char *f = out + pos + 1;
             int n;
@@ -243,15 +269,21 @@ QC_EXPORT long qc_csv_text(const double *block, long rows, long cols, const int 
             if (constant[j]) {
                 n = cache_len[j];
                 memcpy(f, cache + j * FIELD, (size_t)n);
-                prow[j] = parsed[j];
+                if (prow)
+                    prow[j] = cache_back[j];
             } else {
-                n = field(row[j], kinds[j], f, prow + j);
+                n = field(row[j], kinds[j], f, prow ? prow + j : &scratch);
                 if (n < 0)
                     return -1;
             }
             pos += 1 + n;
         }
         out[pos++] = '\n';
+    }
+    if (fd >= 0) {
+        long w = write_all(fd, out, pos);
+        if (w < 0)
+            return -QC_WRITE_ERROR + w;
     }
     return pos;
 }

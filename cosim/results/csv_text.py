@@ -66,7 +66,7 @@ def library() -> ctypes.CDLL | None:
         fn.restype = ctypes.c_long
         p = ctypes.c_void_p
         fn.argtypes = [p, ctypes.c_long, ctypes.c_long, p, ctypes.c_char_p, ctypes.c_long,
-                       p, ctypes.c_long, p, p, p, p]
+                       p, ctypes.c_long, p, p, p, p, p, ctypes.c_int]
         _library = dll
     except (BinaryError, OSError) as exc:
         _unavailable = str(exc)
@@ -74,9 +74,19 @@ def library() -> ctypes.CDLL | None:
     return _library
 
 
+#: csv_text.c's QC_WRITE_ERROR: a failed write returns -(QC_WRITE_ERROR + errno)
+WRITE_ERROR = 1000
+
+
+def times_text(times: np.ndarray) -> bytes:
+    """The time column's text of a block: Python's repr of each time (as ``%r`` writes it), a
+    line each."""
+    return ("\n".join(map(repr, times.tolist())) + "\n").encode("ascii")
+
+
 class BlockText:
-    """Formats blocks of one recorder's rows: ``kinds`` per column (time first), buffers
-    sized for ``max_rows`` rows, kept between calls (one call at a time: the writer
+    """Formats and writes blocks of one recorder's rows: ``kinds`` per column (time first),
+    buffers sized for ``max_rows`` rows, kept between calls (one call at a time: the writer
     thread's)."""
 
     def __init__(self, lib: ctypes.CDLL, kinds: list[int], max_rows: int) -> None:
@@ -89,17 +99,29 @@ class BlockText:
         self._constant = np.zeros(cols, dtype=np.uint8)
         self._cache = np.zeros(cols * FIELD, dtype=np.uint8)
         self._cache_len = np.zeros(cols, dtype=np.intc)
+        self._cache_back = np.zeros(cols)
 
-    def __call__(self, block: np.ndarray) -> tuple[memoryview, np.ndarray]:
-        """The text of ``block`` (rows of float64 cells, C order) and its cells as the text
-        reads back (a new array)."""
+    def __call__(self, block: np.ndarray, times: bytes, parsed: np.ndarray | None = None,
+                 fd: int = -1) -> memoryview:
+        """Format ``block`` (rows of float64 cells, C order; ``times``: its time column's
+        :func:`times_text`), write the text to the file descriptor ``fd`` (when >= 0) and
+        put into ``parsed`` (an array like ``block``, or None) the cells as the text reads
+        back. One C call, without the GIL. Returns the text.
+
+        Raises
+        ------
+        OSError
+            Writing failed (the errno of the write).
+        """
         rows = block.shape[0]
-        times = ("\n".join(map(repr, block[:, 0].tolist())) + "\n").encode("ascii")
-        parsed = np.empty_like(block)
         n = self._fn(block.ctypes.data, rows, self.cols, self._kinds.ctypes.data, times,
-                     len(times), self._out, self._cap, parsed.ctypes.data,
+                     len(times), self._out, self._cap,
+                     None if parsed is None else parsed.ctypes.data,
                      self._constant.ctypes.data, self._cache.ctypes.data,
-                     self._cache_len.ctypes.data)
+                     self._cache_len.ctypes.data, self._cache_back.ctypes.data, fd)
+        if n <= -WRITE_ERROR:
+            err = -n - WRITE_ERROR
+            raise OSError(err, os.strerror(err))
         if n < 0:
             raise RuntimeError(f"csv_text.c: block of {rows} rows not formatted (status {n})")
-        return memoryview(self._out)[:n], parsed
+        return memoryview(self._out)[:n]

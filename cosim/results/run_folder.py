@@ -6,10 +6,15 @@ header of quoted names, ``time`` first, then the FMI variable names of every uni
 unconnected inputs (a name that two units share is written ``unit.name``). Booleans are 0/1,
 Integers and Enumerations (FMI 3.0: Int8 .. UInt64) integers, every digit of them (an int64 or
 uint64 value is never held as a float64 on the way), Reals with :data:`DIGITS` significant
-digits. Rows are buffered in numpy blocks and appended with one write and a flush every
+digits. Rows are buffered in preallocated numpy blocks and appended with one write every
 :data:`FLUSH_ROWS` rows or :data:`FLUSH_SECONDS` of wall time, so a run that fails or is
 interrupted keeps everything up to its last communication point once :meth:`CsvRecorder.close`
-ran (the master does that on every path) and at most the last block when the process is killed.
+ran (the master does that on every path) and at most the last blocks when the process is killed.
+A full block goes to a writer thread, which formats and writes it in one C call without the GIL
+(:mod:`cosim.results.csv_text`: the same bytes as the Python formatting, which runs on the
+master's thread when there is no C compiler) while the master fills the next one; ``keep=True``
+also keeps the rows as the file reads back (:meth:`BlockRecorder.results`: ``quadcosim run``
+computes its metrics and figures from them instead of reading results.csv again).
 
 ``[output] format = "npy"`` in a system file writes ``results.npy`` instead: the same columns as
 fields of a NumPy structured array (NumPy's ``.npy`` format, version 1.0; float64 for Reals,
@@ -49,7 +54,7 @@ from quadcosim.cosim.results import csv_text
 #: rows buffered before a write
 FLUSH_ROWS = 512
 #: blocks of rows a recorder with a writer thread holds (one filled, the others written)
-WRITER_BLOCKS = 3
+WRITER_BLOCKS = 8
 #: a recorder with ``keep`` keeps at most this many cells (8 bytes each: 128 MiB; a 10 s trot
 #: is 1.2 million); beyond, it drops them and the run's file is read back instead
 KEEP_CELLS = 1 << 24
@@ -195,20 +200,35 @@ class BlockRecorder:
             item = self._todo.get()
             if item is None:
                 return
-            block, k = item
+            block, k, extra = item
             try:
                 if self._error is None:
-                    self._written(block[:k])
+                    self._write_off_thread(block[:k], extra)
+                    self._count(block[:k])
             except BaseException as exc:  # raised on the master's thread (flush, close)
                 self._error = exc
             finally:
                 self._free.put(block)
 
-    def _written(self, block: np.ndarray) -> None:
-        """Write ``block``, flush the file, count its rows (and stop keeping rows beyond
-        :data:`KEEP_CELLS`)."""
+    def _handoff(self, block: np.ndarray) -> Any:
+        """What the writer thread needs beside the rows of ``block``, made on the master's
+        thread when the block is handed over (a subclass's)."""
+        return None
+
+    def _write_off_thread(self, block: np.ndarray, extra: Any) -> None:
+        """Write ``block`` on the writer thread (``extra``: :meth:`_handoff`'s)."""
         self._write(block)
         self._file.flush()
+
+    def _written(self, block: np.ndarray) -> None:
+        """Write ``block`` and flush the file (without a writer thread)."""
+        self._write(block)
+        self._file.flush()
+        self._count(block)
+
+    def _count(self, block: np.ndarray) -> None:
+        """Count the rows of ``block`` as written (and stop keeping rows beyond
+        :data:`KEEP_CELLS`)."""
         self.rows += len(block)
         self.last_time = float(block[-1, 0])
         if self.keep and self.rows * block.shape[1] > KEEP_CELLS:
@@ -264,7 +284,7 @@ class BlockRecorder:
         k = self._k
         if k:
             if self._writer is not None:
-                self._todo.put((self._block, k))
+                self._todo.put((self._block, k, self._handoff(self._block[:k])))
                 self._block = self._free.get()
             else:
                 self._written(self._block[:k])
@@ -358,13 +378,17 @@ class CsvRecorder(BlockRecorder):
             out[nm] = col
         return out
 
+    def _handoff(self, block: np.ndarray) -> tuple[bytes, np.ndarray | None]:
+        # the times' text (Python's repr) and, to keep, the array the writer reads them into
+        return csv_text.times_text(block[:, 0]), np.empty_like(block) if self.keep else None
+
+    def _write_off_thread(self, block: np.ndarray, extra: tuple) -> None:
+        times, parsed = extra
+        self._text(block, times, parsed, self._file.fileno())  # formats and writes, no GIL
+        if parsed is not None:
+            self._kept.append(parsed)
+
     def _write(self, block: np.ndarray) -> None:
-        if self._text is not None:
-            text, parsed = self._text(block)
-            self._file.write(text)
-            if self.keep:
-                self._kept.append(parsed)
-            return
         # columns constant over the block (free inputs, mostly) are formatted once and
         # written into this block's row format: the same text, a fifth of the work
         bits = block.view(np.uint64)  # bit-equal: -0.0 and 0.0 print differently

@@ -11,7 +11,6 @@ change of the plant or the controller changes that file too; record the digest a
 from __future__ import annotations
 
 import hashlib
-import io
 import json
 import time
 
@@ -112,7 +111,9 @@ def test_the_digits_made_without_printf_are_printfs(kind):
         v = 10.0 ** rng.integers(-12, 14, shape) * (1 + rng.integers(-4, 5, shape) * 2.0**-52)
         v *= sign
     block = np.concatenate([1e-3 * np.arange(shape[0])[:, None], v], axis=1)
-    text, back = csv_text.BlockText(csv_text.library(), [0] * block.shape[1], len(block))(block)
+    back = np.empty_like(block)
+    text = csv_text.BlockText(csv_text.library(), [0] * block.shape[1], len(block))(
+        block, csv_text.times_text(block[:, 0]), back)
     fmt = ",".join(["%r"] + ["%.12g"] * shape[1])
     want = "".join(fmt % tuple(r) + "\n" for r in block.tolist())
     assert bytes(text).decode() == want
@@ -138,7 +139,7 @@ def test_a_writer_error_is_raised_on_close_and_the_rows_before_it_stay(tmp_path)
     good = rec._file
     rec._file = open(tmp_path / "results.csv", "rb")  # the next write fails (as a full disk)
     try:
-        with pytest.raises(io.UnsupportedOperation):
+        with pytest.raises(OSError):
             rec.close()
     finally:
         good.close()
