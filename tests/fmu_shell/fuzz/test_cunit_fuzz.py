@@ -11,11 +11,12 @@ the communication step of the legal steps (the shell fixes h at the first step a
 another, a legal call the fuzzer does not call illegal). FMU state images are the shell's
 ``QCUNITFS`` format: genuine, bit-flipped, truncated, grown, random and huge-sized.
 
-CI: seeds 1-2 x 2000 calls per law and FMI version (24 000 calls); no crash, no hang (120 s
-alarm per run), no leak, no broken rule (every illegal call Error with one "illegal call"
-line, no legal call called illegal), and seed 1's digest of every status, log line count and
-value read equal on the sanitized and the shipped (-O2) binary. QUADCOSIM_LONG_TESTS=1:
-seeds 1-40 x 20 000 calls.
+CI: RaibertController, seeds 1-2 x 2000 calls per FMI version (8000 calls, and 4000 more for
+the digest); no crash, no hang (120 s alarm per run), no leak, no broken rule (every illegal
+call Error with one "illegal call" line, no legal call called illegal), and seed 1's digest
+of every status, log line count and value read equal on the sanitized and the shipped (-O2)
+binary. QUADCOSIM_LONG_TESTS=1: all
+three laws, seeds 1-40 x 20 000 calls each (2.4 million calls).
 """
 
 from __future__ import annotations
@@ -32,7 +33,8 @@ from quadcosim.cosim.paths import ROOT
 
 SEEDS = range(1, 41) if LONG else range(1, 3)
 CALLS = 20000 if LONG else 2000
-LAWS = ("RaibertController", "StandPD", "HopperController")
+#: every law with QUADCOSIM_LONG_TESTS=1; in CI the largest (the others' shell is the same)
+LAWS = ("RaibertController", "StandPD", "HopperController") if LONG else ("RaibertController",)
 VERSIONS = ("2.0", "3.0")
 LINE = re.compile(r"fuzz: FMI (\S+) seed (\d+): (\d+) calls \((\d+) illegal, (\d+) legal, "
                   r"(\d+) may fail; (\d+) steps, (\d+) restores, (\d+) deserialized\), "
