@@ -9,11 +9,15 @@ Every FMU we build carries, in ``binaries/linux64/``:
   it loads in any host with ``dlopen(path, RTLD_NOW | RTLD_LOCAL)``;
 * ``MODEL_python.so``: the bridge to the unit's Python side (``bridge.c``), compiled against
   this interpreter's ``Python.h`` and linked without libpython: ``MODEL.so`` loads it once a
-  Python runs in the process (the host's, or the one it started).
+  Python runs in the process (the host's, or the one it started);
+* ``MODEL_worker``: the worker process (``worker.c`` with ``python_start.c``, an executable):
+  ``MODEL.so`` runs the unit in it, through shared memory (``worker_ipc.h``,
+  ``worker_proxy.c``), when the host runs a Python that is not this very build.
 
 and in ``resources/python.cfg`` the interpreter the FMU was built with (:func:`python_record`):
 its version, shared libpython, home, executable and site directories. A host without Python
-gets that interpreter; a Python host must run that version.
+gets that interpreter; ``resources/runtime_build.cfg`` (:func:`runtime_record`) says which
+Python host may share it.
 
 Only Linux x86-64 binaries are built (the machine's C compiler, ``$CC`` if set, C99 against the
 project's FMI headers in ``fmu_shell/include/``); no other platform's folder is shipped, so a
