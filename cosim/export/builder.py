@@ -62,6 +62,9 @@ log = logging.getLogger(__name__)
 
 #: the FMU-side runtime package shipped in every FMU (``import fmu_shell`` in the FMU scripts)
 SHELL_PACKAGE = ROOT / "fmu_shell"
+#: the one project package ``fmu_shell`` imports (its parameter files): shipped in every Python
+#: FMU too, unless the spec ships a ``params`` of its own
+SHELL_NEEDS = ROOT / "params"
 #: ``__init__.py`` of a Python FMU's package (``resources/quadcosim_<hex>/``, renamed from the
 #: staged ``quadcosim/`` by :mod:`cosim.export.isolate`): the packages it ships live under it
 PACKAGE_INIT = '"""The quadcosim packages this FMU runs on (its resources/)."""\n'
@@ -81,18 +84,25 @@ class FmuSpec:
         Module holding exactly one ``Fmi2Slave`` subclass (its class name is the model
         identifier and the FMU file name).
     packages : tuple of Path
-        Package folders shipped in ``resources/``.
+        Package folders shipped in the FMU's package, besides ``fmu_shell`` and ``params``
+        (:attr:`shipped`).
     """
 
     script: Path
     packages: tuple[Path, ...]
 
     @property
+    def shipped(self) -> tuple[Path, ...]:
+        """The package folders the FMU ships: ``fmu_shell``, ``params`` and :attr:`packages`."""
+        own = any(p.name == SHELL_NEEDS.name for p in self.packages)
+        return (SHELL_PACKAGE, *(() if own else (SHELL_NEEDS,)), *self.packages)
+
+    @property
     def inputs(self) -> list[Path]:
         files = [self.script, Path(__file__), Path(isolate.__file__),
                  *binary.sources_digest_files(), Path(fmi3_description.__code__.co_filename),
                  *runtime.digest_files()]
-        for pkg in (SHELL_PACKAGE, *self.packages):
+        for pkg in self.shipped:
             files += sorted(p for p in pkg.rglob("*") if p.is_file() and _shipped(p))
         return files
 
@@ -273,7 +283,7 @@ def _stage(spec: FmuSpec) -> tuple[str, dict[str, bytes], str, str]:
         top = tmp / "src" / "quadcosim"  # the project's packages, under its one top-level name
         top.mkdir(parents=True)
         (top / "__init__.py").write_text(PACKAGE_INIT)
-        for pkg in (SHELL_PACKAGE, *spec.packages):
+        for pkg in spec.shipped:
             shutil.copytree(pkg, top / pkg.name, ignore=shutil.ignore_patterns(
                 "__pycache__", spec.script.name, "binary", "cunit", "include", "*.c", "*.h"))
         script = tmp / "src" / spec.script.name
