@@ -1,6 +1,7 @@
 """Build step of quadcosim beyond pyproject.toml: the control laws in C (controller/c/), the
 plants' kernels in C (plant/c/) and the master's plain C libraries (cosim/native.py: the
-exchange engine cosim/master/engine.c), at the end of this file.
+exchange engine cosim/master/engine.c, the results.csv formatter cosim/results/csv_text.c), at
+the end of this file.
 
 Every ``controller/c/*.c`` is compiled into one plain shared library inside the package,
 ``controller/c/_qclaws<EXT_SUFFIX>``, which :mod:`controller.c.binding` loads with ctypes (it has
@@ -116,6 +117,9 @@ PLAIN_LIBRARIES = {
     "quadcosim.cosim.master._qcengine": (["cosim/master/engine.c"],
                                          ["qc_run", "qc_engine_interface",
                                           "qc_engine_source_digest"]),
+    "quadcosim.cosim.results._qccsvtext": (["cosim/results/csv_text.c"],
+                                           ["qc_csv_text", "qc_csv_text_version",
+                                            "qc_csv_text_source_digest"]),
 }
 
 
@@ -139,6 +143,8 @@ PACKAGE_DATA = {
     "quadcosim.controller.c": ["*.h", "*.c", "*.md"],
     "quadcosim.plant.c": ["*.h", "*.c"],
     "quadcosim.cosim.master": ["*.c"],
+    "quadcosim.cosim.results": ["*.c"],
+    "quadcosim.cosim.export": ["*.txt"],  # runtime_manifest.txt
     "quadcosim.fmu_shell": ["binary/*.c", "binary/*.h", "cunit/*.c", "cunit/*.h", "include/*.h"],
 }
 

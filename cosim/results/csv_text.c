@@ -1,5 +1,6 @@
 /* results.csv text of a block of rows, made in C off the stepping thread
- * (cosim/results/csv_text.py builds and loads it; run_folder.CsvRecorder calls it).
+ * (setup.py compiles it into the package as the plain library _qccsvtext, cosim/native.py;
+ * cosim/results/csv_text.py loads it; run_folder.CsvRecorder calls it).
  *
  * The text is byte for byte what the Python formatting of run_folder.CsvRecorder gives:
  *   - column 0 (time): the caller's text (Python's repr of each time, one line each);
@@ -32,6 +33,9 @@
 #define QC_EXPORT __declspec(dllexport)
 #else
 #define QC_EXPORT __attribute__((visibility("default")))
+#endif
+#ifndef QC_SOURCE_DIGEST
+#define QC_SOURCE_DIGEST "" /* not built by setup.py or cosim/native.py: refused */
 #endif
 
 enum { K_REAL = 0, K_INT_VALUE = 1, K_INT64_BITS = 2, K_UINT64_BITS = 3 };
@@ -204,6 +208,9 @@ static int field(double x, int kind, char *f, double *back) {
 }
 
 QC_EXPORT int qc_csv_text_version(void) { return 2; }
+
+/* SHA-256 of the sources this library was built from (cosim/native.py: source_digest) */
+QC_EXPORT const char *qc_csv_text_source_digest(void) { return QC_SOURCE_DIGEST; }
 
 /* Write n bytes to the file descriptor fd (short writes and EINTR retried): 0, or -errno. */
 static long write_all(int fd, const char *buf, long n) {

@@ -3,74 +3,88 @@ blocks of rows while the master steps: ctypes releases the GIL for the call, and
 byte for byte the Python formatting's (:class:`~cosim.results.run_folder.CsvRecorder`; tested
 in ``tests/cosim/results/test_csv_text.py`` against it and against a reference file).
 
-The library is compiled once per source with the machine's C compiler into ``build/csvtext/``,
-like the exchange engine (:mod:`cosim.master.engine`). Without a C compiler, with a decimal
-point other than ``.`` (C's formatting follows the locale) or with ``QUADCOSIM_CSV_C=0`` the
-recorder formats in Python on the stepping thread, as before.
+``setup.py`` compiles it into the package as the plain library ``_qccsvtext<EXT_SUFFIX>``
+(:mod:`cosim.native`, like the exchange engine); nothing is compiled at run time, and a missing
+library, or one built from another ``csv_text.c``, is an error naming it. With a decimal point
+other than ``.`` (C's formatting follows the locale) or with ``QUADCOSIM_CSV_C=0`` the recorder
+formats in Python on the stepping thread, as before. :func:`build_library` compiles the source
+with other flags (sanitized builds).
 """
 
 from __future__ import annotations
 
 import ctypes
-import hashlib
 import locale
 import logging
 import os
-import subprocess
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
-from quadcosim.cosim.export.binary import BinaryError, c_compiler
-from quadcosim.cosim.paths import ROOT
+from quadcosim.cosim import native
 
 log = logging.getLogger(__name__)
 
 #: environment variable: "0" formats results.csv in Python on the stepping thread
 CSV_C_ENV = "QUADCOSIM_CSV_C"
 SOURCE = Path(__file__).with_name("csv_text.c")
-BUILD_DIR = ROOT / "build" / "csvtext"
+#: the library's name beside this module, without EXT_SUFFIX (setup.py builds it)
+LIBRARY_STEM = "_qccsvtext"
 #: csv_text.c's column kinds
 K_REAL, K_INT_VALUE, K_INT64_BITS, K_UINT64_BITS = range(4)
 #: bytes of one field in csv_text.c (its FIELD)
 FIELD = 32
-#: compiler flags: C99, no fused multiply-add contracted by the compiler (the digits' exactness
-#: argument in csv_text.c counts every rounding)
-FLAGS = ["-std=c99", "-O2", "-ffp-contract=off", "-fPIC", "-shared", "-fvisibility=hidden"]
 
 _library: ctypes.CDLL | None = None
-_unavailable: str | None = None
+
+
+def load_library(path: Path) -> ctypes.CDLL:
+    """Load a formatter library built from :data:`SOURCE` (checked by its digest).
+
+    Raises
+    ------
+    cosim.native.NativeLibraryError
+        If it cannot be loaded or was built from another csv_text.c.
+    """
+    try:
+        dll = ctypes.CDLL(str(path))  # CDLL: the GIL is released during the call
+    except OSError as exc:
+        raise native.NativeLibraryError(f"the results.csv formatter {path} cannot be loaded: "
+                                        f"{exc}; {native.REBUILD}") from exc
+    native.check_source_digest(dll, "qc_csv_text_source_digest", Path(path), [SOURCE])
+    fn = dll.qc_csv_text
+    fn.restype = ctypes.c_long
+    p = ctypes.c_void_p
+    fn.argtypes = [p, ctypes.c_long, ctypes.c_long, p, ctypes.c_char_p, ctypes.c_long,
+                   p, ctypes.c_long, p, p, p, p, p, ctypes.c_int]
+    return dll
+
+
+def build_library(out: Path, extra_flags: Sequence[str] = (), cc: str | None = None) -> Path:
+    """Compile :data:`SOURCE` into ``out`` with setup.py's flags (C99, ``-ffp-contract=off``:
+    the digits' exactness argument in csv_text.c counts every rounding), then ``extra_flags``
+    (sanitized builds); load it with :func:`load_library`."""
+    return native.build_library([SOURCE], out, extra_flags, cc)
 
 
 def library() -> ctypes.CDLL | None:
-    """The compiled formatter (built on first use), or None (the reason is logged once)."""
-    global _library, _unavailable
+    """The formatter setup.py built beside this module, loaded and checked once; None when
+    results.csv is formatted in Python (``QUADCOSIM_CSV_C=0``, or a decimal point other than
+    ``.``).
+
+    Raises
+    ------
+    cosim.native.NativeLibraryError
+        If it is missing, or was built from another csv_text.c.
+    """
+    global _library
     if os.environ.get(CSV_C_ENV, "1") == "0":
         return None
-    if _library is not None or _unavailable is not None:
+    if _library is not None:
         return _library
     if locale.localeconv()["decimal_point"] != ".":
         return None  # C's printf and strtod would follow the locale; Python's do not
-    source = SOURCE.read_bytes()
-    lib = BUILD_DIR / f"libqccsvtext-{hashlib.sha256(source).hexdigest()[:16]}.so"
-    try:
-        if not lib.is_file():
-            BUILD_DIR.mkdir(parents=True, exist_ok=True)
-            part = lib.with_name(f"{lib.name}.{os.getpid()}.part")
-            proc = subprocess.run([c_compiler(), *FLAGS, "-o", str(part), str(SOURCE), "-lm"],
-                                  capture_output=True, text=True)
-            if proc.returncode != 0:
-                raise BinaryError(proc.stderr.strip()[-2000:])
-            part.replace(lib)
-        dll = ctypes.CDLL(str(lib))  # CDLL: the GIL is released during the call
-        fn = dll.qc_csv_text
-        fn.restype = ctypes.c_long
-        p = ctypes.c_void_p
-        fn.argtypes = [p, ctypes.c_long, ctypes.c_long, p, ctypes.c_char_p, ctypes.c_long,
-                       p, ctypes.c_long, p, p, p, p, p, ctypes.c_int]
-        _library = dll
-    except (BinaryError, OSError) as exc:
-        _unavailable = str(exc)
-        log.info("C results.csv formatter unavailable, formatting in Python: %s", exc)
+    _library = load_library(native.library_path(SOURCE.parent, LIBRARY_STEM))
     return _library
 
 

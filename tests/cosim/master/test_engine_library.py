@@ -1,7 +1,8 @@
 """The exchange engine's library as ``setup.py`` builds it into the package (cosim/native.py):
 found beside engine.py, its interface checked against engine.py, refused when missing, of
 another interface or built from other sources; built again from its sources with any flags
-(sanitized builds) and loaded from ``QUADCOSIM_ENGINE_LIBRARY``."""
+(sanitized builds) and loaded from ``QUADCOSIM_ENGINE_LIBRARY``; the results.csv formatter
+(``csv_text.c``) likewise packaged and checked."""
 
 from __future__ import annotations
 
@@ -90,3 +91,17 @@ def test_a_sanitized_build_is_chosen_by_the_environment(tmp_path):
                        env={**os.environ, engine.LIBRARY_ENV: str(lib)}, timeout=120)
     assert p.returncode == 0, p.stderr
     assert p.stdout.strip() == str(lib)
+
+
+def test_the_results_formatter_is_a_packaged_library_too(tmp_path):
+    from quadcosim.cosim.results import csv_text
+
+    lib = csv_text.library()
+    assert lib is not None
+    assert lib._name == str(native.library_path(csv_text.SOURCE.parent, csv_text.LIBRARY_STEM))
+    assert csv_text.load_library(csv_text.build_library(tmp_path / "same.so")).qc_csv_text
+    edited = tmp_path / "csv_text.c"
+    edited.write_text(csv_text.SOURCE.read_text() + "\n/* edited */\n")
+    with pytest.raises(native.NativeLibraryError, match=r"built from other sources than "
+                                                        r"csv_text\.c"):
+        csv_text.load_library(native.build_library([edited], tmp_path / "edited.so"))
