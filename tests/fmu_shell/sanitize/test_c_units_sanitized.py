@@ -1,0 +1,140 @@
+"""The C-law FMUs (the laws of ``controller/c/`` in the C shell ``fmu_shell/cunit/``) driven from
+a C host (``fmi_driver.c``), their binaries compiled from the FMU's own ``sources/`` with
+sanitizers, FMI 2.0 and 3.0, StandPD and RaibertController:
+
+* ThreadSanitizer: two instances made and stepped from two threads at once (pthreads), over
+  and over: each thread's trace (every status and every output's bits, FMU states saved,
+  serialized, deserialized and restored, reset) is exactly the trace of one instance alone,
+  and TSan reports nothing;
+* AddressSanitizer, UndefinedBehaviorSanitizer and LeakSanitizer (no suppressions: no
+  interpreter in the process): the whole life of an instance, bit for bit as the FMU's
+  binary compiled as ``quadcosim build`` compiles it.
+"""
+
+from __future__ import annotations
+
+import zipfile
+from pathlib import Path
+
+import pytest
+from binary_sanitize_support import (
+    BUILD,
+    FLAGS,
+    HERE,
+    c_program,
+    need,
+    reports,
+    run,
+    sanitizer_env,
+    sanitizer_supported,
+)
+from fmpy import read_model_description
+from quadcosim.cosim.export import c_unit
+from quadcosim.cosim.paths import ROOT
+
+#: where the test suite builds the C-law FMUs (tests/fmu_shell/cunit/cunit_support.py)
+FMU_DIRS = {"2.0": ROOT / "build" / "test-fmu" / "cunit2",
+            "3.0": ROOT / "build" / "test-fmu" / "cunit3"}
+MODELS = ["StandPD", "RaibertController"]
+#: rounds of two instances at once after the first (each a whole life of 40 steps)
+ROUNDS = 50
+
+
+@pytest.fixture(scope="module")
+def tsan() -> None:
+    need(sanitizer_supported("thread"), "the C compiler has no ThreadSanitizer")
+
+
+@pytest.fixture(scope="module")
+def asan() -> None:
+    need(sanitizer_supported("address"), "the C compiler has no AddressSanitizer")
+
+
+def clean(p) -> None:
+    assert p.returncode == 0, reports(p)
+    for word in ("AddressSanitizer", "LeakSanitizer", "ThreadSanitizer", "runtime error:"):
+        assert word not in p.stderr, reports(p)
+
+
+def c_unit_copy(model: str, version: str, kind: str) -> tuple[Path, Path, str]:
+    """``(unzipped folder, MODEL.so, GUID)`` of the C-law FMU with its binary compiled again
+    from its ``sources/`` with the sanitizers of ``kind`` (``thread``, ``address``, ``none``),
+    once per content of the FMU."""
+    fmu = c_unit.build_c_unit_fmu(model, FMU_DIRS[version], version)
+    where = BUILD / f"cunit-{model}{version[0]}_{kind}"
+    md = read_model_description(str(fmu))
+    platform = c_unit.PLATFORMS[version]
+    lib = where / "binaries" / platform / f"{md.coSimulation.modelIdentifier}.so"
+    stamp = where / ".from"
+    key = f"{fmu.stat().st_mtime_ns} {fmu.stat().st_size} {FLAGS[kind]}"
+    if not (lib.exists() and stamp.exists() and stamp.read_text() == key):
+        with zipfile.ZipFile(fmu) as z:
+            z.extractall(where)
+        extra = ["-g", "-fno-omit-frame-pointer", *FLAGS[kind]]
+        if kind == "address":
+            extra.append("-fno-sanitize-recover=all")
+        c_unit.compile_binary(c_unit.c_compiler(), platform, extra, where / "sources",
+                              md.coSimulation.modelIdentifier, where)
+        stamp.write_text(key)
+    return where, lib, md.guid
+
+
+def config(where: Path, version: str, guid: str, path: Path, steps: int = 40) -> Path:
+    """fmi_driver's CONFIG: the robot's coordinates, velocities and contacts in, the joint
+    torques out (FMI 2.0: the first scalar of each array and its length; FMI 3.0: the
+    array)."""
+    md = read_model_description(str(where))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    first = (lambda n: vr[n]) if version == "3.0" else (lambda n: vr[f"{n}[1]"])
+    lines = [f"guid {guid}", f"steps {steps}", "h 0.001", "category logStatusWarning",
+             f"real_in {first('q')} 18 0.01", f"real_in {first('dq')} 18 0.02",
+             f"bool_in {first('contact')} 4 1", f"real_out {first('T')} 12"]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def driver(kind: str) -> Path:
+    return c_program("fmi_driver", [HERE / "fmi_driver.c", HERE / "fmi_lib.c"], kind)
+
+
+@pytest.mark.parametrize("version", ["2.0", "3.0"])
+@pytest.mark.parametrize("model", MODELS)
+def test_two_c_law_instances_in_two_threads_under_tsan(tsan, model, version, tmp_path):
+    where, lib, guid = c_unit_copy(model, version, "thread")
+    cfg = config(where, version, guid, tmp_path / "c.cfg")
+    p = run([driver("thread"), "threads", lib, where / "resources", version[0], cfg, ROUNDS],
+            600)
+    clean(p)
+    assert f"{ROUNDS + 1} rounds of two instances at once, each as alone" in p.stdout
+
+
+@pytest.mark.parametrize("version", ["2.0", "3.0"])
+@pytest.mark.parametrize("model", MODELS)
+def test_c_law_life_under_asan_and_lsan_is_bit_identical(asan, model, version, tmp_path):
+    traces = {}
+    for kind in ("address", "none"):
+        where, lib, guid = c_unit_copy(model, version, kind)
+        cfg = config(where, version, guid, tmp_path / f"{kind}.cfg")
+        env = sanitizer_env()
+        env["ASAN_OPTIONS"] += ":detect_leaks=1"
+        env.pop("LSAN_OPTIONS")  # no suppressions: nothing here is the interpreter's
+        p = run([driver(kind), "path", lib, where / "resources", version[0], cfg], 300, env)
+        clean(p)
+        traces[kind] = p.stdout
+    assert traces["address"] == traces["none"]
+    out = traces["none"]
+    step = "fmi3DoStep -> 0" if version == "3.0" else "fmi2DoStep -> 0"
+    assert out.count(step) == 40 + 20 + 1  # steps, replay from the middle, after reset
+    torques = [v for line in out.splitlines() if line.startswith("  R")
+               for v in line.split()[1:]]
+    assert len(torques) == 12 * (40 + 20 + 1 + 2)  # and once in each initialization
+    assert sum(float.fromhex(v) != 0.0 for v in torques) > len(torques) // 2  # the law acts
+
+
+def test_thread_sanitizer_sees_a_race_in_a_c_law(tsan, tmp_path):
+    """One C-law instance stepped from two threads at once (what FMI forbids) is reported:
+    TSan sees into the law's binary."""
+    where, lib, guid = c_unit_copy("StandPD", "2.0", "thread")
+    cfg = config(where, "2.0", guid, tmp_path / "c.cfg")
+    p = run([driver("thread"), "probe", lib, where / "resources", "2", cfg, "race"], 300)
+    assert p.returncode != 0 and "ThreadSanitizer: data race" in p.stderr, reports(p)
