@@ -5,7 +5,8 @@ A host without Python starts this runtime (``fmu_shell/binary/python_start.c``, 
 there relative to ``resources/``), so the FMU runs where nothing of the build machine is:
 
 * ``python/lib/libpython3.11.so.1.0``: the build interpreter's shared library, its absolute
-  RUNPATH taken out (:func:`cosim.export.linkage.strip_absolute_runpath`);
+  RUNPATH taken out (:func:`cosim.export.linkage.strip_absolute_runpath`) and its debug
+  information too (``strip --strip-debug``; so the ``lib-dynload`` modules);
 * ``python/lib/python3.11/``: the standard-library modules the FMU imports, as ``.pyc``
   compiled with relative source names (``os.py``, ``numpy/__init__.py``), and the
   ``lib-dynload`` extension modules it imports;
@@ -309,7 +310,8 @@ def build_tree(entries: set[tuple[str, str]]) -> Path:
     tree = work / RUNTIME
     (tree / "lib").mkdir(parents=True)
     lib = libpython()
-    _copy_elf(lib, tree / "lib" / lib.name)
+    (tree / "lib" / lib.name).write_bytes(clean_elf(lib))  # 23 MB -> 6.5 MB without DWARF
+    (tree / "lib" / lib.name).chmod(0o755)
     for root, rel in sorted(entries):
         src = base[root] / rel
         dst = tree / _dest(root) / rel
@@ -318,7 +320,10 @@ def build_tree(entries: set[tuple[str, str]]) -> Path:
             py_compile.compile(str(src), cfile=str(dst.with_suffix(".pyc")), dfile=rel,
                                doraise=True,
                                invalidation_mode=py_compile.PycInvalidationMode.UNCHECKED_HASH)
-        else:
+        elif root == "stdlib":  # the interpreter's build: debug information out
+            dst.write_bytes(clean_elf(src))
+            dst.chmod(0o755)
+        else:  # the wheels' files as the wheels have them (but an absolute RUNPATH)
             _copy_elf(src, dst)
     _libs_needed(tree)
     try:

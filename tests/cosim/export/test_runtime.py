@@ -43,13 +43,13 @@ STEPS, H = 1000, 1e-3
 
 @pytest.fixture(scope="module")
 def plant_fmu() -> Path:
-    if runtime.recording():
-        pytest.skip("recording imports: these FMUs carry no runtime")
     return build_fmu(FMU_SPECS["plant"])
 
 
 @pytest.fixture(scope="module")
 def members(plant_fmu) -> dict[str, bytes]:
+    if runtime.recording():
+        pytest.skip("recording imports: these FMUs carry no runtime")
     with zipfile.ZipFile(plant_fmu) as z:
         return {n: z.read(n) for n in z.namelist() if not n.endswith("/")}
 
@@ -136,6 +136,29 @@ def test_strip_absolute_runpath_keeps_origin_entries(tmp_path):
         linkage.strip_absolute_runpath(b"not an ELF", "x.so")
 
 
+# ------------------------------------------------------------------ an error path
+def test_a_python_error_in_a_host_without_python_is_one_line(plant_fmu, tmp_path):
+    """A bad parameter set in initialization mode: the unit's exception (formatted by the
+    bundled traceback machinery) ends as fmi2Error with its message, no import missing. Part
+    of the recorded test table (runtime.RECORDED_TESTS): its imports are the manifest's."""
+    try:
+        host = build_c_program("c_host", SOURCES / "c_host.c")
+    except NoCompilerError as exc:
+        pytest.skip(str(exc))
+    with zipfile.ZipFile(plant_fmu) as z:
+        z.extractall(tmp_path / "plant")
+    md = read_model_description(str(tmp_path / "plant"))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    (tmp_path / "w.txt").write_text(
+        f"unit plant {tmp_path / 'plant'} {md.coSimulation.modelIdentifier} {md.guid}\n"
+        f"set plant {vr['integrator.inner_step']} -1\nwatch plant {vr['q[3]']}\n")
+    p = subprocess.run(["env", "-i", str(host), str(tmp_path / "w.txt"), str(tmp_path / "o.csv"),
+                        "5", str(H)], capture_output=True, text=True, timeout=300)
+    assert p.returncode == 2, p.stderr
+    assert "inner_step" in p.stderr and "-1" in p.stderr, p.stderr
+    assert "No module named" not in p.stderr and "ImportError" not in p.stderr, p.stderr
+
+
 # ------------------------------------------------------------------ the hidden machine
 def _hide() -> list[str]:
     """The folders to hide: the checkout, its venv, the build interpreter's prefix."""
@@ -169,7 +192,8 @@ ALLOWED_SYSTEM = ("/dev/", "/proc/", "/sys/", "/etc/ld.so.cache", "/lib/x86_64-l
 
 @pytest.fixture(scope="module")
 def hidden_run(plant_fmu, tmp_path_factory):
-    why = _can_hide()
+    why = "recording imports: these FMUs name the build venv" if runtime.recording() else \
+        _can_hide()
     if why:
         pytest.skip(why)
     try:
