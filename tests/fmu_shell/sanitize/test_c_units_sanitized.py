@@ -8,7 +8,12 @@ sanitizers, FMI 2.0 and 3.0, StandPD and RaibertController:
   and TSan reports nothing;
 * AddressSanitizer, UndefinedBehaviorSanitizer and LeakSanitizer (no suppressions: no
   interpreter in the process): the whole life of an instance, bit for bit as the FMU's
-  binary compiled as ``quadcosim build`` compiles it.
+  binary compiled as ``quadcosim build`` compiles it;
+* the master's exchange engine (``cosim/master/engine.c``) in the C host ``engine_host.c``
+  (which includes it), over the same C-law FMUs: a program of every operation kind (sets,
+  step with FMI 3.0's flags, gets, the finiteness check, float and integer gathers) per step,
+  one instance alone, then two in two threads at once, each with the digest of the run alone;
+  under TSan, and under ASan + UBSan + LSan with the digest of the uninstrumented build.
 """
 
 from __future__ import annotations
@@ -30,6 +35,7 @@ from binary_sanitize_support import (
 )
 from fmpy import read_model_description
 from quadcosim.cosim.export import c_unit
+from quadcosim.cosim.master import engine
 from quadcosim.cosim.paths import ROOT
 
 #: where the test suite builds the C-law FMUs (tests/fmu_shell/cunit/cunit_support.py)
@@ -138,3 +144,58 @@ def test_thread_sanitizer_sees_a_race_in_a_c_law(tsan, tmp_path):
     cfg = config(where, "2.0", guid, tmp_path / "c.cfg")
     p = run([driver("thread"), "probe", lib, where / "resources", "2", cfg, "race"], 300)
     assert p.returncode != 0 and "ThreadSanitizer: data race" in p.stderr, reports(p)
+
+
+# ------------------------------------------------------------------ the exchange engine
+ENGINE_STEPS = 500
+
+
+def engine_host(kind: str) -> Path:
+    """``engine_host.c`` (with ``engine.c`` included) compiled with the sanitizers of
+    ``kind``, again when either changes."""
+    import hashlib
+    import subprocess
+
+    src = HERE / "engine_host.c"
+    out = BUILD / f"engine_host_{kind}"
+    key = hashlib.sha256(src.read_bytes() + engine.SOURCE.read_bytes()
+                         + str(FLAGS[kind]).encode()).hexdigest()
+    stamp = out.with_suffix(".stamp")
+    if not (out.exists() and stamp.exists() and stamp.read_text() == key):
+        BUILD.mkdir(parents=True, exist_ok=True)
+        extra = ["-fno-sanitize-recover=all"] if kind == "address" else []
+        cmd = [c_unit.c_compiler(), "-std=c99", "-g", "-O1", "-fno-omit-frame-pointer",
+               *FLAGS[kind], *extra, "-Wall", "-Wextra", "-Werror", "-I",
+               str(engine.SOURCE.parent), "-I", str(ROOT / "fmu_shell" / "include"), "-o",
+               str(out), str(src), "-ldl", "-lpthread", "-lm"]
+        p = subprocess.run(cmd, capture_output=True, text=True)
+        assert p.returncode == 0, p.stderr[-3000:]
+        stamp.write_text(key)
+    return out
+
+
+def engine_run(model: str, version: str, kind: str, env: dict | None = None):
+    where, lib, guid = c_unit_copy(model, version, kind)
+    vr = {v.name: v.valueReference for v in read_model_description(str(where)).modelVariables}
+    first = (lambda n: vr[n]) if version == "3.0" else (lambda n: vr[f"{n}[1]"])
+    p = run([engine_host(kind), lib, version[0], guid, first("q"), first("dq"),
+             first("contact"), first("T"), ENGINE_STEPS], 300, env)
+    clean(p)
+    assert p.stdout.startswith(f"engine: {ENGINE_STEPS} steps, two threads at once each as "
+                               "alone, digest "), p.stdout
+    return p.stdout
+
+
+@pytest.mark.parametrize("version", ["2.0", "3.0"])
+@pytest.mark.parametrize("model", MODELS)
+def test_engine_from_two_threads_under_tsan(tsan, model, version):
+    engine_run(model, version, "thread")
+
+
+@pytest.mark.parametrize("version", ["2.0", "3.0"])
+def test_engine_under_asan_and_lsan_is_bit_identical(asan, version):
+    env = sanitizer_env()
+    env.pop("LSAN_OPTIONS")  # no suppressions: no interpreter here
+    out = {kind: engine_run("RaibertController", version, kind, env)
+           for kind in ("address", "none")}
+    assert out["address"] == out["none"]
