@@ -31,8 +31,6 @@
 
 #define ERROR QCI_STATUS_ERROR
 
-extern char **environ;
-
 /* ------------------------------------------------------------------ the decision */
 
 /* the Python C-API functions the check below calls: found in the process, used only once
@@ -466,7 +464,10 @@ static int open_segment(Conn *c, char *err, size_t errlen) {
         snprintf(err, errlen, "shm_open %s: %s", name, strerror(errno));
         return -1;
     }
-    shm_unlink(name); /* only the two processes' descriptors keep it */
+    if (shm_unlink(name) != 0) { /* only the two processes' descriptors keep it */
+        snprintf(err, errlen, "shm_unlink %s: %s", name, strerror(errno));
+        return -1;
+    }
     if (map_segment(c, page_round(sizeof(WkShared)), err, errlen) != 0) return -1;
     c->sh->magic = WK_MAGIC;
     c->sh->version = WK_VERSION;
