@@ -19,6 +19,7 @@ from pathlib import Path
 
 from setuptools import Extension, find_packages, setup
 from setuptools.command.build_ext import build_ext
+from setuptools.command.build_py import build_py
 
 HERE = Path(__file__).resolve().parent
 C_DIR = Path("controller") / "c"
@@ -148,6 +149,20 @@ PACKAGE_DATA = {
     "quadcosim.fmu_shell": ["binary/*.c", "binary/*.h", "cunit/*.c", "cunit/*.h", "include/*.h"],
 }
 
+
+
+class BuildPy(build_py):
+    """build_py that also puts the project's LICENSE at the package's root, quadcosim/LICENSE:
+    the code reads it as ``paths.PACKAGE_ROOT / "LICENSE"``, which in a checkout (``pip install
+    -e .``) is the repository's own file."""
+
+    def run(self) -> None:
+        super().run()
+        if not getattr(self, "editable_mode", False):
+            self.copy_file(str(HERE / "LICENSE"), str(Path(self.build_lib) / "quadcosim" /
+                                                      "LICENSE"))
+
+
 setup(
     packages=PACKAGES,
     package_dir=PACKAGE_DIR,
@@ -163,5 +178,5 @@ setup(
         PlantKernels(),
         *(plain_library(name, *entry) for name, entry in PLAIN_LIBRARIES.items()),
     ],
-    cmdclass={"build_ext": BuildExtensions},
+    cmdclass={"build_ext": BuildExtensions, "build_py": BuildPy},
 )
