@@ -24,6 +24,7 @@ import pytest
 from binary_sanitize_support import (
     BUILD,
     HERE,
+    LONG,
     STUB_CONFIG,
     c_program,
     driver,
@@ -178,16 +179,16 @@ def test_thread_sanitizer_sees_a_race(tsan, tmp_path):
 
 
 @pytest.mark.parametrize(("unit", "version", "rounds"),
-                         [("status", "2.0", 5), ("status", "3.0", 5), ("plant", "2.0", 1)])
+                         [("status", "2.0", 5), ("status", "3.0", 5), ("plant", "2.0", 1),
+                          pytest.param("plant", "3.0", 1, marks=pytest.mark.skipif(
+                              not LONG, reason="QUADCOSIM_LONG_TESTS=1: the FMI 3.0 plant"))])
 def test_python_units_in_two_threads(asan, unit, version, rounds, tmp_path):
-    """Two instances of one Python-backed FMU made and stepped from two threads at once: each
-    gives exactly the trace of a run alone (the GIL turns the calls into a sequence, the
-    binary keeps them apart). The plant's instances start after one alone: the first import
-    of Exudyn from two threads at once fails in plant/exudyn_module.py (its sys.exudynFast
-    flag is shared), which is the plant's to fix."""
+    """Two instances of one Python-backed FMU made and stepped from two threads at once, the
+    first two before any other (both start the interpreter, and the plants both import Exudyn
+    first: plant/exudyn_module.py holds a lock for it): each gives exactly the trace of a run
+    alone (the GIL turns the calls into a sequence, the binary keeps them apart)."""
     u = unit_copy(unit, version)
     p = run([driver(), "threads", u.library, u.resources, version[0],
-             driver_config(u, tmp_path / "u.cfg"), rounds,
-             "alone-first" if unit == "plant" else "together"], 600)
+             driver_config(u, tmp_path / "u.cfg"), rounds, "together"], 600)
     clean(p)
     assert f"{rounds + 1} rounds of two instances at once, each as alone" in p.stdout
