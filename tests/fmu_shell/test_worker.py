@@ -10,6 +10,9 @@ forces either path, so these tests run it from the interpreter that built the FM
 * FMU states through the worker: saved, continued, restored, continued: the same bits; a
   serialized state is the same bytes as in process, and one made in process restores in the
   worker;
+* every status a Python unit gives (QcStatusPy: OK to Fatal, Discard with terminated, an
+  exception), its log lines with ``%`` signs, a non-ASCII string, a Real with a Python getter:
+  the same through the worker as in process, line for line;
 * the worker killed or stopped (a hang): the next call is fmi2Error with one log line naming
   it, the host goes on, the instance frees; freeing ends the worker; the host's death ends it;
 * a bad value of ``QUADCOSIM_FMU_PROCESS`` is refused naming the variable and the values.
@@ -238,6 +241,47 @@ def _state(pid: int) -> str:
         return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
     except OSError:
         return "gone"
+
+
+def every_status(mode: str, monkeypatch, status_py) -> list:
+    """What QcStatusPy (tests/fmus/qc_status_py_fmu.py) answers, with its log, to strings,
+    a Python-getter Real, an Integer input, and a step in each of its modes (a fresh instance
+    per mode: Error and Fatal end one)."""
+    from fmpy.fmi2 import fmi2Terminated
+    from fmus.fmi_slave import LoggedSlave, status
+
+    monkeypatch.setenv("QUADCOSIM_FMU_PROCESS", mode)
+    md, d = status_py
+    ref = {v.name: v.valueReference for v in md.modelVariables}
+    seen = []
+    for step_mode in range(8):
+        s = LoggedSlave(md, d, "QcStatusPy")
+        f = s.fmu
+        f.setupExperiment(startTime=0.0)
+        f.enterInitializationMode()
+        f.setString([ref["label"]], ["wörker %d"])
+        f.setReal([ref["gain"]], [2.5])
+        f.exitInitializationMode()
+        f.doStep(0.0, 0.1)
+        f.setInteger([ref["mode"]], [step_mode])
+        st = status(f.fmi2DoStep, f.component, 0.1, 0.1, 1)  # the raw call: Warning too
+        ended = status(f.getBooleanStatus, fmi2Terminated) if st == 2 else None
+        values = (f.getString([ref["label"]]), f.getReal([ref["gain"], ref["y"]]),
+                  f.getBoolean([ref["flag"]])) if st < 3 else None
+        seen.append((step_mode, st, ended, values, s.log))
+        s.free()
+    return seen
+
+
+def test_statuses_logs_strings_through_the_worker(status_py, monkeypatch):
+    inside = every_status("inprocess", monkeypatch, status_py)
+    outside = every_status("worker", monkeypatch, status_py)
+    assert not workers()
+    assert [r[1] for r in outside] == [0, 1, 2, 3, 4, 3, 2, 0]  # OK ... Fatal, Error, Discard
+    assert outside[0][3] == ([b"w\xc3\xb6rker %d"], [2.5, 0.5], [False])
+    assert any("100% of wörker %d at %d %s" in m for _, _, m in outside[7][4])
+    assert any("ZeroDivisionError" in m for _, _, m in outside[5][4])
+    assert outside == inside  # statuses, values and every log line, in order
 
 
 def test_bad_mode_is_named(plant_dir, monkeypatch):
