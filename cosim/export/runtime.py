@@ -270,11 +270,21 @@ LEFT_OUT = {
 WHOLE_PACKAGES = ("encodings",)
 
 
+#: lib-dynload modules always shipped: hashlib's own hash functions, which it imports in
+#: place of the left-out _hashlib (else it logs an error for each missing one when imported)
+BUILTIN_HASHES = ("_md5", "_sha1", "_sha256", "_sha3", "_sha512", "_blake2")
+
+
 def always() -> set[tuple[str, str]]:
     """What every runtime holds whatever was recorded."""
     stdlib = roots()["stdlib"]
-    return {("stdlib", p.relative_to(stdlib).as_posix()) for pkg in WHOLE_PACKAGES
-            for p in (stdlib / pkg).rglob("*.py")}
+    out = {("stdlib", p.relative_to(stdlib).as_posix()) for pkg in WHOLE_PACKAGES
+           for p in (stdlib / pkg).rglob("*.py")}
+    suffix = sysconfig.get_config_var("EXT_SUFFIX") or ".so"
+    for name in BUILTIN_HASHES:
+        if (stdlib / "lib-dynload" / f"{name}{suffix}").is_file():
+            out.add(("stdlib", f"lib-dynload/{name}{suffix}"))
+    return out
 
 
 def _digest(entries: set[tuple[str, str]]) -> str:

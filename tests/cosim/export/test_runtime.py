@@ -218,6 +218,8 @@ def hidden_run(plant_fmu, tmp_path_factory):
     p = subprocess.run(["unshare", "-m", "sh", "-c", cmd], capture_output=True, text=True,
                        timeout=600)
     assert p.returncode == 0, p.stderr[-3000:]
+    # not one complaint of a module left out (hashlib's fallbacks included)
+    assert "Traceback" not in p.stderr and "ERROR" not in p.stderr, p.stderr[-3000:]
     # today's: the same host and FMUs, python.cfg naming the build venv's Python
     (dirs["plant"] / "resources" / "python.cfg").write_text(binary.python_record())
     q = subprocess.run(["env", "-i", str(root / "c_host"), str(root / "wiring.txt"),
