@@ -15,6 +15,7 @@ forces either path, so these tests run it from the interpreter that built the FM
   the same through the worker as in process, line for line;
 * the worker killed or stopped (a hang): the next call is fmi2Error with one log line naming
   it, the host goes on, the instance frees; freeing ends the worker; the host's death ends it;
+* a plain C host under ``env -i`` forced to the worker, and the FMI 3.0 plant: the same bytes;
 * a bad value of ``QUADCOSIM_FMU_PROCESS`` is refused naming the variable and the values.
 
 The host of another Python (FMPy on the system's python3 and on pyenv's 3.12) is in
@@ -282,6 +283,41 @@ def test_statuses_logs_strings_through_the_worker(status_py, monkeypatch):
     assert any("100% of wörker %d at %d %s" in m for _, _, m in outside[7][4])
     assert any("ZeroDivisionError" in m for _, _, m in outside[5][4])
     assert outside == inside  # statuses, values and every log line, in order
+
+
+def test_c_host_and_fmi3_through_the_worker(plant_dir, tmp_path, monkeypatch):
+    """A plain C host under ``env -i`` (no Python in the process) forced to the worker: the
+    plant's q[3] of 0.2 s the same bytes as in process; the FMI 3.0 plant in FMPy likewise."""
+    from fmpy import simulate_fmu
+    from fmus import SOURCES, NoCompilerError, build_c_program
+    from quadcosim.cosim.paths import DEFAULT_FMU3_DIR
+
+    try:
+        host = build_c_program("c_host", SOURCES / "c_host.c")
+    except NoCompilerError as exc:
+        pytest.skip(str(exc))
+    md = read_model_description(str(plant_dir))
+    q3 = next(v.valueReference for v in md.modelVariables if v.name == "q[3]")
+    wiring = tmp_path / "w.txt"
+    wiring.write_text(f"unit plant {plant_dir} {md.coSimulation.modelIdentifier} {md.guid}\n"
+                      f"watch plant {q3}\n")
+    out = {}
+    for mode in ("inprocess", "worker"):
+        p = subprocess.run(["env", "-i", f"QUADCOSIM_FMU_PROCESS={mode}", str(host),
+                            str(wiring), str(tmp_path / f"{mode}.csv"), "200", str(H)],
+                           capture_output=True, text=True, timeout=600)
+        assert p.returncode == 0, p.stderr[-3000:]
+        out[mode] = (tmp_path / f"{mode}.csv").read_bytes()
+    assert out["worker"] == out["inprocess"]
+    assert len(out["worker"].splitlines()) == 202  # the header, t0 and 200 steps
+    fmu3 = build_fmu(FMU_SPECS["plant"], DEFAULT_FMU3_DIR, fmi_version="3.0")
+    runs = {}
+    for mode in ("inprocess", "worker"):
+        monkeypatch.setenv("QUADCOSIM_FMU_PROCESS", mode)
+        runs[mode] = simulate_fmu(str(fmu3), stop_time=0.2, output_interval=0.01)
+    assert len(runs["worker"]) == 21
+    assert runs["worker"].tobytes() == runs["inprocess"].tobytes()
+    assert not workers()
 
 
 def test_bad_mode_is_named(plant_dir, monkeypatch):
