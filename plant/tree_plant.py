@@ -120,6 +120,10 @@ class TreePlant:
         self._solver = exu.MainSolverExplicit()
         mbs.systemData.SetTime(self._t0)
         self._solver.InitializeSolver(mbs, ss)
+        # the solver's time-integration record and the system's data, looked up once: a step
+        # reads and writes them six times (each lookup through Exudyn's bindings is a call)
+        self._it = self._solver.it
+        self._sd = mbs.systemData
         self._read_state()
 
     def _read_state(self) -> None:
@@ -224,16 +228,17 @@ class TreePlant:
     def _solve_to(self, t_end: float) -> None:
         """Let Exudyn's RK4 integrate from the current time to ``t_end`` (its last step ends
         exactly there), then put the time on ``t_end`` and read the new state."""
-        self._solver.it.endTime = t_end
+        it, sd = self._it, self._sd
+        it.endTime = t_end
         try:
             self._solver.SolveSteps(self._mbs, self._settings)
         except Exception as exc:  # Exudyn raises on solver failures
             self._failed = f"Exudyn solver failed at t = {self.time:.6f} s: {exc}"
             raise PlantDivergedError(self._failed) from exc
-        self._mbs.systemData.SetTime(t_end)
-        self._solver.it.currentTime = t_end
-        self._qt = self._mbs.systemData.GetODE2Coordinates()
-        self._qt_t = self._mbs.systemData.GetODE2Coordinates_t()
+        sd.SetTime(t_end)
+        it.currentTime = t_end
+        self._qt = sd.GetODE2Coordinates()
+        self._qt_t = sd.GetODE2Coordinates_t()
 
     def _rewind(self, qt, qt_t, t: float) -> None:
         """Put the integrator back to state (qt, qt_t) at time ``t`` (to redo a step)."""
