@@ -314,6 +314,7 @@ def build_tree(entries: set[tuple[str, str]]) -> Path:
     digest = _digest(entries)
     final = CACHE_DIR / digest / RUNTIME
     if final.is_dir():
+        os.utime(final.parent)  # recently used: kept by _prune_cache
         return final
     work = CACHE_DIR / f"{digest}.part{os.getpid()}"
     shutil.rmtree(work, ignore_errors=True)
@@ -340,7 +341,20 @@ def build_tree(entries: set[tuple[str, str]]) -> Path:
         work.rename(final.parent)  # atomic: a tree is complete or absent
     except OSError:  # made meanwhile by another build
         shutil.rmtree(work, ignore_errors=True)
+    _prune_cache(keep=final.parent)
     return final
+
+
+#: cached runtime trees kept (each unit's imports and each state of the sources make one)
+CACHE_KEEP = 8
+
+
+def _prune_cache(keep: Path) -> None:
+    """Remove all but the :data:`CACHE_KEEP` most recently used trees (70-90 MB each)."""
+    trees = sorted((d for d in CACHE_DIR.iterdir() if d.is_dir() and "." not in d.name
+                    and d != keep), key=lambda d: d.stat().st_mtime, reverse=True)
+    for old in trees[CACHE_KEEP - 1:]:
+        shutil.rmtree(old, ignore_errors=True)
 
 
 def cfg_text() -> str:
