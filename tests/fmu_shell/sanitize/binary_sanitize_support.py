@@ -333,10 +333,7 @@ def driver_config(u: Unzipped, path: Path) -> Path:
     elif u.model_identifier == "QuadrupedPlant":
         first = (lambda base: vr[base]) if v3 else (lambda base: vr[f"{base}[1]"])
         lines += ["steps 4", "h 0.001", f"real_in {first('T')} 12 0.0",
-                  f"real_out {first('q')} 18", f"bool_out {first('contact')} 4",
-                  # the plant's cores leak in Python by themselves (plant/tree_plant.py):
-                  # the binary's blocks and LeakSanitizer still hold
-                  "python_blocks off"]
+                  f"real_out {first('q')} 18", f"bool_out {first('contact')} 4"]
     else:
         raise ValueError(u.model_identifier)
     path.write_text("\n".join(lines) + "\n")
