@@ -16,12 +16,13 @@ there relative to ``resources/``), so the FMU runs where nothing of the build ma
 
 What is imported is not guessed: the union of
 
-1. :data:`MANIFEST`, recorded over the FMU test table, error paths included, by
+1. :data:`MANIFEST` (its stdlib modules, and those of each site package the unit imports at
+   all: :func:`select`), recorded over the FMU test table, error paths included, by
    ``python -m quadcosim.cosim.export.runtime record`` (:func:`record`: the tests run with
    FMUs whose ``python.cfg`` points at the build interpreter and venv, and whose Python side
    writes every module imported to ``build/runtime-record/``), and
-2. what the unit's module imports when it is instantiated (:func:`unit_imports`, at build
-   time, in a fresh interpreter).
+2. what the unit's module imports when it is instantiated, initialized and stepped once
+   (:func:`unit_imports`, at build time, in a fresh interpreter).
 
 The runtime tree is cached under ``build/runtime/<digest>/`` (the digest covers the module
 list, the interpreter and the files' sizes and times), so a second build copies files only.
@@ -134,6 +135,19 @@ def module_files(names: list[str]) -> set[tuple[str, str]]:
     return out
 
 
+def _distribution(root: str, rel: str) -> str:
+    """The site-packages top-level name of an entry ("" for the stdlib)."""
+    return "" if root == "stdlib" else rel.split("/")[0].removesuffix(".py")
+
+
+def select(manifest: set[tuple[str, str]], unit: set[tuple[str, str]]) -> set[tuple[str, str]]:
+    """What a unit's runtime holds: what its module imports at build time, the recorded
+    stdlib modules, and the recorded modules of each site package the unit imports at all
+    (a controller that never imports exudyn carries none of it)."""
+    used = {_distribution(r, p) for r, p in unit}
+    return unit | {e for e in manifest if _distribution(*e) in used}
+
+
 def read_manifest(path: Path = MANIFEST) -> set[tuple[str, str]]:
     """The recorded entries; a line that is none gets an error naming file and line."""
     out = set()
@@ -169,13 +183,21 @@ host = __import__(package + ".fmu_shell.host", fromlist=["host"])
 klass = host.load_slave_class(resources, module, cls)
 h = host.SlaveHost(klass, "runtime-probe", resources, False)
 h.tables()
+try:  # initialized and one step at its start values: the imports of a first step
+    h.setup_experiment(0.0, 1.0, 1.0, 0.0, 0.0)
+    h.enter_initialization_mode()
+    h.exit_initialization_mode()
+    h.slave.do_step(0.0, 1e-3)
+except Exception:  # a unit that cannot step alone: what it imported so far counts
+    pass
 names = sorted(sys.modules)
 print(json.dumps(names))
 """
 
 
 def unit_imports(resources: Path, module: str, cls: str) -> set[tuple[str, str]]:
-    """What the unit's module imports, with the unit instantiated, in a fresh interpreter
+    """What the unit's module imports, with the unit instantiated, initialized at its start
+    values and stepped once (1 ms; a failure there is ignored), in a fresh interpreter
     (``-I -S``: no site, no environment) whose path is ``resources`` and this interpreter's
     stdlib and site-packages (no ``.pth`` file runs: the project comes from ``resources``)."""
     base = roots()
@@ -417,7 +439,7 @@ def bundle(resources: Path, module: str, cls: str) -> dict[str, bytes]:
         RECORD_DIR.mkdir(parents=True, exist_ok=True)
         return {"resources/python.cfg": record_cfg_text().encode(),
                 f"resources/{RECORD_FILE}": f"{RECORD_DIR}\n".encode()}
-    entries = read_manifest() | unit_imports(resources, module, cls)
+    entries = select(read_manifest(), unit_imports(resources, module, cls))
     tree = build_tree(entries)
     items = {f"resources/{RUNTIME}/{p.relative_to(tree).as_posix()}": p.read_bytes()
              for p in sorted(tree.rglob("*")) if p.is_file()}

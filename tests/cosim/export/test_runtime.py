@@ -9,10 +9,12 @@ nothing of this machine is.
   there, and the documentation states the glibc computed here from every ELF member;
 * hidden machine (root, ``unshare -m``): with the checkout, its venv and the build
   interpreter's prefix under empty tmpfs mounts, a plain C host under ``env -i`` and
-  ``strace -f -e trace=openat`` runs the plant under StandPD for 1 s from copies in a temp
-  folder: no file opened outside that folder, the system's C libraries, /dev, /proc, /sys;
-  the body height equals, bit for bit, the same host's run with today's ``python.cfg``
-  (the build venv's Python, numpy and exudyn);
+  ``strace -f -e trace=openat`` runs the plant for 1 s from copies in a temp folder, under
+  StandPD (a C unit) and under a user's joint PD from ``build-unit`` (a Python unit with its
+  own runtime, no exudyn in it): no file opened outside that folder, the system's C
+  libraries, /dev, /proc, /sys; the body height equals, bit for bit, the same host's run with
+  today's ``python.cfg`` (the build venv's Python, numpy and exudyn);
+* a Python error of the unit in a host without Python is one fmi2Error line;
 * ELF edits: an absolute RUNPATH is taken out, ``$ORIGIN`` ones stay.
 """
 
@@ -33,7 +35,7 @@ import pytest
 from fmpy import read_model_description
 from fmus import SOURCES, NoCompilerError, build_c_program
 from quadcosim.cosim.export import binary, linkage, runtime
-from quadcosim.cosim.export.builder import FMU_SPECS, build_fmu
+from quadcosim.cosim.export.builder import FMU_SPECS, build_fmu, build_unit
 from quadcosim.cosim.paths import ROOT
 
 from quadcosim import __version__
@@ -190,8 +192,17 @@ ALLOWED_SYSTEM = ("/dev/", "/proc/", "/sys/", "/etc/ld.so.cache", "/lib/x86_64-l
                   "/etc/nsswitch.conf", "/etc/passwd")
 
 
-@pytest.fixture(scope="module")
-def hidden_run(plant_fmu, tmp_path_factory):
+def _controller(name: str) -> Path:
+    """StandPD (a C unit), or a user's joint PD built with build-unit (a Python unit that
+    carries its own runtime: numpy, no exudyn)."""
+    if name == "StandPD":
+        return build_fmu(FMU_SPECS["standpd"])
+    return build_unit(ROOT / "examples" / "python_controller" / "joint_pd.py",
+                      ROOT / "build" / "test-fmu")
+
+
+@pytest.fixture(scope="module", params=["StandPD", "JointPD"])
+def hidden_run(plant_fmu, tmp_path_factory, request):
     why = "recording imports: these FMUs name the build venv" if runtime.recording() else \
         _can_hide()
     if why:
@@ -206,7 +217,7 @@ def hidden_run(plant_fmu, tmp_path_factory):
     root = tmp_path_factory.mktemp("hidden")
     shutil.copy2(host, root / "c_host")
     dirs = {}
-    for name, fmu in (("plant", plant_fmu), ("controller", build_fmu(FMU_SPECS["standpd"]))):
+    for name, fmu in (("plant", plant_fmu), ("controller", _controller(request.param))):
         shutil.copy2(fmu, root / fmu.name)
         with zipfile.ZipFile(root / fmu.name) as z:
             z.extractall(root / name)
@@ -221,7 +232,9 @@ def hidden_run(plant_fmu, tmp_path_factory):
     # not one complaint of a module left out (hashlib's fallbacks included)
     assert "Traceback" not in p.stderr and "ERROR" not in p.stderr, p.stderr[-3000:]
     # today's: the same host and FMUs, python.cfg naming the build venv's Python
-    (dirs["plant"] / "resources" / "python.cfg").write_text(binary.python_record())
+    for d in dirs.values():
+        if (d / "resources" / "python.cfg").is_file():
+            (d / "resources" / "python.cfg").write_text(binary.python_record())
     q = subprocess.run(["env", "-i", str(root / "c_host"), str(root / "wiring.txt"),
                         str(root / "venv.csv"), str(STEPS), str(H)], capture_output=True,
                        text=True, timeout=600, cwd=root)
@@ -251,3 +264,8 @@ def test_hidden_machine_stands_like_the_venv_backed_run(hidden_run):
     np.testing.assert_array_equal(hidden["time"], venv["time"])
     np.testing.assert_array_equal(hidden["value"], venv["value"])  # bit for bit
     assert 0.2 < hidden["value"].min() and hidden["value"].max() < 0.7  # it stands
+    ctrl = hidden_run / "controller"
+    carried = {p.name for p in (ctrl / "resources").rglob("*")} if (ctrl / "resources").is_dir() \
+        else set()
+    if "python.cfg" in carried:  # the user's Python unit: numpy, but no exudyn it never imports
+        assert "numpy" in carried and "exudyn" not in carried
