@@ -305,7 +305,10 @@ def _stage(spec: FmuSpec) -> tuple[str, dict[str, bytes], str, str]:
         with zipfile.ZipFile(raw) as zin:
             items = {i.filename: zin.read(i.filename) for i in zin.infolist()
                      if not i.filename.startswith("binaries/") and not i.is_dir()}
-    isolate.move_script(items, package, script.stem)
+    try:
+        isolate.move_script(items, package, script.stem)
+    except isolate.IsolationError as exc:
+        raise BuildError(f"{spec.script}: {exc}") from exc
     description = ET.fromstring(items["modelDescription.xml"])
     identifier = description.find("CoSimulation").get("modelIdentifier")
     items["modelDescription.xml"] = fix_model_description(items["modelDescription.xml"], deps,

@@ -16,7 +16,10 @@ here before pythonfmu packs it:
   layout stay byte for byte;
 * the script module moves inside the package (:func:`move_script`): ``resources/slavemodule.txt``
   names ``quadcosim_<hex>.<script>``, from which our FMU binary takes the package whose
-  ``fmu_shell.host`` it imports. No top-level module name of ours is left in ``resources/``.
+  ``fmu_shell.host`` it imports. No top-level module name of ours is left in ``resources/``;
+* the copy of pythonfmu that pythonfmu embeds (``resources/pythonfmu/``) moves inside the
+  package as well, its imports rewritten (:func:`vendor_pythonfmu`), so that a host's own
+  pythonfmu, of whatever version, is not the one the unit runs on.
 
 Extension modules keep working: ``plant/c/_kernels`` has a name-independent ``PyInit__kernels``,
 and ``controller/c/_qclaws`` is loaded by ctypes from its path.
@@ -144,7 +147,8 @@ def isolate_tree(src: Path, script: Path, identifier: str) -> str:
 def move_script(items: dict[str, bytes], package: str, module: str) -> None:
     """In the FMU's members ``items`` (zip name -> bytes), move ``resources/<module>.py`` into
     ``resources/<package>/`` and make ``resources/slavemodule.txt`` name
-    ``<package>.<module>``."""
+    ``<package>.<module>``; then the copy of pythonfmu that pythonfmu puts in
+    ``resources/pythonfmu/`` goes into the package too (:func:`vendor_pythonfmu`)."""
     old, new = f"resources/{module}.py", f"resources/{package}/{module}.py"
     if old not in items:
         raise IsolationError(f"the FMU has no {old} to move into {package}")
@@ -152,6 +156,87 @@ def move_script(items: dict[str, bytes], package: str, module: str) -> None:
         raise IsolationError(f"the FMU already holds {new}")
     items[new] = items.pop(old)
     items["resources/slavemodule.txt"] = f"{package}.{module}".encode()
+    vendor_pythonfmu(items, package)
+
+
+#: the FMU-side library pythonfmu embeds in every FMU it builds (``resources/pythonfmu/``)
+PYTHONFMU = "pythonfmu"
+
+
+def vendor_pythonfmu(items: dict[str, bytes], package: str) -> None:
+    """Move ``resources/pythonfmu/`` to ``resources/<package>/pythonfmu/`` and point every
+    import of it in the package's Python files there (:func:`rewrite_pythonfmu`), so that the
+    unit runs on the pythonfmu it was built with, not on one a host has imported."""
+    prefix = f"resources/{PYTHONFMU}/"
+    for name in [n for n in items if n.startswith(prefix)]:
+        target = f"resources/{package}/{PYTHONFMU}/{name[len(prefix):]}"
+        if target in items:
+            raise IsolationError(f"the FMU already holds {target}")
+        items[target] = items.pop(name)
+    for name in [n for n in items if n.startswith(f"resources/{package}/")
+                 and n.endswith(".py")]:
+        data = items[name]
+        encoding, _ = tokenize.detect_encoding(io.BytesIO(data).readline)
+        text = data.decode(encoding)
+        rewritten = rewrite_pythonfmu(text, package, name)
+        if rewritten != text:
+            items[name] = rewritten.encode(encoding)
+
+
+def rewrite_pythonfmu(text: str, package: str, where: str = "<source>") -> str:
+    """``text`` with its imports of pythonfmu taken from ``<package>.pythonfmu``:
+    ``from pythonfmu[.x] import ...`` becomes ``from <package>.pythonfmu[.x] import ...`` and
+    ``import pythonfmu [as n]`` becomes ``from <package> import pythonfmu [as n]`` (the same
+    binding). Other uses of the name (``pythonfmu.Fmi2Slave`` after the import) stay.
+
+    Raises
+    ------
+    IsolationError
+        For an import this cannot keep equivalent (``import pythonfmu.enums``, ``import os,
+        pythonfmu``), naming ``where``, the line and what to write instead.
+    """
+    lines = io.StringIO(text).readlines()
+    starts = [0]
+    for line in lines:
+        starts.append(starts[-1] + len(line))
+    try:
+        tokens = list(tokenize.generate_tokens(io.StringIO(text).readline))
+    except (tokenize.TokenError, SyntaxError) as exc:
+        raise IsolationError(f"{where}: cannot be tokenized to rename {PYTHONFMU!r} "
+                             f"({exc})") from None
+    edits: list[tuple[int, int, str]] = []  # (start, end, replacement) in text
+    ignored = {tokenize.NL, tokenize.COMMENT, tokenize.INDENT, tokenize.DEDENT}
+    code = [t for t in tokens if t.type not in ignored]
+
+    def offset(pos: tuple[int, int]) -> int:
+        return starts[pos[0] - 1] + pos[1]
+
+    for i, tok in enumerate(code):
+        if tok.type != tokenize.NAME or tok.string != PYTHONFMU or i == 0:
+            continue
+        before, after = code[i - 1], code[i + 1] if i + 1 < len(code) else None
+        head = i - 1  # the statement's first token
+        while head > 0 and code[head - 1].type not in (tokenize.NEWLINE, tokenize.ENCODING) \
+                and code[head - 1].string not in (";", ":"):
+            head -= 1
+        first = code[head].string
+        if before.string == "from" and first == "from":
+            edits.append((offset(tok.start), offset(tok.end), f"{package}.{PYTHONFMU}"))
+        elif (first == "import" and before is code[head] and after is not None
+              and (after.type == tokenize.NEWLINE or after.string in (";", "as"))):
+            edits.append((offset(before.start), offset(tok.end),
+                          f"from {package} import {PYTHONFMU}"))
+        elif first == "import" and before.string in ("import", ","):
+            raise IsolationError(f"{where}:{tok.start[0]}: {lines[tok.start[0] - 1].strip()!r} "
+                                 f"cannot be kept equivalent once {PYTHONFMU} lives in the "
+                                 f"FMU's package; write `from {PYTHONFMU}[.module] import "
+                                 "name` or `import pythonfmu` alone")
+    out, done = [], 0
+    for start, end, new in edits:
+        out += [text[done:start], new]
+        done = end
+    out.append(text[done:])
+    return "".join(out)
 
 
 def model_class_name(script: Path) -> str:

@@ -3,10 +3,11 @@
     python isolation_host.py TRAP OUT.json Z0 STEPS H NAME=DIR ...
 
 Run in a fresh interpreter that imports nothing of the project. Before loading any FMU the host
-puts ``TRAP`` first on ``sys.path`` and imports the ``quadcosim`` and ``params`` packages found
-there (the host's own, as a host that uses our project would have them in ``sys.modules``);
-their subpackages and the ``controller``, ``plant`` and ``fmu_shell`` packages in ``TRAP``
-raise ImportError when imported, so an FMU that took any project code from the host fails.
+puts ``TRAP`` first on ``sys.path`` and imports the ``quadcosim``, ``params`` and ``pythonfmu``
+packages found there (the host's own, as a host that uses our project would have them in
+``sys.modules``); their submodules and the ``controller``, ``plant`` and ``fmu_shell`` packages
+in ``TRAP`` raise ImportError when imported, so an FMU that took any project code (or its
+pythonfmu) from the host fails.
 
 The units NAME=DIR (unzipped FMUs) are instantiated in the order given, all before the first
 step. A unit with ``environment.gravity`` is a plant: its ``initial.q[3]`` (body height, m) is
@@ -20,7 +21,8 @@ few steps) and offered to the second plant (another build).
 Writes OUT.json: per unit its ``guid``, per plant ``z`` and ``dz`` (q[3], dq[3] at every
 communication point), per controller ``q``, ``dq`` (what it got) and ``T``; ``same_build``
 (the two continuations), ``other_build`` (the status and log of the refused restore) and
-``modules`` (where ``quadcosim`` and ``params`` come from, and every project module loaded).
+``modules`` (where ``quadcosim``, ``params`` and ``pythonfmu`` come from, and every project
+module loaded).
 """
 
 from __future__ import annotations
@@ -42,7 +44,7 @@ def main(argv: list[str]) -> None:
     trap, out, z0, steps, h = Path(argv[0]), Path(argv[1]), float(argv[2]), int(argv[3]), \
         float(argv[4])
     sys.path.insert(0, str(trap))
-    for own in ("params", "quadcosim"):  # the host's own packages, from TRAP
+    for own in ("params", "quadcosim", "pythonfmu"):  # the host's own packages, from TRAP
         importlib.import_module(own)
 
     from fmpy import calloc, free, read_model_description
@@ -138,10 +140,11 @@ def main(argv: list[str]) -> None:
     result["same_build"] = same
     result["other_build"] = refused
 
-    ours = ("quadcosim", "params", "controller", "plant", "fmu_shell")
+    ours = ("quadcosim", "params", "controller", "plant", "fmu_shell", "pythonfmu")
     result["modules"] = {
         "quadcosim": sys.modules["quadcosim"].__file__,
         "params": sys.modules["params"].__file__,
+        "pythonfmu": sys.modules["pythonfmu"].__file__,
         "loaded": sorted(m for m in sys.modules if m.split(".")[0].startswith(ours)),
     }
     result["logs"] = logs

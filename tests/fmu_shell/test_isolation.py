@@ -42,9 +42,11 @@ STEPS = 100
 H = 1e-3
 #: JointPD's gains (its parameters' start values, examples/python_controller/joint_pd.py)
 KP, KD = 100.0, 2.0
-#: the project's names a host may have of its own
-PROJECT_NAMES = ("quadcosim", "params", "controller", "plant", "fmu_shell")
+#: the project's names a host may have of its own, and the FMU-side library of pythonfmu
+PROJECT_NAMES = ("quadcosim", "params", "controller", "plant", "fmu_shell", "pythonfmu")
 LONG = os.environ.get("QUADCOSIM_LONG_TESTS") == "1"
+#: the packages the FMPy host imports from its trap folder before loading any FMU
+HOST_OWN = ("quadcosim", "params", "pythonfmu")
 
 
 def copy_with_gravity(tree: Path, gravity: float) -> FmuSpec:
@@ -94,18 +96,20 @@ def free_fall(g: float) -> tuple[np.ndarray, np.ndarray]:
 
 
 def trap(where: Path) -> Path:
-    """A folder with the host's own ``quadcosim`` and ``params`` (harmless to import) whose
-    subpackages raise, and ``controller``, ``plant``, ``fmu_shell`` that raise."""
+    """A folder with the host's own ``quadcosim``, ``params`` and ``pythonfmu`` (harmless to
+    import) whose submodules raise, and ``controller``, ``plant``, ``fmu_shell`` that raise."""
     bomb = "raise ImportError('booby trap: an FMU imported the host\\'s {}')\n"
     for name in PROJECT_NAMES:
         (where / name).mkdir(parents=True)
-        init = '"""The host\'s own."""\n' if name in ("quadcosim", "params") else bomb
+        init = '"""The host\'s own."""\n' if name in HOST_OWN else bomb
         (where / name / "__init__.py").write_text(init.format(name))
     for sub in ("fmu_shell", "plant", "params", "controller", "cosim"):
         (where / "quadcosim" / sub).mkdir()
         (where / "quadcosim" / sub / "__init__.py").write_text(bomb.format(f"quadcosim.{sub}"))
     for sub in ("contract", "contracts"):
         (where / "params" / f"{sub}.py").write_text(bomb.format(f"params.{sub}"))
+    for sub in ("fmi2slave", "enums", "variables", "default_experiment"):
+        (where / "pythonfmu" / f"{sub}.py").write_text(bomb.format(f"pythonfmu.{sub}"))
     return where
 
 
@@ -124,6 +128,7 @@ def test_every_build_has_a_package_of_its_own(builds):
         assert not top & set(PROJECT_NAMES), (name, sorted(top))
         assert not [t for t in top if t.endswith(".py")], (name, sorted(top))
         assert f"resources/{package}/fmu_shell/host.py" in members
+        assert f"resources/{package}/pythonfmu/fmi2slave.py" in members
         for member, text in sources.items():  # nothing left that names the shared package
             for tok in tokenize.generate_tokens(io.StringIO(text).readline):
                 assert not (tok.type == tokenize.NAME and tok.string == "quadcosim"), member
@@ -167,6 +172,28 @@ def test_rewrite_renames_names_and_module_strings_only():
         isolate.rewrite_source("x = (\n", new, "broken.py")
     with pytest.raises(isolate.IsolationError, match="no build package name"):
         isolate.rewrite_source(src, "quadcosim")
+
+
+def test_pythonfmu_imports_are_taken_from_the_package():
+    new = "quadcosim_0123456789ab"
+    src = ("from pythonfmu import Fmi2Slave\n"
+           "from pythonfmu.enums import Fmi2Status  # pythonfmu\n"
+           "import pythonfmu\n"
+           "import pythonfmu as pf\n"
+           "x = pythonfmu.Fmi2Slave\n"
+           "from . import pythonfmu\n"
+           "from .pythonfmu import y\n")
+    want = (f"from {new}.pythonfmu import Fmi2Slave\n"
+            f"from {new}.pythonfmu.enums import Fmi2Status  # pythonfmu\n"
+            f"from {new} import pythonfmu\n"
+            f"from {new} import pythonfmu as pf\n"
+            "x = pythonfmu.Fmi2Slave\n"
+            "from . import pythonfmu\n"
+            "from .pythonfmu import y\n")
+    assert isolate.rewrite_pythonfmu(src, new) == want
+    for bad in ("import pythonfmu.enums\n", "import os, pythonfmu\n"):
+        with pytest.raises(isolate.IsolationError, match=r"unit\.py:1: .*cannot be kept"):
+            isolate.rewrite_pythonfmu(bad, new, "unit.py")
 
 
 def test_the_name_follows_every_byte_and_the_model():
@@ -214,12 +241,14 @@ def test_one_fmpy_process_runs_each_builds_own_code(builds, unzipped, order, tmp
     modules = r["modules"]
     assert modules["quadcosim"].startswith(str(tmp_path / "trap")), modules
     assert modules["params"].startswith(str(tmp_path / "trap")), modules
+    assert modules["pythonfmu"].startswith(str(tmp_path / "trap")), modules
     packages = {package_of(builds[n])[0] for n in order}
     tops = {m.split(".")[0] for m in modules["loaded"]}
-    assert tops == {"quadcosim", "params"} | packages, sorted(tops)
+    assert tops == set(HOST_OWN) | packages, sorted(tops)
     for package in packages:
         assert f"{package}.fmu_shell.host" in modules["loaded"]
-    assert not [m for m in modules["loaded"] if m.startswith(("quadcosim.", "params."))]
+        assert f"{package}.pythonfmu.fmi2slave" in modules["loaded"]
+    assert not [m for m in modules["loaded"] if m.startswith(tuple(f"{n}." for n in HOST_OWN))]
 
 
 # ---------------------------------------------------------------------- one C host process
