@@ -16,6 +16,8 @@ forces either path, so these tests run it from the interpreter that built the FM
 * the worker killed or stopped (a hang): the next call is fmi2Error with one log line naming
   it, the host goes on, the instance frees; freeing ends the worker; the host's death ends it;
 * a plain C host under ``env -i`` forced to the worker, and the FMI 3.0 plant: the same bytes;
+* unforced, this interpreter runs the unit in process, and in a worker once the FMU records
+  another numpy or another Python build;
 * a bad value of ``QUADCOSIM_FMU_PROCESS`` is refused naming the variable and the values.
 
 The host of another Python (FMPy on the system's python3 and on pyenv's 3.12) is in
@@ -317,6 +319,35 @@ def test_c_host_and_fmi3_through_the_worker(plant_dir, tmp_path, monkeypatch):
         runs[mode] = simulate_fmu(str(fmu3), stop_time=0.2, output_interval=0.01)
     assert len(runs["worker"]) == 21
     assert runs["worker"].tobytes() == runs["inprocess"].tobytes()
+    assert not workers()
+
+
+def test_auto_shares_only_the_very_same_build(status_py, tmp_path, monkeypatch):
+    """Unforced, this interpreter (the FMU's build) runs the unit in process; the same FMU
+    whose runtime_build.cfg records another numpy, or another Python build, runs it in a
+    worker (each copy is a library of its own: the answer is kept per loaded MODEL.so)."""
+    import shutil
+
+    from fmus.fmi_slave import LoggedSlave
+
+    monkeypatch.delenv("QUADCOSIM_FMU_PROCESS", raising=False)
+    md, d = status_py
+    cfg = (Path(d) / "resources" / "runtime_build.cfg").read_text()
+    assert f"python={sys.version}\n" in cfg and "module=numpy _core/" in cfg
+    numpy_line = next(ln for ln in cfg.splitlines() if ln.startswith("module=numpy "))
+    variants = {"same": cfg,
+                "numpy": cfg.replace(numpy_line, numpy_line[:-64] + "0" * 64),
+                "python": cfg.replace(f"python={sys.version}", "python=3.11.2 (main)")}
+    found = {}
+    for name, text in variants.items():
+        copy = tmp_path / name
+        shutil.copytree(d, copy, copy_function=os.link)
+        (copy / "resources" / "runtime_build.cfg").unlink()
+        (copy / "resources" / "runtime_build.cfg").write_text(text)
+        s = LoggedSlave(md, str(copy), "QcStatusPy")
+        found[name] = len(workers())
+        s.free()
+    assert found == {"same": 0, "numpy": 1, "python": 1}
     assert not workers()
 
 
