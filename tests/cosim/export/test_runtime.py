@@ -10,10 +10,11 @@ nothing of this machine is.
 * hidden machine (root, ``unshare -m``): with the checkout, its venv and the build
   interpreter's prefix under empty tmpfs mounts, a plain C host under ``env -i`` and
   ``strace -f -e trace=openat`` runs the plant for 1 s from copies in a temp folder, under
-  StandPD (a C unit) and under a user's joint PD from ``build-unit`` (a Python unit with its
-  own runtime, no exudyn in it): no file opened outside that folder, the system's C
-  libraries, /dev, /proc, /sys; the body height equals, bit for bit, the same host's run with
-  today's ``python.cfg`` (the build venv's Python, numpy and exudyn);
+  StandPD (a C unit; FMI 2.0, and FMI 3.0 from the FMI 3.0 C host) and under a user's joint
+  PD from ``build-unit`` (a Python unit with its own runtime, no exudyn in it): no file
+  opened outside that folder, the system's C libraries, /dev, /proc, /sys; the body height
+  equals, bit for bit, the same host's run with today's ``python.cfg`` (the build venv's
+  Python, numpy and exudyn);
 * a Python error of the unit in a host without Python is one fmi2Error line;
 * ELF edits: an absolute RUNPATH is taken out, ``$ORIGIN`` ones stay.
 """
@@ -36,7 +37,7 @@ from fmpy import read_model_description
 from fmus import SOURCES, NoCompilerError, build_c_program
 from quadcosim.cosim.export import binary, linkage, runtime
 from quadcosim.cosim.export.builder import FMU_SPECS, build_fmu, build_unit
-from quadcosim.cosim.paths import ROOT
+from quadcosim.cosim.paths import DEFAULT_FMU3_DIR, ROOT
 
 from quadcosim import __version__
 
@@ -201,14 +202,30 @@ def _controller(name: str) -> Path:
                       ROOT / "build" / "test-fmu")
 
 
-@pytest.fixture(scope="module", params=["StandPD", "JointPD"])
+def _wiring3(plant: Path, ctrl: Path, path: Path) -> Path:
+    """c_host3's wiring of plant and controller (FMI 3.0 arrays), watching q[3]."""
+    mds = [read_model_description(str(d)) for d in (plant, ctrl)]
+    vrs = [{v.name: v.valueReference for v in md.modelVariables} for md in mds]
+    lines = [f"unit {role} {d} {md.coSimulation.modelIdentifier} {md.guid}"
+             for role, d, md in zip(("plant", "controller"), (plant, ctrl), mds, strict=True)]
+    lines += [f"link F plant {vrs[0][n]} controller {vrs[1][n]} 18" for n in ("q", "dq")]
+    lines += [f"link B plant {vrs[0]['contact']} controller {vrs[1]['contact']} 4",
+              f"link F controller {vrs[1]['T']} plant {vrs[0]['T']} 12",
+              f"watch plant {vrs[0]['q']} 18 2"]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+@pytest.fixture(scope="module", params=["StandPD", "JointPD", "FMI 3.0 StandPD"])
 def hidden_run(plant_fmu, tmp_path_factory, request):
     why = "recording imports: these FMUs name the build venv" if runtime.recording() else \
         _can_hide()
     if why:
         pytest.skip(why)
+    fmi3 = request.param.startswith("FMI 3.0")
     try:
-        host = build_c_program("c_host", SOURCES / "c_host.c")
+        host = build_c_program("c_host3", SOURCES / "c_host3.c") if fmi3 else \
+            build_c_program("c_host", SOURCES / "c_host.c")
     except NoCompilerError as exc:
         pytest.skip(str(exc))
     sys.path.insert(0, str(ROOT / "tests" / "fmu_shell"))
@@ -216,13 +233,17 @@ def hidden_run(plant_fmu, tmp_path_factory, request):
 
     root = tmp_path_factory.mktemp("hidden")
     shutil.copy2(host, root / "c_host")
+    units = (("plant", plant_fmu), ("controller", _controller(request.param)))
+    if fmi3:
+        units = tuple((n, build_fmu(FMU_SPECS[k], DEFAULT_FMU3_DIR, fmi_version="3.0"))
+                      for n, k in (("plant", "plant"), ("controller", "standpd")))
     dirs = {}
-    for name, fmu in (("plant", plant_fmu), ("controller", _controller(request.param))):
+    for name, fmu in units:
         shutil.copy2(fmu, root / fmu.name)
         with zipfile.ZipFile(root / fmu.name) as z:
             z.extractall(root / name)
         dirs[name] = root / name
-    wiring(dirs["plant"], dirs["controller"], root / "wiring.txt")
+    (_wiring3 if fmi3 else wiring)(dirs["plant"], dirs["controller"], root / "wiring.txt")
     mounts = " && ".join(f"mount -t tmpfs none {p}" for p in _hide())
     cmd = (f"{mounts} && cd {root} && exec env -i strace -f -e trace=openat -o {root}/trace.txt "
            f"./c_host wiring.txt hidden.csv {STEPS} {H}")
