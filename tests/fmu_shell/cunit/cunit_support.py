@@ -5,6 +5,7 @@ symbols) so no test runs ldd on a binary."""
 
 from __future__ import annotations
 
+import os
 import struct
 import zipfile
 from pathlib import Path
@@ -13,7 +14,7 @@ from fmpy import read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2OK
 from fmpy.fmi3 import FMU3Slave
-from quadcosim.cosim.export.c_unit import build_c_unit_fmu
+from quadcosim.cosim.export.c_unit import PLATFORMS, Target, build_c_unit_fmu, c_compiler
 from quadcosim.cosim.paths import ROOT
 
 HERE = Path(__file__).parent
@@ -24,14 +25,25 @@ BUILD = {"2.0": ROOT / "build" / "test-fmu" / "cunit2",
          "3.0": ROOT / "build" / "test-fmu" / "cunit3"}
 
 
+#: compiler flags added to the FMUs' binaries (the sanitized run of these tests:
+#: tests/fmu_shell/sanitize/test_c_units_sanitized.py); they go into a folder of their own
+SANITIZE_ENV = "QUADCOSIM_CUNIT_SANITIZE"
+
+
 def build(model: str, fmi_version: str) -> Path:
     """The C-law FMU of ``model`` (a law of ``controller/fmus.py`` or the test law
-    ``QcTestLaw``)."""
+    ``QcTestLaw``); with ``$QUADCOSIM_CUNIT_SANITIZE`` its binary compiled with those flags."""
+    flags = tuple(os.environ.get(SANITIZE_ENV, "").split())
+    dest, targets = BUILD[fmi_version], None
+    if flags:
+        dest = dest.with_name(f"{dest.name}-sanitized")
+        targets = [Target(c_compiler(), PLATFORMS[fmi_version], flags)]
+    law = None
     if model == "QcTestLaw":
         import qc_test_law
 
-        return build_c_unit_fmu(model, BUILD[fmi_version], fmi_version, law=qc_test_law.LAW)
-    return build_c_unit_fmu(model, BUILD[fmi_version], fmi_version)
+        law = qc_test_law.LAW
+    return build_c_unit_fmu(model, dest, fmi_version, law=law, targets=targets)
 
 
 def unzip(fmu: Path, where: Path) -> Path:

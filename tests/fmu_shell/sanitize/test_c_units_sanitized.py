@@ -199,3 +199,44 @@ def test_engine_under_asan_and_lsan_is_bit_identical(asan, version):
     out = {kind: engine_run("RaibertController", version, kind, env)
            for kind in ("address", "none")}
     assert out["address"] == out["none"]
+
+
+# ------------------------------------------------------------------ the C-law FMU tests
+CUNIT = ROOT / "tests" / "fmu_shell" / "cunit"
+#: the C-law FMU tests run on sanitized binaries: FMI calls legal and illegal, every variable,
+#: FMU states saved, serialized, deserialized, restored and crafted, the laws bit for bit as
+#: the recorded Python FMUs (through FMPy)
+CUNIT_TESTS = ["test_cunit_calls.py", "test_cunit_state.py", "test_cunit_laws.py"]
+CUNIT_MODELS = ["QcTestLaw", "StandPD", "RaibertController", "HopperController"]
+
+
+def test_c_law_fmu_tests_on_sanitized_binaries(asan, monkeypatch):
+    import sys
+
+    import python_libs
+
+    monkeypatch.syspath_prepend(str(CUNIT))
+    import cunit_support
+    flags = " ".join(["-g", "-fno-omit-frame-pointer", *FLAGS["address"],
+                      "-fno-sanitize-recover=all"])
+    monkeypatch.setenv(cunit_support.SANITIZE_ENV, flags)
+    for model in CUNIT_MODELS:  # built here, outside the run with the ASan runtime
+        for version in ("2.0", "3.0"):
+            fmu = cunit_support.build(model, version)
+            assert fmu.parent.name.endswith("-sanitized")
+            with zipfile.ZipFile(fmu) as z:
+                names = [n for n in z.namelist() if n.startswith("binaries/")
+                         and n.endswith(".so")]
+                binary = BUILD / f"needed-{model}{version[0]}.so"
+                binary.write_bytes(z.read(names[0]))
+            assert any("libasan" in n for n in cunit_support.elf_dynamic(binary)[0])
+    import subprocess
+
+    env = python_libs.preload_env({})
+    p = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
+                        *[str(CUNIT / t) for t in CUNIT_TESTS]], capture_output=True,
+                       text=True, timeout=1200, env=env, cwd=str(ROOT))
+    clean(p)
+    last = p.stdout.strip().splitlines()[-1]
+    assert "failed" not in last and "error" not in last, p.stdout[-3000:]
+    assert int(last.split(" passed")[0].split()[-1]) >= 100, last
