@@ -57,9 +57,11 @@ RECORD_FILE = "import_record.txt"
 CACHE_DIR = ROOT / "build" / "runtime"
 #: the runtime's folder under resources/
 RUNTIME = "python"
-#: the tests whose FMU runs are recorded (the FMU test table: hosts without Python)
+#: the tests whose FMU runs are recorded (the FMU test table: hosts without Python, and the
+#: worker process that runs the bundled runtime for a Python host of another build)
 RECORDED_TESTS = ("tests/fmu_shell/test_fmu_binary.py", "tests/cosim/interop/test_libcosim.py",
-                  "tests/cosim/export/test_runtime.py")
+                  "tests/cosim/export/test_runtime.py", "tests/fmu_shell/test_worker.py",
+                  "tests/fmu_shell/test_foreign_host.py")
 
 #: top-level packages an FMU ships in resources/ itself (pythonfmu adds its own)
 SHIPPED_ELSEWHERE = {"pythonfmu", "quadcosim"}
@@ -515,15 +517,21 @@ def record(pytest_args: tuple[str, ...] = ()) -> Path:
     tests = [str(ROOT / t) for t in RECORDED_TESTS if (ROOT / t).is_file()]
     proc = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
                            *tests, *pytest_args], env=env, cwd=ROOT)
-    if proc.returncode != 0:  # what ran is recorded all the same; say it
-        print(f"warning: the recorded tests did not all pass (exit {proc.returncode})",
-              file=sys.stderr)
+    partial = proc.returncode != 0 or bool(pytest_args)
     names = set()
     for f in RECORD_DIR.glob("*.txt"):
         names.update(n for n in f.read_text().split() if n)
     if not names:
         raise BundleError(f"{RECORD_DIR}: no FMU wrote what it imported")
     entries = module_files(sorted(names))
+    old = read_manifest()
+    if partial:  # a part of the table ran: what it recorded is added, nothing is dropped
+        print(f"warning: not the whole table passed (pytest exit {proc.returncode}, arguments "
+              f"{list(pytest_args)}): {len(entries - old)} modules added, none dropped",
+              file=sys.stderr)
+        entries |= old
+    else:
+        print(f"{len(entries - old)} modules added, {len(old - entries)} dropped")
     return write_manifest(entries)
 
 
