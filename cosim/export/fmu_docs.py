@@ -71,6 +71,22 @@ def index_html(description: bytes, glibc: str, runtime_note: str,
     starts = {v.get("name"): (v.find("Real") if v.find("Real") is not None else v[0]).get(
         "start") for v in variables if len(v)}
     inner = starts.get("integrator.inner_step")
+    structure = root.find("ModelStructure/Outputs")
+    direct = structure is not None and any(u.get("dependencies") for u in structure)
+    feedthrough = ("Some outputs depend directly on inputs (ModelStructure): a Gauss-Seidel "
+                   "scheme or an algebraic loop solver is needed where it closes a loop."
+                   if direct else "It has no direct feedthrough: every output at t_n depends "
+                   "on its state only, so a Jacobi scheme (every unit steps from the outputs "
+                   "at t_n) is exact; inputs set before a step act over that whole step.")
+    causality = {v.get("name"): v.get("causality") for v in variables}
+    if causality.get("q[1]") == "output" and causality.get("T[1]") == "input":
+        role = (f"As a {robot} plant it takes the joint torques T and gives q, dq and contact "
+                "to a controller of the same contract (the project's docs/contract.md).")
+    elif causality.get("q[1]") == "input" and causality.get("T[1]") == "output":
+        role = (f"As a {robot} controller it takes q, dq and contact from a plant of the same "
+                "contract (the project's docs/contract.md) and gives the joint torques T.")
+    else:
+        role = "Connect its inputs and outputs by name and type."
     e = html.escape
     rows = []
     for v in variables:
@@ -81,9 +97,11 @@ def index_html(description: bytes, glibc: str, runtime_note: str,
             v.get("name"), v.get("causality", "local"), v.get("variability", "continuous"),
             kind, unit or fact.get("unit", ""), fact.get("frame", ""),
             starts.get(v.get("name")), fact.get("meaning") or v.get("description", ""))) + "</tr>")
+    sample = starts.get("control.sample_period")
     step = (f"an integer multiple of <code>integrator.inner_step</code> (start {e(inner)} s), "
             "at most 1e7 inner steps per communication step" if inner else
-            "any positive step (variable steps allowed)")
+            f"one that divides <code>control.sample_period</code> (start {e(sample)} s) a whole "
+            "number of times" if sample else "any positive step (variable steps allowed)")
     page = f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8"><title>{e(name)}</title></head>
 <body>
@@ -100,13 +118,8 @@ or exudyn installed. {e(runtime_note)} Licences of everything it carries:
 <h2>Communication steps</h2>
 <p>Communication step: {step}. Units: SI, angles in radians.</p>
 <h2>How to connect it</h2>
-<p>Load it in any FMI co-simulation host. It has no direct feedthrough: every output at
-t<sub>n</sub> depends on the state only, so a Jacobi scheme (all units step from the outputs at
-t<sub>n</sub>) is exact; the torques set before a step act over that whole step. As a
-{e(robot)} plant it takes the torques <code>T</code> and gives <code>q</code>, <code>dq</code>,
-<code>contact</code> to a controller of the same contract (the project's
-docs/contract.md). Vectors are scalars <code>q[1]</code>..<code>q[n]</code> in FMI 2.0 and
-arrays in FMI 3.0.</p>
+<p>Load it in any FMI co-simulation host. {e(feedthrough)} {e(role)} Vectors are scalars
+<code>q[1]</code>..<code>q[n]</code> in FMI 2.0 and arrays in FMI 3.0.</p>
 <h2>Variables</h2>
 <table border="1">
 <tr><th>name</th><th>causality</th><th>variability</th><th>type</th><th>unit</th><th>frame</th>
