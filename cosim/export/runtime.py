@@ -415,7 +415,8 @@ def record_cfg_text() -> str:
 
 def digest_files() -> list[Path]:
     """The files an FMU's build digest covers for its runtime."""
-    return [Path(__file__), MANIFEST, Path(linkage.__file__), ROOT / "LICENSE"]
+    return [Path(__file__), MANIFEST, Path(linkage.__file__), ROOT / "LICENSE",
+            Path(__file__).with_name("fmu_docs.py"), ROOT / "docs" / "contract.md"]
 
 
 def recording() -> bool:
