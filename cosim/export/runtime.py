@@ -42,6 +42,7 @@ import sysconfig
 import tempfile
 from pathlib import Path
 
+from quadcosim.cosim import paths
 from quadcosim.cosim.export import linkage
 from quadcosim.cosim.paths import ROOT
 
@@ -53,8 +54,12 @@ RECORD_DIR = ROOT / "build" / "runtime-record"
 RECORD_ENV = "QUADCOSIM_RUNTIME_RECORD"
 #: the file in a recording FMU's resources/ naming the folder to write to
 RECORD_FILE = "import_record.txt"
-#: the cached runtime trees
-CACHE_DIR = ROOT / "build" / "runtime"
+
+
+def cache_dir() -> Path:
+    """The cached runtime trees: ``build/runtime/`` of the working directory."""
+    return paths.build_dir() / "runtime"
+
 #: the runtime's folder under resources/
 RUNTIME = "python"
 #: the tests whose FMU runs are recorded (the FMU test table: hosts without Python, and the
@@ -336,11 +341,11 @@ def build_tree(entries: set[tuple[str, str]]) -> Path:
                             f"interpreter ({missing[0]}, ...): record again with `python -m "
                             "quadcosim.cosim.export.runtime record`")
     digest = _digest(entries)
-    final = CACHE_DIR / digest / RUNTIME
+    final = cache_dir() / digest / RUNTIME
     if final.is_dir():
         os.utime(final.parent)  # recently used: kept by _prune_cache
         return final
-    work = CACHE_DIR / f"{digest}.part{os.getpid()}"
+    work = cache_dir() / f"{digest}.part{os.getpid()}"
     shutil.rmtree(work, ignore_errors=True)
     tree = work / RUNTIME
     (tree / "lib").mkdir(parents=True)
@@ -375,7 +380,7 @@ CACHE_KEEP = 8
 
 def _prune_cache(keep: Path) -> None:
     """Remove all but the :data:`CACHE_KEEP` most recently used trees (70-90 MB each)."""
-    trees = sorted((d for d in CACHE_DIR.iterdir() if d.is_dir() and "." not in d.name
+    trees = sorted((d for d in cache_dir().iterdir() if d.is_dir() and "." not in d.name
                     and d != keep), key=lambda d: d.stat().st_mtime, reverse=True)
     for old in trees[CACHE_KEEP - 1:]:
         shutil.rmtree(old, ignore_errors=True)
@@ -415,8 +420,27 @@ def record_cfg_text() -> str:
 
 def digest_files() -> list[Path]:
     """The files an FMU's build digest covers for its runtime."""
-    return [Path(__file__), MANIFEST, Path(linkage.__file__), ROOT / "LICENSE",
-            Path(__file__).with_name("fmu_docs.py"), ROOT / "docs" / "contract.md"]
+    files = [Path(__file__), MANIFEST, Path(linkage.__file__), ROOT / "LICENSE",
+             Path(__file__).with_name("fmu_docs.py"), ROOT / "docs" / "contract.md"]
+    return [f for f in files if f.is_file()]  # an installed package has no docs/, no LICENSE
+
+
+def our_license() -> bytes:
+    """The project's licence: the checkout's LICENSE, else the installed distribution's."""
+    if (ROOT / "LICENSE").is_file():
+        return (ROOT / "LICENSE").read_bytes()
+    from importlib import metadata
+
+    try:
+        dist = metadata.distribution("quadcosim")
+    except metadata.PackageNotFoundError:
+        dist = None
+    for name in ("licenses/LICENSE", "LICENSE"):
+        text = dist.read_text(name) if dist else None
+        if text:
+            return text.encode()
+    raise BundleError(f"{ROOT / 'LICENSE'}: the project's licence is missing (nor is it in the "
+                      "installed distribution's metadata)")
 
 
 def recording() -> bool:
@@ -488,7 +512,7 @@ def add_documentation(items: dict[str, bytes]) -> None:
 def licenses() -> dict[str, bytes]:
     """Licence texts of everything an FMU carries: ``name -> text`` (file names under
     ``resources/licenses/``)."""
-    out = {"quadcosim-LICENSE.txt": (ROOT / "LICENSE").read_bytes()}
+    out = {"quadcosim-LICENSE.txt": our_license()}
     cpython = Path(sysconfig.get_paths()["stdlib"]) / "LICENSE.txt"
     if not cpython.is_file():
         raise BundleError(f"{cpython}: CPython's licence is missing")
