@@ -55,6 +55,9 @@ from quadcosim.cosim.results import csv_text
 FLUSH_ROWS = 512
 #: blocks of rows a recorder with a writer thread holds (one filled, the others written)
 WRITER_BLOCKS = 8
+#: environment variable: "0" makes the C formatter write results.csv on the master's thread
+#: (no writer thread)
+WRITER_THREAD_ENV = "QUADCOSIM_WRITER_THREAD"
 #: a recorder with ``keep`` keeps at most this many cells (8 bytes each: 128 MiB; a 10 s trot
 #: is 1.2 million); beyond, it drops them and the run's file is read back instead
 KEEP_CELLS = 1 << 24
@@ -353,7 +356,7 @@ class CsvRecorder(BlockRecorder):
         return f
 
     def _threaded(self) -> bool:
-        return self._text is not None
+        return self._text is not None and os.environ.get(WRITER_THREAD_ENV, "1") != "0"
 
     def results(self) -> np.ndarray | None:
         """The rows as :func:`read_run` reads ``results.csv`` back: ``time`` and Reals as
@@ -389,6 +392,9 @@ class CsvRecorder(BlockRecorder):
             self._kept.append(parsed)
 
     def _write(self, block: np.ndarray) -> None:
+        if self._text is not None:  # the C formatter on this thread (no writer thread)
+            self._write_off_thread(block, self._handoff(block))
+            return
         # columns constant over the block (free inputs, mostly) are formatted once and
         # written into this block's row format: the same text, a fifth of the work
         bits = block.view(np.uint64)  # bit-equal: -0.0 and 0.0 print differently

@@ -17,7 +17,13 @@ import time
 import numpy as np
 import pytest
 from quadcosim.cosim.results import csv_text
-from quadcosim.cosim.results.run_folder import CsvRecorder, NpyRecorder, column_dtype, read_run
+from quadcosim.cosim.results.run_folder import (
+    WRITER_THREAD_ENV,
+    CsvRecorder,
+    NpyRecorder,
+    column_dtype,
+    read_run,
+)
 
 #: sha256 of results.csv of `quadcosim run --stop-time 0.5` at ef0b8d6 (501 rows)
 TROT_05_SHA256 = "252cfd2ac1c37b9fbbefa213a60d2cb137f9828552ad796e9778820164aa7421"
@@ -77,11 +83,14 @@ def _same_bits(a: np.ndarray, b: np.ndarray) -> None:
         assert a[name].tobytes() == b[name].tobytes(), name
 
 
-def test_c_text_is_the_python_text_and_memory_is_the_file_read_back(tmp_path, monkeypatch):
+@pytest.mark.parametrize("thread", ["1", "0"], ids=["writer-thread", "master-thread"])
+def test_c_text_is_the_python_text_and_memory_is_the_file_read_back(tmp_path, monkeypatch,
+                                                                     thread):
     (tmp_path / "c").mkdir()
     (tmp_path / "py").mkdir()
+    monkeypatch.setenv(WRITER_THREAD_ENV, thread)
     rec = _record(tmp_path / "c" / "results.csv", CsvRecorder, 300, 64)
-    assert rec._writer is not None and rec.rows == 300  # written by the writer thread
+    assert (rec._writer is not None) == (thread == "1") and rec.rows == 300
     monkeypatch.setenv(csv_text.CSV_C_ENV, "0")
     py = _record(tmp_path / "py" / "results.csv", CsvRecorder, 300, 64)
     assert py._writer is None and py.results() is None
