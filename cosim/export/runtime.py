@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import logging
 import os
 import py_compile
 import shutil
@@ -45,6 +46,8 @@ from pathlib import Path
 from quadcosim.cosim import paths
 from quadcosim.cosim.export import linkage
 from quadcosim.cosim.paths import ROOT
+
+log = logging.getLogger(__name__)
 
 #: the recorded module list (tracked): ``ROOT-NAME relative/path`` lines
 MANIFEST = Path(__file__).with_name("runtime_manifest.txt")
@@ -335,11 +338,12 @@ def build_tree(entries: set[tuple[str, str]]) -> Path:
     entries = {(r, p) for r, p in _package_inits(entries | always())
                if not any(p.startswith(k) for k in LEFT_OUT)}
     base = roots()
-    missing = [f"{r} {p}" for r, p in sorted(entries) if not (base[r] / p).is_file()]
-    if missing:
-        raise BundleError(f"{MANIFEST}: {len(missing)} recorded modules are not in this "
-                            f"interpreter ({missing[0]}, ...): record again with `python -m "
-                            "quadcosim.cosim.export.runtime record`")
+    missing = {(r, p) for r, p in entries if not (base[r] / p).is_file()}
+    if missing:  # another numpy or exudyn than the recording's: what the unit imports counts
+        log.warning("%s: %d recorded modules are not in this interpreter (%s, ...); left out "
+                    "(record again with `python -m quadcosim.cosim.export.runtime record`)",
+                    MANIFEST.name, len(missing), " ".join(sorted(missing)[0]))
+        entries -= missing
     digest = _digest(entries)
     final = cache_dir() / digest / RUNTIME
     if final.is_dir():
