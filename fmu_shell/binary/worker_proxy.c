@@ -308,8 +308,8 @@ static int binary_dir(char *out, size_t n) {
     return 0;
 }
 
-/* the host program's interpreter (its PT_INTERP): the worker runs through it, so no
- * permission bit of an unzipped FMU matters */
+/* the host program's interpreter (its PT_INTERP): a worker without its executable bit runs
+ * through it */
 static int find_interp(struct dl_phdr_info *info, size_t size, void *out) {
     (void)size;
     for (int i = 0; i < info->dlpi_phnum; i++)
@@ -324,7 +324,8 @@ static int find_interp(struct dl_phdr_info *info, size_t size, void *out) {
 /* the variables a worker inherits from the host: nothing else of its environment */
 static const char *const KEEP[] = {"LANG", "LC_ALL", "LC_NUMERIC", "TZ", "TMPDIR",
                                    "LD_LIBRARY_PATH", "OMP_NUM_THREADS",
-                                   "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", NULL};
+                                   "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "ASAN_OPTIONS",
+                                   "UBSAN_OPTIONS", "LSAN_OPTIONS", NULL};
 
 static int spawn(Conn *c, char *err, size_t errlen) {
     char dir[4096], worker[4300], interp[4096] = "";
@@ -338,7 +339,8 @@ static int spawn(Conn *c, char *err, size_t errlen) {
                  "Python is not the FMU's): %s", worker, strerror(errno));
         return -1;
     }
-    dl_iterate_phdr(find_interp, interp);
+    /* an unzipped FMU may have lost the executable bit: then through the interpreter */
+    if (access(worker, X_OK) != 0) dl_iterate_phdr(find_interp, interp);
     int pipe_fds[2];
     if (pipe2(pipe_fds, O_CLOEXEC) != 0) {
         snprintf(err, errlen, "pipe: %s", strerror(errno));
