@@ -3,7 +3,8 @@ for byte the Python formatting's, and the rows a recorder keeps in memory for th
 bit for bit what reading the file back gives (``read_run``).
 
 The trot test also compares with a reference recorded from the commit before the C formatter
-(ef0b8d6, ``quadcosim run --stop-time 0.5 --no-plots``): the SHA-256 of its results.csv. A
+(ef0b8d6, ``quadcosim run --stop-time 0.5 --no-plots``, once with each of Exudyn's two modules):
+the SHA-256 of its results.csv. A
 change of the plant or the controller changes that file too; record the digest again then
 (the same command, ``sha256sum results.csv``) and say so in the commit.
 """
@@ -25,8 +26,13 @@ from quadcosim.cosim.results.run_folder import (
     read_run,
 )
 
-#: sha256 of results.csv of `quadcosim run --stop-time 0.5` at ef0b8d6 (501 rows)
-TROT_05_SHA256 = "252cfd2ac1c37b9fbbefa213a60d2cb137f9828552ad796e9778820164aa7421"
+#: sha256 of results.csv of `quadcosim run --stop-time 0.5` at ef0b8d6 (501 rows), by the
+#: Exudyn module the plant ran on (``QUADCOSIM_EXUDYN=regular`` for exudynCPP: the two differ
+#: by round-off, e.g. 1e-22 in q[2] at the second row)
+TROT_05_SHA256 = {
+    "exudynCPPfast": "252cfd2ac1c37b9fbbefa213a60d2cb137f9828552ad796e9778820164aa7421",
+    "exudynCPP": "f0fedfdbad4320d23a1c10faea0fa11f5d0ad2133377334e214278d9309f2d81",
+}
 
 pytestmark = pytest.mark.skipif(csv_text.library() is None,
                                 reason="no C compiler: results.csv is formatted in Python")
@@ -182,9 +188,13 @@ def test_trot_results_csv_is_todays_and_metrics_come_from_memory(tmp_path, monke
                                                  out_dir=tmp_path / name, plots=False))
     text = (tmp_path / "c" / "results.csv").read_bytes()
     assert text == (tmp_path / "py" / "results.csv").read_bytes()
-    assert hashlib.sha256(text).hexdigest() == TROT_05_SHA256, (
-        "results.csv of the 0.5 s trot differs from the recorded reference (a changed plant "
-        "or controller changes it too: see this module's docstring)")
+    ran = out["c"].summary["host"].get("exudyn", "")  # "1.13.6 (exudynCPPfast)" in process
+    module = ran[ran.find("(") + 1:-1] if "(" in ran else None
+    want = [TROT_05_SHA256[module]] if module in TROT_05_SHA256 else list(TROT_05_SHA256.values())
+    assert hashlib.sha256(text).hexdigest() in want, (
+        f"results.csv of the 0.5 s trot (Exudyn module {module or 'not reported'}) differs "
+        "from the recorded reference (a changed plant or controller changes it too: see this "
+        "module's docstring)")
     assert kept["py"] is None and len(kept["c"]) == 501
     _same_bits(kept["c"], read_run(tmp_path / "c").results)
     assert out["c"].summary["metrics"] == out["py"].summary["metrics"]
