@@ -478,7 +478,10 @@ def bundle(resources: Path, module: str, cls: str) -> dict[str, bytes]:
         if p.is_file() and p.read_bytes()[:4] == b"\x7fELF":
             items[f"resources/{p.relative_to(resources).as_posix()}"] = clean_elf(p)
     items["resources/python.cfg"] = cfg_text().encode()
-    items.update({f"resources/licenses/{k}": v for k, v in licenses().items()})
+    site = tree / LIBDIR_NAME / "site-packages"
+    tops = {p.name.removesuffix(".pyc").split(".")[0] for p in site.iterdir()} \
+        if site.is_dir() else set()
+    items.update({f"resources/licenses/{k}": v for k, v in licenses(tops).items()})
     return items
 
 
@@ -513,25 +516,38 @@ def add_documentation(items: dict[str, bytes]) -> None:
 
 
 # ------------------------------------------------------------------ licences
-def licenses() -> dict[str, bytes]:
-    """Licence texts of everything an FMU carries: ``name -> text`` (file names under
-    ``resources/licenses/``)."""
+def _dist_info(site: Path, top: str) -> Path | None:
+    """The ``*.dist-info`` folder of the distribution that installed top-level ``top``."""
+    for info in sorted(site.glob("*.dist-info")):
+        tops = info / "top_level.txt"
+        names = tops.read_text().split() if tops.is_file() else []
+        if top in names or info.name.split("-")[0].lower() == top.lower():
+            return info
+    return None
+
+
+def licenses(tops: set[str]) -> dict[str, bytes]:
+    """Licence texts of everything an FMU carries (ours, CPython's, and those of the
+    distributions of the site packages ``tops`` it carries): ``name -> text`` (file names
+    under ``resources/licenses/``)."""
     out = {"quadcosim-LICENSE.txt": our_license()}
     cpython = Path(sysconfig.get_paths()["stdlib"]) / "LICENSE.txt"
     if not cpython.is_file():
         raise BundleError(f"{cpython}: CPython's licence is missing")
     out["CPython-LICENSE.txt"] = cpython.read_bytes()
     site = roots()["site"]
-    for dist in ("numpy", "exudyn"):
-        infos = sorted(site.glob(f"{dist}-*.dist-info"))
-        if not infos:
-            raise BundleError(f"{site}: no {dist}-*.dist-info: its licence is needed")
-        found = sorted(p for p in (infos[-1] / "licenses").rglob("*") if p.is_file())
+    for top in sorted(t for t in tops if not t.endswith(".libs")):
+        info = _dist_info(site, top)
+        found = [] if info is None else sorted(
+            p for p in info.rglob("*") if p.is_file() and (
+                "licenses" in p.relative_to(info).parts or p.name.upper().startswith(
+                    ("LICENSE", "LICENCE", "COPYING"))))
         if not found:
-            raise BundleError(f"{infos[-1]}: no licences/ files")
+            raise BundleError(f"{site}: no licence text of the distribution of {top!r}, which "
+                              "the FMU would carry (its *.dist-info has no licenses/ or LICENSE)")
         for p in found:
-            rel = p.relative_to(infos[-1] / "licenses").as_posix().replace("/", "-")
-            out[f"{dist}-{rel}"] = p.read_bytes()
+            rel = p.relative_to(info).as_posix().removeprefix("licenses/").replace("/", "-")
+            out[f"{top}-{rel}"] = p.read_bytes()
     return out
 
 

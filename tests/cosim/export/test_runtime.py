@@ -290,3 +290,4 @@ def test_hidden_machine_stands_like_the_venv_backed_run(hidden_run):
         else set()
     if "python.cfg" in carried:  # the user's Python unit: numpy, but no exudyn it never imports
         assert "numpy" in carried and "exudyn" not in carried
+        assert "numpy-LICENSE.txt" in carried and "exudyn-LICENSE.txt" not in carried
