@@ -151,16 +151,24 @@ PACKAGE_DATA = {
 
 
 
+#: files of the repository outside the package folders that the code reads at build time, as
+#: ``paths.PACKAGE_ROOT / NAME`` (the licence, and the contract's tables that each Python FMU's
+#: documentation/ is written from): copied to the same place under quadcosim/
+CHECKOUT_FILES = ("LICENSE", "docs/contract.md")
+
+
 class BuildPy(build_py):
-    """build_py that also puts the project's LICENSE at the package's root, quadcosim/LICENSE:
-    the code reads it as ``paths.PACKAGE_ROOT / "LICENSE"``, which in a checkout (``pip install
-    -e .``) is the repository's own file."""
+    """build_py that also puts :data:`CHECKOUT_FILES` into the package (quadcosim/LICENSE,
+    quadcosim/docs/contract.md), where the code finds them as in a checkout (``pip install
+    -e .``: the repository's own files)."""
 
     def run(self) -> None:
         super().run()
         if not getattr(self, "editable_mode", False):
-            self.copy_file(str(HERE / "LICENSE"), str(Path(self.build_lib) / "quadcosim" /
-                                                      "LICENSE"))
+            for name in CHECKOUT_FILES:
+                dest = Path(self.build_lib) / "quadcosim" / name
+                self.mkpath(str(dest.parent))
+                self.copy_file(str(HERE / name), str(dest))
 
 
 setup(
