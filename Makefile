@@ -10,7 +10,11 @@ FMU_DIR := build/fmu
 $(BIN)/python:
 	$(PY) -m venv $(VENV)
 
-$(STAMP): pyproject.toml | $(BIN)/python
+# the C that setup.py compiles into the package: a changed source reinstalls (the libraries
+# refuse to load when built from other sources)
+C_SOURCES := $(wildcard controller/c/*.[ch] plant/c/*.[ch] cosim/master/engine.c cosim/results/csv_text.c)
+
+$(STAMP): pyproject.toml setup.py $(C_SOURCES) | $(BIN)/python
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e '.[test]'
 	touch $(STAMP)
