@@ -3,10 +3,15 @@
 pythonfmu test FMUs (``tests/fmus/qc_*_fmu.py``) and the plain-C ``QcStatus`` FMU are built
 into ``build/test-fmu/`` with the same up-to-date stamps as ``quadcosim build``, so a second
 session reuses them; the plant FMU comes from ``build/fmu/`` (built if missing or stale).
+
+Tests marked ``long`` (``@pytest.mark.long``, or ``pytest.param(..., marks=pytest.mark.long)``)
+run only with ``QUADCOSIM_LONG_TESTS=1`` (CI sets it; ``make test`` does not): the longer
+variants of a check whose short stand-in stays in the default suite.
 """
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
@@ -46,6 +51,20 @@ _STATUS_XML = """<?xml version="1.0" encoding="UTF-8"?>
   </ModelStructure>
 </fmiModelDescription>
 """
+
+
+#: whether the tests marked ``long`` run (``QUADCOSIM_LONG_TESTS=1``)
+LONG_TESTS = os.environ.get("QUADCOSIM_LONG_TESTS") == "1"
+
+
+def pytest_collection_modifyitems(config, items) -> None:
+    """Skip the ``long`` tests unless ``QUADCOSIM_LONG_TESTS=1``, saying how to run them."""
+    if LONG_TESTS:
+        return
+    skip = pytest.mark.skip(reason="a longer variant: QUADCOSIM_LONG_TESTS=1")
+    for item in items:
+        if "long" in item.keywords:
+            item.add_marker(skip)
 
 
 @pytest.fixture(scope="session")

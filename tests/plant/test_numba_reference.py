@@ -17,6 +17,9 @@ def test_kernels_and_cores_are_bit_identical_to_the_numba_recording(part):
 
 
 @pytest.mark.slow
+@pytest.mark.long
 def test_runs_are_bit_identical_to_the_numba_recording():
+    """Closed-loop runs through the FMUs (about 20 s quiet): QUADCOSIM_LONG_TESTS=1; the
+    kernels and cores above stay in the default suite."""
     diff = differences("runs", RECORDED["runs"], compute("runs", build_run_fmus()))
     assert not diff, "\n".join(diff)

@@ -61,8 +61,10 @@ def test_tuned_gains_recover_within_the_target(name):
     assert kicks[r.cols["time"] < DISTURBANCE_TIME].max() == 0 and kicks[-1] == 1
 
 
-@pytest.mark.parametrize("name", DISTURBANCES)
+@pytest.mark.parametrize("name", [n if n == "pitch-0.1" else pytest.param(n, marks=pytest.mark.long)
+                                  for n in DISTURBANCES])
 def test_thesis_gain_sets_and_standpd_against_the_tuned_set(name):
+    """pitch-0.1 in the default suite, the other three kicks with QUADCOSIM_LONG_TESTS=1."""
     target, sig, fig = DISTURBANCES[name]
     runs = [scenario_run(name, v) for v in ("tuned", "empirical", "optimized", "standpd")]
     tuned, empirical, optimized, standpd = runs

@@ -35,8 +35,13 @@ def shifted(name: str, offset: float):
     return sc
 
 
+#: the scenario swept in the default suite; the others with QUADCOSIM_LONG_TESTS=1
+SHORT = "roll-0.1"
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("name", sorted(MIN_MET))
+@pytest.mark.parametrize("name", [n if n == SHORT else pytest.param(n, marks=pytest.mark.long)
+                                  for n in sorted(MIN_MET)])
 def test_kick_at_every_phase_of_the_stride(name):
     ensure_fmus()
     results = []

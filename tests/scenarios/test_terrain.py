@@ -58,7 +58,8 @@ def test_the_ground_in_the_runs_is_the_scenarios():
     assert 0.005 < min(slip) and max(slip) < 0.06  # m per foot over 20 s: touchdown slips
 
 
-@pytest.mark.parametrize("name", TERRAIN)
+@pytest.mark.parametrize("name", [n if n == "terrain-step" else pytest.param(
+    n, marks=pytest.mark.long) for n in TERRAIN])
 def test_without_terrain_switches_and_with_the_thesis_gain_sets(name):
     runs = [scenario_run(name, v) for v in ("tuned", "no-terrain", "empirical", "optimized")]
     _, off, empirical, optimized = runs
@@ -76,7 +77,8 @@ def test_without_terrain_switches_and_with_the_thesis_gain_sets(name):
             assert run.fell and run.fall_time == pytest.approx(falls, abs=0.01)
 
 
-@pytest.mark.parametrize("name", ["roll-0.1", "pitch-0.1", "vx-0.1", "vy-0.1", "forward-0.2"])
+@pytest.mark.parametrize("name", ["roll-0.1", "forward-0.2", *(pytest.param(
+    n, marks=pytest.mark.long) for n in ("pitch-0.1", "vx-0.1", "vy-0.1"))])
 def test_flat_thesis_scenarios_stay_within_their_targets_with_the_switches_on(name):
     on, off = scenario_run(name, "terrain"), scenario_run(name)
     assert on.all_met, format_targets(on.summary["metrics"]["targets"])
