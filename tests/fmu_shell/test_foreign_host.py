@@ -5,8 +5,10 @@ The plant FMU (built by this checkout's interpreter, numpy 2) is simulated with
 or 3.13 where the machine has one, each from a venv that holds only FMPy and numpy 1.26 (the
 other major version). The FMU sees a Python that is not its own build and runs its unit in its
 worker process (``fmu_shell/binary/worker_proxy.h``): the plant's trajectory equals, bit for
-bit, the one ``simulate_fmu`` gives in this process (in process), and afterwards the host's
-``numpy.__version__`` is still its own, with no exudyn imported into it. The Raibert controller
+bit, the one ``simulate_fmu`` gives in this interpreter (in process), and afterwards the host's
+``numpy.__version__`` is still its own, with no exudyn imported into it. (The reference runs
+in a fresh process of this interpreter: a plant in process runs on the Exudyn module its host
+imported, if any, plant/exudyn_module.py.) The Raibert controller
 (a C unit, no Python) is simulated there too.
 
 The venvs are cached under ``build/foreign-hosts/``, keyed by the interpreter's version and
@@ -18,6 +20,7 @@ from __future__ import annotations
 import glob
 import hashlib
 import json
+import os
 import shutil
 import subprocess
 import sys
@@ -26,7 +29,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from fmpy import simulate_fmu
 from quadcosim.cosim.export.builder import FMU_SPECS, build_fmu
 
 #: what the foreign venvs hold: FMPy and a numpy of the other major version than ours
@@ -92,12 +94,20 @@ def fmus() -> tuple[Path, Path]:
 
 
 @pytest.fixture(scope="module")
-def reference(fmus) -> tuple[np.ndarray, list[list[float]]]:
-    """The plant simulated by FMPy in this process (the FMU's own Python: in process), and
+def reference(fmus, tmp_path_factory) -> tuple[np.ndarray, list[list[float]]]:
+    """The plant simulated by FMPy in a fresh process of this interpreter (the FMU's own
+    Python: in process; fresh, so that no Exudyn module this process imported decides), and
     the controller's torques."""
-    plant = simulate_fmu(str(fmus[0]), stop_time=STOP, output_interval=INTERVAL)
-    c = simulate_fmu(str(fmus[1]), stop_time=STOP, output_interval=1e-3)
-    return plant, [c[n].tolist() for n in c.dtype.names if n.startswith("T[")]
+    tmp = tmp_path_factory.mktemp("reference")
+    script = tmp / "host.py"
+    script.write_text(HOST)
+    env = {k: v for k, v in os.environ.items()
+           if k not in ("QUADCOSIM_FMU_PROCESS", "QUADCOSIM_EXUDYN")}
+    p = subprocess.run([sys.executable, str(script), str(fmus[0]), str(fmus[1]),
+                        str(tmp / "plant.npy"), str(STOP), str(INTERVAL)], capture_output=True,
+                       text=True, timeout=600, env=env)
+    assert p.returncode == 0, p.stderr[-3000:]
+    return np.load(tmp / "plant.npy"), json.loads(p.stdout.strip().splitlines()[-1])["T"]
 
 
 def run_host(python: str, fmus: tuple[Path, Path], tmp_path: Path) -> tuple[dict, np.ndarray]:
