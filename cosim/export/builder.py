@@ -54,7 +54,7 @@ from xml.etree import ElementTree as ET
 from pythonfmu.builder import FmuBuilder
 from quadcosim.cosim.export import binary, isolate, runtime
 from quadcosim.cosim.export.fmi3_description import fmi3_description
-from quadcosim.cosim.paths import DEFAULT_FMU3_DIR, DEFAULT_FMU_DIR, ROOT
+from quadcosim.cosim.paths import ROOT, default_fmu_dir
 
 from quadcosim import __version__
 
@@ -219,23 +219,25 @@ def fix_model_description(xml_bytes: bytes, output_dependencies: dict[str, list[
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
 
 
-#: FMI versions we build: version -> folder of the default build
-FMI_VERSIONS = {"2.0": DEFAULT_FMU_DIR, "3.0": DEFAULT_FMU3_DIR}
+#: FMI versions we build (their default folders: cosim.paths.default_fmu_dir)
+FMI_VERSIONS = ("2.0", "3.0")
 #: digest -> a staged FMU (see :func:`_stage`), so the second FMI version reuses the first's
 _STAGED: dict[str, tuple[str, dict[str, bytes], str, str]] = {}
 
 
-def build_fmu(spec: FmuSpec | CUnitSpec, dest_dir: Path = DEFAULT_FMU_DIR, force: bool = False,
+def build_fmu(spec: FmuSpec | CUnitSpec, dest_dir: Path | None = None, force: bool = False,
               fmi_version: str = "2.0") -> Path:
-    """Build one FMU (FMI ``fmi_version``: "2.0" or "3.0") into ``dest_dir``; skipped if up
-    to date. Returns the FMU path.
+    """Build one FMU (FMI ``fmi_version``: "2.0" or "3.0") into ``dest_dir`` (default: that
+    version's build/fmu or build/fmu3 of the working directory); skipped if up to date.
+    Returns the FMU path.
 
     A Python FMU's stamp ``dest_dir/.SCRIPT.sha256`` holds the digest of all inputs and the FMU
     file name; a C law's is :func:`cosim.export.c_unit.build_c_unit_fmu`'s.
     """
     if fmi_version not in FMI_VERSIONS:
         raise BuildError(f"FMI version {fmi_version!r}: expected one of {', '.join(FMI_VERSIONS)}")
-    dest_dir = runtime.record_dest(dest_dir) if runtime.recording() else Path(dest_dir)
+    dest_dir = Path(dest_dir) if dest_dir is not None else default_fmu_dir(fmi_version)
+    dest_dir = runtime.record_dest(dest_dir) if runtime.recording() else dest_dir
     if isinstance(spec, CUnitSpec):
         return _build_c_unit(spec, dest_dir, force, fmi_version)
     dest_dir.mkdir(parents=True, exist_ok=True)
@@ -364,7 +366,7 @@ def skipped_platforms(spec: FmuSpec | CUnitSpec, fmi_version: str) -> list[str]:
     return toolchains.skipped(fmi_version)
 
 
-def build_all(dest_dir: Path = DEFAULT_FMU_DIR, force: bool = False,
+def build_all(dest_dir: Path | None = None, force: bool = False,
               fmi_version: str = "2.0") -> dict[str, Path]:
     """Build every FMU of :data:`FMU_SPECS`; returns ``{short name: path}``."""
     return {name: build_fmu(spec, dest_dir, force, fmi_version)
