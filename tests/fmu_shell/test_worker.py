@@ -18,6 +18,7 @@ forces either path, so these tests run it from the interpreter that built the FM
 * a plain C host under ``env -i`` forced to the worker, and the FMI 3.0 plant: the same bytes;
 * unforced, this interpreter runs the unit in process, and in a worker once the FMU records
   another numpy or another Python build;
+* a worker that cannot start the FMU's Python fails the instantiation with one line;
 * a bad value of ``QUADCOSIM_FMU_PROCESS`` is refused naming the variable and the values.
 
 The host of another Python (FMPy on the system's python3 and on pyenv's 3.12) is in
@@ -348,6 +349,30 @@ def test_auto_shares_only_the_very_same_build(status_py, tmp_path, monkeypatch):
         found[name] = len(workers())
         s.free()
     assert found == {"same": 0, "numpy": 1, "python": 1}
+    assert not workers()
+
+
+def test_worker_that_cannot_start_python_is_one_line(status_py, tmp_path, monkeypatch):
+    """The worker's failure to start the FMU's Python: fmi2Instantiate fails with the one line
+    a host without Python gets, saying where it happened; no worker is left."""
+    import shutil
+
+    monkeypatch.setenv("QUADCOSIM_FMU_PROCESS", "worker")
+    d = status_py[1]
+    copy = tmp_path / "broken"
+    shutil.copytree(d, copy, copy_function=os.link)
+    cfg = copy / "resources" / "python.cfg"
+    text = "\n".join("libpython=python/lib/gone.so" if ln.startswith("libpython=") else ln
+                     for ln in cfg.read_text().splitlines()) + "\n"
+    cfg.unlink()
+    cfg.write_text(text)
+    log: list[str] = []
+    with pytest.raises(Exception, match="instantiate"):
+        _slave(copy, log)
+    gone = copy / "resources" / "python" / "lib" / "gone.so"
+    assert len(log) == 1 and log[0].startswith("fmi2Instantiate: cannot start Python 3.11: "
+                                               f"{gone} is missing"), log
+    assert log[0].endswith("(in the FMU's worker process)")
     assert not workers()
 
 
