@@ -24,8 +24,9 @@ What is imported is not guessed: the union of
 2. what the unit's module imports when it is instantiated, initialized and stepped once
    (:func:`unit_imports`, at build time, in a fresh interpreter).
 
-The runtime tree is cached under ``build/runtime/<digest>/`` (the digest covers the module
-list, the interpreter and the files' sizes and times), so a second build copies files only.
+Each file of the runtime is cached under ``build/runtime/files/`` (keyed by its source's path,
+size and time, this module and the interpreter), so a second build compiles nothing, whichever
+unit it is for.
 :func:`licenses` gives the licence texts of what is bundled (``resources/licenses/``).
 """
 
@@ -223,34 +224,6 @@ def unit_imports(resources: Path, module: str, cls: str) -> set[tuple[str, str]]
 
 
 # ------------------------------------------------------------------ the tree
-def _libs_needed(tree: Path) -> None:
-    """Copy into ``tree`` the libraries its extension modules need from the wheels'
-    ``*.libs`` folders (``$ORIGIN``-relative RUNPATHs), transitively."""
-    site_src = roots()["site"]
-    site_dst = tree / LIBDIR_NAME / "site-packages"
-    libs = {p.name: p for d in site_src.glob("*.libs") for p in d.iterdir() if p.is_file()}
-    todo = [p for p in tree.rglob("*.so*") if p.is_file()]
-    while todo:
-        elf = todo.pop()
-        for name in linkage.read_binary(elf).needed:
-            src = libs.get(name)
-            if src is None:
-                continue
-            dst = site_dst / src.parent.name / name
-            if not dst.exists():
-                dst.parent.mkdir(parents=True, exist_ok=True)
-                _copy_elf(src, dst)
-                todo.append(dst)
-
-
-def _copy_elf(src: Path, dst: Path) -> None:
-    data = src.read_bytes()
-    if data[:4] == b"\x7fELF":
-        data = linkage.strip_absolute_runpath(data, str(src))
-    dst.write_bytes(data)
-    dst.chmod(0o755)
-
-
 def clean_elf(path: Path) -> bytes:
     """An ELF file as an FMU ships it: without debug information (its DWARF names the build's
     folders) and without absolute RUNPATH entries."""
@@ -319,22 +292,52 @@ def always() -> set[tuple[str, str]]:
     return out
 
 
-def _digest(entries: set[tuple[str, str]]) -> str:
+def _code_digest() -> str:
+    """What every cached file depends on besides its source: this module, the ELF editor,
+    the interpreter."""
     h = hashlib.sha256()
     h.update(Path(__file__).read_bytes())
     h.update(Path(linkage.__file__).read_bytes())
     h.update(f"{sys.version}\n{libpython()}\n".encode())
-    base = roots()
-    for root, rel in sorted(entries):
-        st = (base[root] / rel).stat()
-        h.update(f"{root} {rel} {st.st_size} {st.st_mtime_ns}\n".encode())
-    return h.hexdigest()[:24]
+    return h.hexdigest()
 
 
-def build_tree(entries: set[tuple[str, str]]) -> Path:
-    """The runtime folder (``.../python``) for these manifest entries, from the cache or
-    made now: libpython, the entries (``.py`` as ``.pyc``, extension modules as they are,
-    absolute RUNPATHs out) and the wheel libraries they need."""
+def _cached(src: Path, kind: str, rel: str, code: str) -> bytes:
+    """``src`` as the runtime holds it (``kind``: "pyc" compiled with the relative name
+    ``rel``, "strip" an ELF file without debug information, "wheel" as the wheel has it but
+    an absolute RUNPATH), from the file cache under ``build/runtime/files/`` (keyed by the
+    source's path, size and time and :func:`_code_digest`) or made now and cached."""
+    st = src.stat()
+    key = hashlib.sha256(f"{code} {kind} {rel} {src} {st.st_size} {st.st_mtime_ns}".encode())
+    cached = cache_dir() / "files" / key.hexdigest()[:32]
+    if cached.is_file():
+        return cached.read_bytes()
+    with tempfile.TemporaryDirectory(prefix="quadcosim_rt_") as tmp:
+        if kind == "pyc":
+            out = Path(tmp) / "m.pyc"
+            py_compile.compile(str(src), cfile=str(out), dfile=rel, doraise=True,
+                               invalidation_mode=py_compile.PycInvalidationMode.UNCHECKED_HASH)
+            data = out.read_bytes()
+        elif kind == "strip":
+            data = clean_elf(src)
+        else:
+            data = src.read_bytes()
+            if data[:4] == b"\x7fELF":
+                data = linkage.strip_absolute_runpath(data, str(src))
+    cached.parent.mkdir(parents=True, exist_ok=True)
+    part = cached.with_suffix(f".part{os.getpid()}")
+    part.write_bytes(data)
+    part.replace(cached)  # atomic: complete or absent
+    return data
+
+
+def runtime_files(entries: set[tuple[str, str]]) -> dict[str, bytes]:
+    """The runtime folder's files (path under ``resources/python/`` -> bytes) for these
+    manifest entries: libpython, the entries (``.py`` as ``.pyc``; extension modules of the
+    interpreter without debug information, the wheels' as they are; absolute RUNPATHs out)
+    and the libraries of the wheels' ``*.libs`` folders their extension modules need
+    (``$ORIGIN``-relative RUNPATHs), transitively. Each file comes from the file cache when
+    its source is unchanged, so a second build compiles nothing."""
     entries = {(r, p) for r, p in _package_inits(entries | always())
                if not any(p.startswith(k) for k in LEFT_OUT)}
     base = roots()
@@ -344,50 +347,28 @@ def build_tree(entries: set[tuple[str, str]]) -> Path:
                     "(record again with `python -m quadcosim.cosim.export.runtime record`)",
                     MANIFEST.name, len(missing), " ".join(sorted(missing)[0]))
         entries -= missing
-    digest = _digest(entries)
-    final = cache_dir() / digest / RUNTIME
-    if final.is_dir():
-        os.utime(final.parent)  # recently used: kept by _prune_cache
-        return final
-    work = cache_dir() / f"{digest}.part{os.getpid()}"
-    shutil.rmtree(work, ignore_errors=True)
-    tree = work / RUNTIME
-    (tree / "lib").mkdir(parents=True)
+    code = _code_digest()
     lib = libpython()
-    (tree / "lib" / lib.name).write_bytes(clean_elf(lib))  # 23 MB -> 6.5 MB without DWARF
-    (tree / "lib" / lib.name).chmod(0o755)
+    out = {f"lib/{lib.name}": _cached(lib, "strip", lib.name, code)}  # 23 MB -> 6.5 MB
     for root, rel in sorted(entries):
         src = base[root] / rel
-        dst = tree / _dest(root) / rel
-        dst.parent.mkdir(parents=True, exist_ok=True)
+        dest = f"{_dest(root)}/{rel}"
         if src.suffix == ".py":
-            py_compile.compile(str(src), cfile=str(dst.with_suffix(".pyc")), dfile=rel,
-                               doraise=True,
-                               invalidation_mode=py_compile.PycInvalidationMode.UNCHECKED_HASH)
-        elif root == "stdlib":  # the interpreter's build: debug information out
-            dst.write_bytes(clean_elf(src))
-            dst.chmod(0o755)
-        else:  # the wheels' files as the wheels have them (but an absolute RUNPATH)
-            _copy_elf(src, dst)
-    _libs_needed(tree)
-    try:
-        work.rename(final.parent)  # atomic: a tree is complete or absent
-    except OSError:  # made meanwhile by another build
-        shutil.rmtree(work, ignore_errors=True)
-    _prune_cache(keep=final.parent)
-    return final
-
-
-#: cached runtime trees kept (each unit's imports and each state of the sources make one)
-CACHE_KEEP = 8
-
-
-def _prune_cache(keep: Path) -> None:
-    """Remove all but the :data:`CACHE_KEEP` most recently used trees (70-90 MB each)."""
-    trees = sorted((d for d in cache_dir().iterdir() if d.is_dir() and "." not in d.name
-                    and d != keep), key=lambda d: d.stat().st_mtime, reverse=True)
-    for old in trees[CACHE_KEEP - 1:]:
-        shutil.rmtree(old, ignore_errors=True)
+            out[dest[:-3] + ".pyc"] = _cached(src, "pyc", rel, code)
+        else:  # the interpreter's build loses its debug information; the wheels' files stay
+            out[dest] = _cached(src, "strip" if root == "stdlib" else "wheel", rel, code)
+    libs = {p.name: p for d in base["site"].glob("*.libs") for p in d.iterdir() if p.is_file()}
+    todo = [name for name, data in out.items() if data[:4] == b"\x7fELF"]
+    while todo:
+        name = todo.pop()
+        for needed in linkage.read_elf_bytes(out[name], name).needed:
+            src = libs.get(needed)
+            dest = None if src is None else \
+                f"{LIBDIR_NAME}/site-packages/{src.parent.name}/{needed}"
+            if dest and dest not in out:
+                out[dest] = _cached(src, "wheel", needed, code)
+                todo.append(dest)
+    return out
 
 
 def cfg_text() -> str:
@@ -471,16 +452,15 @@ def bundle(resources: Path, module: str, cls: str) -> dict[str, bytes]:
         return {"resources/python.cfg": record_cfg_text().encode(),
                 f"resources/{RECORD_FILE}": f"{RECORD_DIR}\n".encode()}
     entries = select(read_manifest(), unit_imports(resources, module, cls))
-    tree = build_tree(entries)
-    items = {f"resources/{RUNTIME}/{p.relative_to(tree).as_posix()}": p.read_bytes()
-             for p in sorted(tree.rglob("*")) if p.is_file()}
+    files = runtime_files(entries)
+    items = {f"resources/{RUNTIME}/{name}": data for name, data in sorted(files.items())}
     for p in sorted(resources.rglob("*")):  # the project's compiled modules (plant/c/_kernels)
         if p.is_file() and p.read_bytes()[:4] == b"\x7fELF":
             items[f"resources/{p.relative_to(resources).as_posix()}"] = clean_elf(p)
     items["resources/python.cfg"] = cfg_text().encode()
-    site = tree / LIBDIR_NAME / "site-packages"
-    tops = {p.name.removesuffix(".pyc").split(".")[0] for p in site.iterdir()} \
-        if site.is_dir() else set()
+    site = f"{LIBDIR_NAME}/site-packages/"
+    tops = {n[len(site):].split("/")[0].removesuffix(".pyc").split(".")[0] for n in files
+            if n.startswith(site)}
     items.update({f"resources/licenses/{k}": v for k, v in licenses(tops).items()})
     return items
 
