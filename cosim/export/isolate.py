@@ -263,16 +263,20 @@ def model_class_name(script: Path) -> str:
 
 @contextmanager
 def build_time_imports(src: Path, package: str, module: str) -> Iterator[None]:
-    """pythonfmu imports the staged script from ``src`` (and leaves ``src`` on ``sys.path``):
-    afterwards the build process forgets ``src``, the staged package and the script module,
-    so that nothing of a finished build (its files are gone) answers a later import."""
+    """pythonfmu imports the staged script from ``src`` (and leaves ``src`` on ``sys.path``).
+    The modules this process already holds under the package's name (an FMU of the same
+    sources, instantiated here, runs them) or the script's are set aside meanwhile, so that
+    the build imports its staged files; afterwards the build process forgets ``src`` and what
+    it imported from there (those files are gone) and gets its own modules back."""
+    def ours(key: str) -> bool:
+        return key in (package, module) or key.startswith(package + ".")
+
+    kept = {k: sys.modules.pop(k) for k in [k for k in sys.modules if ours(k)]}
     try:
         yield
     finally:
         while str(src) in sys.path:
             sys.path.remove(str(src))
-        for key in [k for k in sys.modules if k == package or k.startswith(package + ".")]:
+        for key in [k for k in sys.modules if ours(k)]:
             del sys.modules[key]
-        mod = sys.modules.get(module)
-        if mod is not None and str(getattr(mod, "__file__", "")).startswith(str(src)):
-            del sys.modules[module]
+        sys.modules.update(kept)

@@ -715,8 +715,13 @@ def test_value_tables_refuse_arrays_the_binary_cannot_touch(arr, index, kind, wh
 
 def test_an_instance_whose_arrays_the_binary_cannot_touch_fails_to_instantiate(
         status_py, monkeypatch):
-    from quadcosim.fmu_shell import host
+    import importlib
+    import sys
 
+    resources = str(Path(status_py[1]) / "resources")  # the unit's own host module
+    package = (Path(resources) / "slavemodule.txt").read_text().strip().partition(".")[0]
+    monkeypatch.setattr(sys, "path", [resources, *sys.path])
+    host = importlib.import_module(f"{package}.fmu_shell.host")
     made = host.SlaveHost.__init__
 
     def strided(self, *args):

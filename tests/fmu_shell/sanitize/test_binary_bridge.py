@@ -15,6 +15,7 @@ directly through its interface (``bridge.h``) from this process, with an allocat
 from __future__ import annotations
 
 import ctypes
+import importlib
 import shutil
 import sys
 from ctypes import (
@@ -117,7 +118,8 @@ class Bridge:
     def create(self, site: bytes = b"") -> tuple[int | None, Tables, str]:
         t = Tables()
         err = ctypes.create_string_buffer(2048)
-        h = self.api.create(self.resources.encode(), b"qc_status_py_fmu", b"QcStatusPy",
+        module = (Path(self.resources) / "slavemodule.txt").read_text().strip().encode()
+        h = self.api.create(self.resources.encode(), module, b"QcStatusPy",
                             b"bridge", 0, site, ctypes.byref(t), err, 2048)
         return h, t, err.value.decode()
 
@@ -160,10 +162,22 @@ def test_operations_and_argument_counts_beyond_the_interface(bridge):
     bridge.close(h, t)
 
 
+def own_host(status_py):
+    """The unit's own ``fmu_shell.host`` (``quadcosim_<hex>.fmu_shell.host``, from its
+    resources): the module the bridge calls, not this checkout's."""
+    resources = str(Path(status_py[1]) / "resources")
+    package = (Path(resources) / "slavemodule.txt").read_text().strip().partition(".")[0]
+    if resources not in sys.path:
+        sys.path.insert(0, resources)
+    return importlib.import_module(f"{package}.fmu_shell.host")
+
+
 def _genuine_tables(status_py):
-    _, d = status_py
-    cls = host.load_slave_class(str(Path(d) / "resources"), "qc_status_py_fmu", "QcStatusPy")
-    return host.SlaveHost(cls, "t", str(Path(d) / "resources"), False).tables()
+    resources = str(Path(status_py[1]) / "resources")
+    module = (Path(resources) / "slavemodule.txt").read_text().strip()
+    own = own_host(status_py)
+    cls = own.load_slave_class(resources, module, "QcStatusPy")
+    return own.SlaveHost(cls, "t", resources, False).tables()
 
 
 def _scalar(tables, k: int, **changes) -> bytes:
@@ -203,7 +217,7 @@ BAD_TABLES = {
 def test_malformed_value_tables_are_refused_by_name(bridge, status_py, monkeypatch, case):
     genuine = _genuine_tables(status_py)
     change, message = BAD_TABLES[case]
-    monkeypatch.setattr(host.SlaveHost, "tables", lambda self: change(genuine))
+    monkeypatch.setattr(own_host(status_py).SlaveHost, "tables", lambda self: change(genuine))
     h, t, err = bridge.create()
     assert not h
     assert err.startswith("reading the FMU's variables: "), err
