@@ -276,6 +276,9 @@ def test_hidden_machine_opens_nothing_outside_the_fmu_folder(hidden_run):
             outside.append(path)
     assert opened > 100  # the runtime's modules were read from the copy
     assert not outside, sorted(set(outside))[:20]
+    # not even a failed attempt at a hidden folder: libpython's compiled-in prefix is unused
+    text = (hidden_run / "trace.txt").read_text()
+    assert not [h for h in _hide() if f'"{h}' in text]
 
 
 def test_hidden_machine_stands_like_the_venv_backed_run(hidden_run):
