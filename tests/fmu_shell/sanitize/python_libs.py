@@ -15,9 +15,10 @@ ASan runtime first (``LD_PRELOAD``, :func:`preload_env`) and calls :func:`instal
 imports the package's C parts: it reads the paths from :data:`ENV` (the pytest plugin
 ``sanitized_libs_plugin`` does that for a whole pytest run).
 
-The interpreter stays uninstrumented; none of these libraries allocates (no ``malloc`` in
-them), so LeakSanitizer has nothing of theirs to see in a Python process and is off there
-(the C hosts of the C-law FMUs, the engine and the instance layer run it).
+The interpreter stays uninstrumented. LeakSanitizer runs at the end with ``lsan_python.supp``,
+which names the interpreter and the extension modules it loads only (none of these libraries
+allocates: no ``malloc`` in them; the C hosts of the C-law FMUs, the engine and the instance
+layer run LeakSanitizer without any suppression).
 """
 
 from __future__ import annotations
@@ -41,9 +42,11 @@ SANITIZE = ("-g", "-fno-omit-frame-pointer", "-fsanitize=address,undefined",
 ENV = {"qclaws": "QC_SANITIZED_QCLAWS", "kernels": "QC_SANITIZED_KERNELS",
        "engine": "QC_SANITIZED_ENGINE"}
 BUILD = ROOT / "build" / "test-fmu" / "sanitize" / "python"
-#: the options of a Python process with sanitized libraries: every report fatal, no leak check
-ASAN_OPTIONS = ("detect_leaks=0:abort_on_error=0:exitcode=23:strict_string_checks=1:"
+#: the options of a Python process with sanitized libraries: every report fatal
+ASAN_OPTIONS = ("detect_leaks=1:abort_on_error=0:exitcode=23:strict_string_checks=1:"
                 "detect_stack_use_after_return=1:handle_segv=1")
+#: LeakSanitizer's suppressions there: the interpreter's own allocations
+SUPPRESSIONS = Path(__file__).with_name("lsan_python.supp")
 UBSAN_OPTIONS = "print_stacktrace=1:halt_on_error=1:exitcode=24"
 
 
@@ -145,6 +148,7 @@ def preload_env(libs: dict[str, Path]) -> dict[str, str]:
     (the process's own skips are the parent's business)."""
     env = {k: v for k, v in os.environ.items() if k != "CI"}
     env.update({"LD_PRELOAD": runtime(), "ASAN_OPTIONS": ASAN_OPTIONS,
+                "LSAN_OPTIONS": f"suppressions={SUPPRESSIONS}:exitcode=23",
                 "UBSAN_OPTIONS": UBSAN_OPTIONS, "PYTHONFAULTHANDLER": "1"})
     env.update({ENV[k]: str(p) for k, p in libs.items()})
     here = str(Path(__file__).parent)

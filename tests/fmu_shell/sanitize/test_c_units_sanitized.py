@@ -234,8 +234,8 @@ def test_c_law_fmu_tests_on_sanitized_binaries(asan, monkeypatch):
 
     env = python_libs.preload_env({})
     p = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
-                        *[str(CUNIT / t) for t in CUNIT_TESTS]], capture_output=True,
-                       text=True, timeout=1200, env=env, cwd=str(ROOT))
+                        "--capture=sys", *[str(CUNIT / t) for t in CUNIT_TESTS]],
+                       capture_output=True, text=True, timeout=1200, env=env, cwd=str(ROOT))
     clean(p)
     last = p.stdout.strip().splitlines()[-1]
     assert "failed" not in last and "error" not in last, p.stdout[-3000:]

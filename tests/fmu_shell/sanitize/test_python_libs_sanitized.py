@@ -46,10 +46,12 @@ def _clean(p: subprocess.CompletedProcess) -> None:
 
 def _pytest(libs: dict, args: list[str], timeout: float) -> subprocess.CompletedProcess:
     """pytest in a Python with the ASan runtime and the sanitized ``libs``; the run must pass
-    and have loaded exactly those copies."""
+    and have loaded those copies. Output is captured at the level of Python only: a report
+    reaches the real stderr even from inside a test."""
     p = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
-                        "-p", "sanitized_libs_plugin", *args], capture_output=True, text=True,
-                       timeout=timeout, env=python_libs.preload_env(libs), cwd=str(ROOT))
+                        "--capture=sys", "-p", "sanitized_libs_plugin", *args],
+                       capture_output=True, text=True, timeout=timeout,
+                       env=python_libs.preload_env(libs), cwd=str(ROOT))
     _clean(p)
     assert "failed" not in p.stdout.splitlines()[-1], p.stdout[-3000:]
     loaded = json.loads(p.stdout.split("loaded: ")[-1].splitlines()[0])
