@@ -326,21 +326,6 @@ static const char *const KEEP[] = {"LANG", "LC_ALL", "LC_NUMERIC", "TZ", "TMPDIR
                                    "LD_LIBRARY_PATH", "OMP_NUM_THREADS",
                                    "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "ASAN_OPTIONS",
                                    "UBSAN_OPTIONS", "LSAN_OPTIONS", "QUADCOSIM_EXUDYN", NULL};
-#define EXUDYN_ENV "QUADCOSIM_EXUDYN"
-
-/* which of Exudyn's compiled modules the host has loaded ("fast", "regular" or "": none):
- * a plant in process would run on that one (plant/exudyn_module.py), so the worker does */
-static int find_exudyn(struct dl_phdr_info *info, size_t size, void *out) {
-    (void)size;
-    const char *name = info->dlpi_name ? strrchr(info->dlpi_name, '/') : NULL;
-    name = name ? name + 1 : info->dlpi_name;
-    if (!name) return 0;
-    if (!strncmp(name, "exudynCPPfast.", 14)) snprintf(out, 8, "fast");
-    else if (!strncmp(name, "exudynCPP.", 10)) snprintf(out, 8, "regular");
-    else return 0;
-    return 1;
-}
-
 static int spawn(Conn *c, char *err, size_t errlen) {
     char dir[4096], worker[4300], interp[4096] = "";
     if (binary_dir(dir, sizeof dir) != 0) {
@@ -379,15 +364,6 @@ static int spawn(Conn *c, char *err, size_t errlen) {
             ne++;
         }
     }
-    char exudyn[8] = "";
-    dl_iterate_phdr(find_exudyn, exudyn);
-    for (size_t i = 0; exudyn[0] && i <= ne; i++)
-        if (i == ne || !strncmp(env[i], EXUDYN_ENV "=", sizeof EXUDYN_ENV)) {
-            snprintf(envbuf[i], sizeof envbuf[i], EXUDYN_ENV "=%s", exudyn);
-            env[i] = envbuf[i];
-            if (i == ne) ne++;
-            break;
-        }
     env[ne] = NULL;
     char *argv[5];
     int k = 0;

@@ -27,6 +27,7 @@ The host of another Python (FMPy on the system's python3 and on pyenv's 3.12) is
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
@@ -79,10 +80,25 @@ def workers() -> list[int]:
     return out
 
 
-def trot(mode: str, monkeypatch) -> tuple[list[bytes], float, int]:
+def in_fresh_process(call: str) -> dict:
+    """``call`` (an expression of this module) evaluated in a fresh interpreter: a plant in
+    process runs on the Exudyn module its host imported first (plant/exudyn_module.py), so a
+    comparison with the worker starts from a host that imported none."""
+    here = Path(__file__).resolve().parent
+    code = (f"import json, sys; sys.path[:0] = [{str(here)!r}, {str(here.parent)!r}]; "
+            f"import test_worker as t; print(json.dumps(t.{call}))")
+    env = {k: v for k, v in os.environ.items()
+           if k not in ("QUADCOSIM_FMU_PROCESS", "QUADCOSIM_EXUDYN")}
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                       timeout=900, env=env)
+    assert p.returncode == 0, p.stderr[-3000:]
+    return json.loads(p.stdout.strip().splitlines()[-1])
+
+
+def trot(mode: str) -> tuple[list[bytes], float, int]:
     """Every exchange buffer after every step of 1 s of the trot, the stepping loop's wall
     time and the number of steps, with the plant in process or in its worker."""
-    monkeypatch.setenv("QUADCOSIM_FMU_PROCESS", mode)
+    os.environ["QUADCOSIM_FMU_PROCESS"] = mode
     rows: list[bytes] = []
 
     class Snap:
@@ -100,16 +116,25 @@ def trot(mode: str, monkeypatch) -> tuple[list[bytes], float, int]:
     return rows, outcome.wall_time, outcome.steps
 
 
-def test_trot_through_the_worker_is_bit_identical(trot_fmus, monkeypatch):
-    inside, t_in, n = trot("inprocess", monkeypatch)
-    outside, t_out, n_out = trot("worker", monkeypatch)
-    assert n == n_out == round(TROT_TIME / H) == len(inside) - 1 == len(outside) - 1  # and t0
-    assert inside == outside
+def trot_pair() -> dict:
+    """The trot in process, then through the worker (in one fresh host)."""
+    inside, t_in, n = trot("inprocess")
+    outside, t_out, n_out = trot("worker")
+    return {"n": n, "n_out": n_out, "rows": len(inside), "rows_out": len(outside),
+            "equal": inside == outside, "distinct": len(set(inside)), "t_in": t_in,
+            "t_out": t_out}
+
+
+def test_trot_through_the_worker_is_bit_identical(trot_fmus):
+    r = in_fresh_process("trot_pair()")
+    n = r["n"]
+    assert n == r["n_out"] == round(TROT_TIME / H) == r["rows"] - 1 == r["rows_out"] - 1  # t0
+    assert r["equal"]  # every exchanged value of every step, bit for bit
     # it trots: the body height moved (the buffers are not all constant)
-    assert len(set(inside)) == n + 1
-    per_step = (t_out - t_in) / n
-    print(f"worker: {1e6 * t_in / n:.0f} us/step in process, {1e6 * t_out / n:.0f} us/step "
-          f"through the worker ({1e6 * per_step:+.0f} us)")
+    assert r["distinct"] == n + 1
+    per_step = (r["t_out"] - r["t_in"]) / n
+    print(f"worker: {1e6 * r['t_in'] / n:.0f} us/step in process, "
+          f"{1e6 * r['t_out'] / n:.0f} us/step through the worker ({1e6 * per_step:+.0f} us)")
 
 
 def _slave(d: Path, log: list[str]) -> tuple[FMU2Slave, object]:
@@ -136,8 +161,8 @@ def _steps(fmu: FMU2Slave, t: float, n: int, q: list[int]) -> np.ndarray:
     return np.array(out)
 
 
-def states(mode: str, monkeypatch, d: Path, blob: bytes | None = None) -> dict:
-    monkeypatch.setenv("QUADCOSIM_FMU_PROCESS", mode)
+def states(mode: str, d: Path, blob: bytes | None = None) -> dict:
+    os.environ["QUADCOSIM_FMU_PROCESS"] = mode
     log: list[str] = []
     fmu, q = _slave(d, log)
     _steps(fmu, 0.0, 50, q)
@@ -158,16 +183,25 @@ def states(mode: str, monkeypatch, d: Path, blob: bytes | None = None) -> dict:
     return {"serial": serial, "first": first, "again": again, "restored": restored}
 
 
-def test_fmu_states_through_the_worker(plant_dir, monkeypatch):
-    inside = states("inprocess", monkeypatch, plant_dir)
-    outside = states("worker", monkeypatch, plant_dir, inside["serial"])
-    assert not workers()
-    assert len(outside["serial"]) > 1000
-    assert outside["serial"] == inside["serial"]
-    for run in (inside, outside):
-        assert run["first"].tobytes() == run["again"].tobytes()
-    assert outside["first"].tobytes() == inside["first"].tobytes()
-    assert outside["restored"].tobytes() == inside["first"].tobytes()
+def states_pair(d: str) -> dict:
+    """FMU states in process, then through the worker (in one fresh host)."""
+    inside = states("inprocess", Path(d))
+    outside = states("worker", Path(d), inside["serial"])
+    return {"workers_left": len(workers()), "size": len(outside["serial"]),
+            "same_serial": outside["serial"] == inside["serial"],
+            "replay": [r["first"].tobytes() == r["again"].tobytes() for r in (inside, outside)],
+            "same_run": outside["first"].tobytes() == inside["first"].tobytes(),
+            "restored": outside["restored"].tobytes() == inside["first"].tobytes(),
+            "moved": bool((inside["first"][0] != inside["first"][-1]).any())}
+
+
+def test_fmu_states_through_the_worker(plant_dir):
+    r = in_fresh_process(f"states_pair({str(plant_dir)!r})")
+    assert r["workers_left"] == 0
+    assert r["size"] > 1000
+    assert r["same_serial"]  # the serialized state: the same bytes
+    assert r["replay"] == [True, True]  # restored and continued: the same bits, both paths
+    assert r["same_run"] and r["restored"] and r["moved"]
 
 
 def test_dead_or_hung_worker_is_an_error_not_a_crash(plant_dir, monkeypatch):
@@ -288,10 +322,9 @@ def test_statuses_logs_strings_through_the_worker(status_py, monkeypatch):
     assert outside == inside  # statuses, values and every log line, in order
 
 
-def test_c_host_and_fmi3_through_the_worker(plant_dir, tmp_path, monkeypatch):
+def test_c_host_and_fmi3_through_the_worker(plant_dir, tmp_path):
     """A plain C host under ``env -i`` (no Python in the process) forced to the worker: the
     plant's q[3] of 0.2 s the same bytes as in process; the FMI 3.0 plant in FMPy likewise."""
-    from fmpy import simulate_fmu
     from fmus import SOURCES, NoCompilerError, build_c_program
     from quadcosim.cosim.paths import DEFAULT_FMU3_DIR
 
@@ -314,13 +347,20 @@ def test_c_host_and_fmi3_through_the_worker(plant_dir, tmp_path, monkeypatch):
     assert out["worker"] == out["inprocess"]
     assert len(out["worker"].splitlines()) == 202  # the header, t0 and 200 steps
     fmu3 = build_fmu(FMU_SPECS["plant"], DEFAULT_FMU3_DIR, fmi_version="3.0")
+    r = in_fresh_process(f"fmi3_pair({str(fmu3)!r})")
+    assert r == {"rows": 21, "equal": True, "workers_left": 0}
+
+
+def fmi3_pair(fmu: str) -> dict:
+    """The FMI 3.0 plant simulated by FMPy in process, then through the worker."""
+    from fmpy import simulate_fmu
+
     runs = {}
     for mode in ("inprocess", "worker"):
-        monkeypatch.setenv("QUADCOSIM_FMU_PROCESS", mode)
-        runs[mode] = simulate_fmu(str(fmu3), stop_time=0.2, output_interval=0.01)
-    assert len(runs["worker"]) == 21
-    assert runs["worker"].tobytes() == runs["inprocess"].tobytes()
-    assert not workers()
+        os.environ["QUADCOSIM_FMU_PROCESS"] = mode
+        runs[mode] = simulate_fmu(fmu, stop_time=0.2, output_interval=0.01)
+    return {"rows": len(runs["worker"]), "workers_left": len(workers()),
+            "equal": runs["worker"].tobytes() == runs["inprocess"].tobytes()}
 
 
 def test_auto_shares_only_the_very_same_build(status_py, tmp_path, monkeypatch):
