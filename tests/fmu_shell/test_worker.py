@@ -385,11 +385,12 @@ def test_auto_shares_only_the_very_same_build(status_py, tmp_path, monkeypatch):
         shutil.copytree(d, copy, copy_function=os.link)
         (copy / "resources" / "runtime_build.cfg").unlink()
         (copy / "resources" / "runtime_build.cfg").write_text(text)
+        before = set(workers())
         s = LoggedSlave(md, str(copy), "QcStatusPy")
-        found[name] = len(workers())
+        found[name] = len(set(workers()) - before)
         s.free()
+        assert set(workers()) <= before  # freed with its instance
     assert found == {"same": 0, "numpy": 1, "python": 1}
-    assert not workers()
 
 
 def test_worker_that_cannot_start_python_is_one_line(status_py, tmp_path, monkeypatch):
