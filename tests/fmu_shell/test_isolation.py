@@ -339,3 +339,31 @@ def test_a_slavemodule_without_the_package_is_refused_by_name(unzipped, tmp_path
         slave.__init__(md, str(where), md.coSimulation.modelIdentifier)
     assert any("resources/slavemodule.txt: ImportError: it names joint_pd; expected "
                "PACKAGE.MODULE" in m for _, _, m in slave.log), slave.log
+
+
+def test_an_extraction_after_a_removed_one_of_the_same_build_instantiates(builds, tmp_path):
+    """FMPy's simulate_fmu extracts A into a folder it removes afterwards; A extracted again
+    into this process finds its package's files in its own resources (the modules of the
+    removed folder are forgotten), and runs as the first did."""
+    import fmpy
+    from fmus.fmi_slave import LoggedSlave
+
+    first = fmpy.simulate_fmu(str(builds["a"]), stop_time=0.01, output_interval=H,
+                              output=["q[3]"])
+    where = Path(extract(str(builds["a"]), str(tmp_path / "again")))
+    md = read_model_description(str(where))
+    slave = LoggedSlave.__new__(LoggedSlave)
+    slave.__init__(md, str(where), md.coSimulation.modelIdentifier, "again")
+    try:
+        vr = {v.name: v.valueReference for v in md.modelVariables}
+        slave.fmu.setupExperiment(startTime=0.0)
+        slave.fmu.enterInitializationMode()
+        slave.fmu.exitInitializationMode()
+        z = [slave.fmu.getReal([vr["q[3]"]])[0]]
+        for n in range(10):
+            slave.fmu.doStep(n * H, H)
+            z.append(slave.fmu.getReal([vr["q[3]"]])[0])
+        slave.fmu.terminate()
+    finally:
+        slave.free()
+    np.testing.assert_array_equal(z, first["q[3]"])
