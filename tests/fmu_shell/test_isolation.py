@@ -303,7 +303,8 @@ def test_one_constant_more_is_another_digest(builds, tmp_path):
     assert other != recorded
 
 
-@pytest.mark.skipif(not LONG, reason="a plant build (about a minute): QUADCOSIM_LONG_TESTS=1")
+@pytest.mark.skipif(not LONG, reason="one more plant build (11 s quiet, 70 s loaded here): "
+                    "QUADCOSIM_LONG_TESTS=1")
 def test_a_changed_source_rebuilds_under_another_name(builds, tmp_path):
     """B's folder with its stamp, B's tree unchanged: up to date, kept (unless the inputs of
     every FMU, e.g. the binary's sources, changed meanwhile); one constant more: rebuilt, under
