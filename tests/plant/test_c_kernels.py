@@ -212,8 +212,11 @@ print(sorted(m for m in sys.modules if m.split('.')[0] in ('numba', 'llvmlite'))
 
 def test_the_plant_fmus_ship_the_extension_and_no_numba(plant_fmu):
     from quadcosim.cosim.export.builder import FMU_SPECS, build_fmu
+    from quadcosim.cosim.export.runtime import clean_elf
 
-    built = (C_DIR / f"_kernels{EXT_SUFFIX}").read_bytes()
+    # the package's build as an FMU ships it: debug information (which names this machine's
+    # folders) taken out, nothing else changed
+    built = clean_elf(C_DIR / f"_kernels{EXT_SUFFIX}")
     for fmu in (plant_fmu, build_fmu(FMU_SPECS["leg2d"])):
         with zipfile.ZipFile(fmu) as z:
             names = z.namelist()
