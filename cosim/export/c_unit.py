@@ -77,7 +77,7 @@ LAW_DIR = ROOT / "controller" / "c"
 #: shell files every FMU ships (from SHELL_DIR, then from FMI_INCLUDE), and the API file of
 #: each FMI version
 SHELL_FILES = ("unit.c", "layout.c", "unit.h", "layout.h", "unit_config.h")
-INCLUDE_FILES = ("permissions.h",)
+INCLUDE_FILES = ("permissions.h", "qc_utf8.h")
 API_FILES = {"2.0": ("fmi2.c", "fmi2TypesPlatform.h", "fmi2FunctionTypes.h", "fmi2Functions.h"),
              "3.0": ("fmi3.c", "fmi3PlatformTypes.h", "fmi3FunctionTypes.h", "fmi3Functions.h")}
 #: the generated file (one per FMU)

@@ -247,15 +247,7 @@ typedef struct {
     PyObject *log_queue; /* the unit's log list: empty after a quiet step */
 } Handle;
 
-static void release_tables(QcbTables *t) {
-    host->release(t->scalar);
-    host->release(t->name);
-    host->release(t->name_block);
-    host->release(t->category);
-    host->release(t->category_block);
-    host->release(t->group);
-    memset(t, 0, sizeof *t);
-}
+static void release_tables(QcbTables *t) { qcb_tables_free(t, host->release); }
 
 /* the same with a Python exception pending: kept aside while the host's allocator runs */
 static void release_tables_in_error(QcbTables *t) {

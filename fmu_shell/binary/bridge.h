@@ -18,6 +18,7 @@
 
 #include <stddef.h>
 #include <stdint.h>
+#include <string.h>
 
 #include "qc_interface.h"
 
@@ -47,6 +48,18 @@ typedef struct {
     size_t ngroup;
     QciGroup *group; /* FMI 3.0 variables, covering the scalars in order */
 } QcbTables;
+
+/* every block of t handed to release (qc_free, or the host's allocator on the bridge's side),
+ * then t zeroed: the one way tables are freed, on both sides and in the worker */
+static inline void qcb_tables_free(QcbTables *t, void (*release)(void *)) {
+    release(t->scalar);
+    release(t->name);
+    release(t->name_block);
+    release(t->category);
+    release(t->category_block);
+    release(t->group);
+    memset(t, 0, sizeof *t);
+}
 
 /* where Python is and what the FMU needs of it (resources/python.cfg, its relative paths
  * made absolute against resources/) */

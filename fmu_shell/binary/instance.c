@@ -6,6 +6,7 @@
 #include <string.h>
 
 #include "instance.h"
+#include "qc_utf8.h"
 #include "python_start.h"
 
 #ifndef FMU_GUID
@@ -126,35 +127,12 @@ int inst_set_logging(Inst *in, const char *fn, int on, size_t n, const char *con
 }
 
 const char *utf8_problem(const char *s, char *buf, size_t n) {
-    const unsigned char *p = (const unsigned char *)s;
-    for (size_t i = 0; p[i];) {
-        unsigned c = p[i];
-        size_t len = c < 0x80 ? 1 : (c & 0xe0) == 0xc0 ? 2 : (c & 0xf0) == 0xe0 ? 3
-                   : (c & 0xf8) == 0xf0 ? 4 : 0;
-        unsigned long cp = len == 1 ? c : len == 2 ? (c & 0x1f) : len == 3 ? (c & 0x0f) : (c & 7);
-        size_t k = 1;
-        for (; len && k < len && (p[i + k] & 0xc0) == 0x80; k++) cp = (cp << 6) | (p[i + k] & 0x3f);
-        static const unsigned long LEAST[5] = {0, 0, 0x80, 0x800, 0x10000};
-        if (!len || k < len || cp < LEAST[len] || cp > 0x10ffff || (cp >= 0xd800 && cp <= 0xdfff)) {
-            snprintf(buf, n, "byte 0x%02x at offset %zu", c, i);
-            return buf;
-        }
-        i += len;
-    }
-    return NULL;
+    return qc_utf8_problem(s, buf, n);
 }
 
 /* ---------------------------------------------------------------- life cycle */
 
-static void free_tables(QcbTables *t) {
-    qc_free(t->scalar);
-    qc_free(t->name);
-    qc_free(t->name_block);
-    qc_free(t->category);
-    qc_free(t->category_block);
-    qc_free(t->group);
-    memset(t, 0, sizeof *t);
-}
+static void free_tables(QcbTables *t) { qcb_tables_free(t, qc_free); }
 
 static void free_strings(Inst *in) {
     for (size_t i = 0; i < in->nstrings; i++) qc_free(in->strings[i]);

@@ -141,15 +141,7 @@ static int write_tables(void) {
     return QCI_STATUS_OK;
 }
 
-static void release_tables(QcbTables *t) {
-    qc_free(t->scalar);
-    qc_free(t->name);
-    qc_free(t->name_block);
-    qc_free(t->category);
-    qc_free(t->category_block);
-    qc_free(t->group);
-    memset(t, 0, sizeof *t);
-}
+static void release_tables(QcbTables *t) { qcb_tables_free(t, qc_free); }
 
 static int create_unit(void) {
     PythonCfg cfg;

@@ -479,15 +479,7 @@ static int open_segment(Conn *c, char *err, size_t errlen) {
     return 0;
 }
 
-static void release_tables(QcbTables *t) {
-    qc_free(t->scalar);
-    qc_free(t->name);
-    qc_free(t->name_block);
-    qc_free(t->category);
-    qc_free(t->category_block);
-    qc_free(t->group);
-    memset(t, 0, sizeof *t);
-}
+static void release_tables(QcbTables *t) { qcb_tables_free(t, qc_free); }
 
 /* a block of count NUL-ended strings (bytes long) copied, and its index: 0, or -1 */
 static int unpack_block(const unsigned char *p, uint64_t bytes, uint64_t count, char **block,

@@ -40,6 +40,7 @@
 
 #include "layout.h"
 #include "permissions.h"
+#include "qc_utf8.h"
 #include "unit_config.h"
 
 #define SNAPSHOT_MAGIC 0x51435553u /* "QCUS" */
@@ -103,26 +104,6 @@ typedef struct Snapshot {
     struct Snapshot *next;
     unsigned char bytes[];
 } Snapshot;
-
-/* NULL if s is UTF-8, else why not (its first bad byte) in buf */
-static const char *utf8_problem(const char *s, char *buf, size_t n) {
-    const unsigned char *p = (const unsigned char *)s;
-    for (size_t i = 0; p[i];) {
-        unsigned c = p[i];
-        size_t len = c < 0x80 ? 1 : (c & 0xe0) == 0xc0 ? 2 : (c & 0xf0) == 0xe0 ? 3
-                   : (c & 0xf8) == 0xf0 ? 4 : 0;
-        unsigned long cp = len == 1 ? c : len == 2 ? (c & 0x1f) : len == 3 ? (c & 0x0f) : (c & 7);
-        size_t k = 1;
-        for (; len && k < len && (p[i + k] & 0xc0) == 0x80; k++) cp = (cp << 6) | (p[i + k] & 0x3f);
-        static const unsigned long LEAST[5] = {0, 0, 0x80, 0x800, 0x10000};
-        if (!len || k < len || cp < LEAST[len] || cp > 0x10ffff || (cp >= 0xd800 && cp <= 0xdfff)) {
-            snprintf(buf, n, "byte 0x%02x at offset %lu", c, (unsigned long)i);
-            return buf;
-        }
-        i += len;
-    }
-    return NULL;
-}
 
 /* ---------------------------------------------------------------- logging */
 
@@ -232,7 +213,7 @@ int qcu_set_logging(QcUnit *u, const char *fn, int on, size_t n, const char *con
         size_t k = 0;
         while (k < N_CATEGORY && (!names[i] || strcmp(names[i], CATEGORY[k]) != 0)) k++;
         char why[64];
-        if (k == N_CATEGORY && names[i] && utf8_problem(names[i], why, sizeof why))
+        if (k == N_CATEGORY && names[i] && qc_utf8_problem(names[i], why, sizeof why))
             return qcu_illegal(u, fn, "log category %lu is not UTF-8 (%s)", (unsigned long)i,
                                why);
         if (k == N_CATEGORY)
@@ -387,7 +368,7 @@ QcUnit *qcu_new(const char *instance_name, int fmi3, QcuSink sink, void (*logger
     size_t len = strlen(name);
     char err[512];
     err[0] = '\0';
-    if (utf8_problem(name, err, sizeof err)) { /* the name goes into every log line */
+    if (qc_utf8_problem(name, err, sizeof err)) { /* the name goes into every log line */
         u->name = NULL;
         qcu_logf(u, QCU_ERROR, "%s: instanceName is not UTF-8 (%s)", fn, err);
         goto fail;
@@ -624,7 +605,7 @@ static const char *bad_value(const QcUnit *u, size_t k, int ct, const void *valu
         const char *s = ((const char *const *)values)[i];
         if (!s) return "the string is NULL";
         char why[64];
-        if (utf8_problem(s, why, sizeof why)) {
+        if (qc_utf8_problem(s, why, sizeof why)) {
             snprintf(buf, n, "the string is not UTF-8 (%s)", why);
             return buf;
         }
