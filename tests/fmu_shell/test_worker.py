@@ -382,7 +382,10 @@ def test_auto_shares_only_the_very_same_build(status_py, tmp_path, monkeypatch):
     found = {}
     for name, text in variants.items():
         copy = tmp_path / name
-        shutil.copytree(d, copy, copy_function=os.link)
+        # binaries copied, not linked: the loader hands back a library this process loaded
+        # before when the file is the same inode, with the answer that library kept
+        shutil.copytree(d, copy, copy_function=lambda a, b: (
+            shutil.copy2 if f"{os.sep}binaries{os.sep}" in a else os.link)(a, b))
         (copy / "resources" / "runtime_build.cfg").unlink()
         (copy / "resources" / "runtime_build.cfg").write_text(text)
         before = set(workers())

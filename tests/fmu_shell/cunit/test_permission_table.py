@@ -214,7 +214,8 @@ def _answer(u: Unit, state: str, fn: str, call, var) -> tuple[int, tuple[str, ..
     st = status(call, u.fmu)
     lines = [m for level, _, m in u.s.log if m.startswith("illegal call: ") or level >= ERROR]
     if var is not None:
-        name = re.compile(rf"(?<![\w.]){re.escape(var.name)}(?![\w])")
+        # the variable's name, with the element an FMI 3.0 array's message names (T[1])
+        name = re.compile(rf"(?<![\w.]){re.escape(var.name)}(\[\d+\])?(?![\w\[])")
         lines = [name.sub("VAR", m) for m in lines]
     return st, tuple(lines)
 
