@@ -15,7 +15,7 @@ import os
 from pathlib import Path
 
 import pytest
-from fmus import BUILD_DIR, SOURCES, NoCompilerError, build_c_fmu
+from fmus import BUILD_DIR, SOURCES, NoCompilerError, build_c_fmu, build_c_program
 from fmus.known_map import known_matrix
 from quadcosim.cosim.export.builder import FMU_SPECS, FmuSpec, build_fmu
 from quadcosim.plant.quadruped.params import load_mech
@@ -89,6 +89,24 @@ def test_fmus() -> dict[str, Path]:
     """Short name -> path of every pythonfmu test FMU."""
     return {name: build_fmu(FmuSpec(SOURCES / script, ()), BUILD_DIR)
             for name, script in PY_TEST_FMUS.items()}
+
+
+@pytest.fixture(scope="session")
+def c_host() -> Path:
+    """The plain C FMI 2.0 host (tests/fmus/c_host.c): wiring file, steps, results CSV."""
+    try:
+        return build_c_program("c_host", SOURCES / "c_host.c")
+    except NoCompilerError as exc:
+        pytest.skip(str(exc))
+
+
+@pytest.fixture(scope="session")
+def c_host3() -> Path:
+    """The plain C FMI 3.0 host (tests/fmus/c_host3.c), the same command line."""
+    try:
+        return build_c_program("c_host3", SOURCES / "c_host3.c")
+    except NoCompilerError as exc:
+        pytest.skip(str(exc))
 
 
 @pytest.fixture(scope="session")

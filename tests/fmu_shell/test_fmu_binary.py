@@ -39,25 +39,16 @@ from fmpy.fmi2 import (
     fmi2Terminated,
     fmi2Warning,
 )
-from fmus import SOURCES, NoCompilerError, build_c_program
+from fmus import trot_wiring
 from fmus.fmi_slave import LoggedSlave, status
 from quadcosim.cosim.config.load import load_system
 from quadcosim.cosim.export.builder import FMU_SPECS, FmuSpec, build_fmu
 from quadcosim.cosim.paths import DEFAULT_FMU3_DIR
 from quadcosim.cosim.results.run_folder import read_run
 from quadcosim.cosim.run.runner import RunRequest, run
-from quadcosim.params.contract import CONTACT_NAMES, DQ_NAMES, Q_NAMES, T_NAMES
 
 TROT_TIME = 3.0
 H = 1e-3
-
-
-@pytest.fixture(scope="module")
-def c_host() -> Path:
-    try:
-        return build_c_program("c_host", SOURCES / "c_host.c")
-    except NoCompilerError as exc:
-        pytest.skip(str(exc))
 
 
 @pytest.fixture(scope="module")
@@ -78,21 +69,6 @@ def unzip(fmu: Path, where: Path) -> Path:
     with zipfile.ZipFile(fmu) as z:
         z.extractall(where)
     return where
-
-
-def wiring(plant_dir: Path, ctrl_dir: Path, path: Path) -> Path:
-    """The c_host wiring of the trot: plant q, dq, contact -> controller; T back."""
-    p, c = read_model_description(str(plant_dir)), read_model_description(str(ctrl_dir))
-    pv = {v.name: v.valueReference for v in p.modelVariables}
-    cv = {v.name: v.valueReference for v in c.modelVariables}
-    lines = [f"unit plant {plant_dir} {p.coSimulation.modelIdentifier} {p.guid}",
-             f"unit controller {ctrl_dir} {c.coSimulation.modelIdentifier} {c.guid}"]
-    lines += [f"link R plant {pv[n]} controller {cv[n]}" for n in Q_NAMES + DQ_NAMES]
-    lines += [f"link B plant {pv[n]} controller {cv[n]}" for n in CONTACT_NAMES]
-    lines += [f"link R controller {cv[n]} plant {pv[n]}" for n in T_NAMES]
-    lines.append(f"watch plant {pv['q[3]']}")
-    path.write_text("\n".join(lines) + "\n")
-    return path
 
 
 def run_c_host(c_host: Path, wires: Path, out: Path, steps: int, *extra: str):
@@ -139,7 +115,7 @@ def master_trot(our_fmus, tmp_path_factory) -> np.ndarray:
 
 def test_c_host_in_empty_environment_trots_like_the_master(c_host, trot_dirs, master_trot,
                                                             tmp_path):
-    wires = wiring(*trot_dirs, tmp_path / "wiring.txt")
+    wires = trot_wiring(*trot_dirs, tmp_path / "wiring.txt")
     steps = round(TROT_TIME / H)
     p = run_c_host(c_host, wires, tmp_path / "one.csv", steps)
     assert p.returncode == 0, p.stderr[-3000:]
@@ -566,28 +542,18 @@ def test_binary_sources_compile_without_warnings():
                        check=True)
 
 
-def test_fmi3_c_host_in_empty_environment_trots_like_fmi2(c_host, trot_dirs, tmp_path):
+def test_fmi3_c_host_in_empty_environment_trots_like_fmi2(c_host, c_host3, trot_dirs, tmp_path):
     """Our FMI 3.0 FMUs from a plain C FMI 3.0 host started with ``env -i``: the same body
     height, bit for bit, as the FMI 2.0 FMUs from the FMI 2.0 host."""
-    try:
-        host3 = build_c_program("c_host3", SOURCES / "c_host3.c")
-    except NoCompilerError as exc:
-        pytest.skip(str(exc))
+    host3 = c_host3
     dirs = [unzip(build_fmu(FMU_SPECS[n], DEFAULT_FMU3_DIR, fmi_version="3.0"), tmp_path / n)
             for n in ("plant", "raibert")]
-    mds = [read_model_description(str(d)) for d in dirs]
-    vrs = [{v.name: v.valueReference for v in md.modelVariables} for md in mds]
-    lines = [f"unit {role} {d} {md.coSimulation.modelIdentifier} {md.guid}"
-             for role, d, md in zip(("plant", "controller"), dirs, mds, strict=True)]
-    lines += [f"link F plant {vrs[0][n]} controller {vrs[1][n]} 18" for n in ("q", "dq")]
-    lines += [f"link B plant {vrs[0]['contact']} controller {vrs[1]['contact']} 4",
-              f"link F controller {vrs[1]['T']} plant {vrs[0]['T']} 12",
-              f"watch plant {vrs[0]['q']} 18 2"]
-    (tmp_path / "w3.txt").write_text("\n".join(lines) + "\n")
+    trot_wiring(*dirs, tmp_path / "w3.txt", "3.0")
     steps = 1000
     p = run_c_host(host3, tmp_path / "w3.txt", tmp_path / "three.csv", steps)
     assert p.returncode == 0, p.stderr[-3000:]
-    p = run_c_host(c_host, wiring(*trot_dirs, tmp_path / "w2.txt"), tmp_path / "two.csv", steps)
+    p = run_c_host(c_host, trot_wiring(*trot_dirs, tmp_path / "w2.txt"), tmp_path / "two.csv",
+                   steps)
     assert p.returncode == 0, p.stderr[-3000:]
     assert (tmp_path / "three.csv").read_bytes() == (tmp_path / "two.csv").read_bytes()
 

@@ -29,7 +29,6 @@ import numpy as np
 import pytest
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import fmi2Error
-from fmus import SOURCES, NoCompilerError, build_c_program
 from isolation_host import POSE, STAND
 from quadcosim.cosim.export import isolate
 from quadcosim.cosim.export.builder import FMU_SPECS, FmuSpec, _digest, build_fmu
@@ -252,14 +251,6 @@ def test_one_fmpy_process_runs_each_builds_own_code(builds, unzipped, order, tmp
 
 
 # ---------------------------------------------------------------------- one C host process
-@pytest.fixture(scope="module")
-def c_host() -> Path:
-    try:
-        return build_c_program("c_host", SOURCES / "c_host.c")
-    except NoCompilerError as exc:
-        pytest.skip(str(exc))
-
-
 def test_one_c_host_process_runs_each_builds_own_code(unzipped, c_host, tmp_path):
     mds = {n: read_model_description(str(d)) for n, d in unzipped.items()}
     vr = {n: {v.name: v.valueReference for v in md.modelVariables} for n, md in mds.items()}

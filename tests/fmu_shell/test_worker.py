@@ -322,16 +322,12 @@ def test_statuses_logs_strings_through_the_worker(status_py, monkeypatch):
     assert outside == inside  # statuses, values and every log line, in order
 
 
-def test_c_host_and_fmi3_through_the_worker(plant_dir, tmp_path):
+def test_c_host_and_fmi3_through_the_worker(plant_dir, c_host, tmp_path):
     """A plain C host under ``env -i`` (no Python in the process) forced to the worker: the
     plant's q[3] of 0.2 s the same bytes as in process; the FMI 3.0 plant in FMPy likewise."""
-    from fmus import SOURCES, NoCompilerError, build_c_program
     from quadcosim.cosim.paths import DEFAULT_FMU3_DIR
 
-    try:
-        host = build_c_program("c_host", SOURCES / "c_host.c")
-    except NoCompilerError as exc:
-        pytest.skip(str(exc))
+    host = c_host
     md = read_model_description(str(plant_dir))
     q3 = next(v.valueReference for v in md.modelVariables if v.name == "q[3]")
     wiring = tmp_path / "w.txt"

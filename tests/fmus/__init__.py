@@ -79,3 +79,29 @@ def build_c_program(name: str, source: Path, dest: Path = BUILD_DIR,
                     str(source), *libs], check=True, capture_output=True)
     stamp.write_text(digest + "\n")
     return exe
+
+
+def trot_wiring(plant_dir: Path, ctrl_dir: Path, path: Path, version: str = "2.0") -> Path:
+    """The wiring file of the C hosts (``c_host.c`` for FMI 2.0, ``c_host3.c`` for 3.0) for
+    the trot: plant q, dq, contact -> controller, the torques T back, watching q[3] (the body
+    roll angle, rad)."""
+    from quadcosim.params.contract import CONTACT_NAMES, DQ_NAMES, Q_NAMES, T_NAMES
+
+    mds = [fmpy.read_model_description(str(d)) for d in (plant_dir, ctrl_dir)]
+    vrs = [{v.name: v.valueReference for v in md.modelVariables} for md in mds]
+    p, c = vrs
+    lines = [f"unit {role} {d} {md.coSimulation.modelIdentifier} {md.guid}"
+             for role, d, md in zip(("plant", "controller"), (plant_dir, ctrl_dir), mds,
+                                    strict=True)]
+    if version == "2.0":
+        lines += [f"link R plant {p[n]} controller {c[n]}" for n in Q_NAMES + DQ_NAMES]
+        lines += [f"link B plant {p[n]} controller {c[n]}" for n in CONTACT_NAMES]
+        lines += [f"link R controller {c[n]} plant {p[n]}" for n in T_NAMES]
+        lines.append(f"watch plant {p['q[3]']}")
+    else:  # FMI 3.0 arrays: one link per vector, q watched from element 3 (0-based: 2)
+        lines += [f"link F plant {p[n]} controller {c[n]} 18" for n in ("q", "dq")]
+        lines += [f"link B plant {p['contact']} controller {c['contact']} 4",
+                  f"link F controller {c['T']} plant {p['T']} 12",
+                  f"watch plant {p['q']} 18 2"]
+    path.write_text("\n".join(lines) + "\n")
+    return path

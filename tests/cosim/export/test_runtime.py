@@ -34,7 +34,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from fmpy import read_model_description
-from fmus import SOURCES, NoCompilerError, build_c_program
+from fmus import trot_wiring
 from quadcosim.cosim.export import binary, linkage, runtime
 from quadcosim.cosim.export.builder import FMU_SPECS, build_fmu, build_unit
 from quadcosim.cosim.paths import DEFAULT_FMU3_DIR, ROOT
@@ -140,14 +140,11 @@ def test_strip_absolute_runpath_keeps_origin_entries(tmp_path):
 
 
 # ------------------------------------------------------------------ an error path
-def test_a_python_error_in_a_host_without_python_is_one_line(plant_fmu, tmp_path):
+def test_a_python_error_in_a_host_without_python_is_one_line(plant_fmu, c_host, tmp_path):
     """A bad parameter set in initialization mode: the unit's exception (formatted by the
     bundled traceback machinery) ends as fmi2Error with its message, no import missing. Part
     of the recorded test table (runtime.RECORDED_TESTS): its imports are the manifest's."""
-    try:
-        host = build_c_program("c_host", SOURCES / "c_host.c")
-    except NoCompilerError as exc:
-        pytest.skip(str(exc))
+    host = c_host
     with zipfile.ZipFile(plant_fmu) as z:
         z.extractall(tmp_path / "plant")
     md = read_model_description(str(tmp_path / "plant"))
@@ -202,20 +199,6 @@ def _controller(name: str) -> Path:
                       ROOT / "build" / "test-fmu")
 
 
-def _wiring3(plant: Path, ctrl: Path, path: Path) -> Path:
-    """c_host3's wiring of plant and controller (FMI 3.0 arrays), watching q[3]."""
-    mds = [read_model_description(str(d)) for d in (plant, ctrl)]
-    vrs = [{v.name: v.valueReference for v in md.modelVariables} for md in mds]
-    lines = [f"unit {role} {d} {md.coSimulation.modelIdentifier} {md.guid}"
-             for role, d, md in zip(("plant", "controller"), (plant, ctrl), mds, strict=True)]
-    lines += [f"link F plant {vrs[0][n]} controller {vrs[1][n]} 18" for n in ("q", "dq")]
-    lines += [f"link B plant {vrs[0]['contact']} controller {vrs[1]['contact']} 4",
-              f"link F controller {vrs[1]['T']} plant {vrs[0]['T']} 12",
-              f"watch plant {vrs[0]['q']} 18 2"]
-    path.write_text("\n".join(lines) + "\n")
-    return path
-
-
 @pytest.fixture(scope="module", params=["StandPD", "JointPD", "FMI 3.0 StandPD"])
 def hidden_run(plant_fmu, tmp_path_factory, request):
     why = "recording imports: these FMUs name the build venv" if runtime.recording() else \
@@ -223,14 +206,7 @@ def hidden_run(plant_fmu, tmp_path_factory, request):
     if why:
         pytest.skip(why)
     fmi3 = request.param.startswith("FMI 3.0")
-    try:
-        host = build_c_program("c_host3", SOURCES / "c_host3.c") if fmi3 else \
-            build_c_program("c_host", SOURCES / "c_host.c")
-    except NoCompilerError as exc:
-        pytest.skip(str(exc))
-    sys.path.insert(0, str(ROOT / "tests" / "fmu_shell"))
-    from test_fmu_binary import wiring
-
+    host = request.getfixturevalue("c_host3" if fmi3 else "c_host")
     root = tmp_path_factory.mktemp("hidden")
     shutil.copy2(host, root / "c_host")
     units = (("plant", plant_fmu), ("controller", _controller(request.param)))
@@ -243,7 +219,8 @@ def hidden_run(plant_fmu, tmp_path_factory, request):
         with zipfile.ZipFile(root / fmu.name) as z:
             z.extractall(root / name)
         dirs[name] = root / name
-    (_wiring3 if fmi3 else wiring)(dirs["plant"], dirs["controller"], root / "wiring.txt")
+    trot_wiring(dirs["plant"], dirs["controller"], root / "wiring.txt",
+                "3.0" if fmi3 else "2.0")
     mounts = " && ".join(f"mount -t tmpfs none {p}" for p in _hide())
     cmd = (f"{mounts} && cd {root} && exec env -i strace -f -e trace=openat -o {root}/trace.txt "
            f"./c_host wiring.txt hidden.csv {STEPS} {H}")

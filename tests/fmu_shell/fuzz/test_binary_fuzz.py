@@ -12,36 +12,27 @@ QUADCOSIM_LONG_TESTS=1: seeds 1-40 x 20 000 calls on QcStatusPy, and the plant (
 
 from __future__ import annotations
 
-import re
 import subprocess
 
 import pytest
 from binary_sanitize_support import (
     BUILD,
     FUZZ,
+    FUZZ_LINE,
     HERE,
     LONG,
     c_compiler,
+    fuzz_clean,
+    fuzz_run,
     fuzz_vars,
-    fuzzer,
-    need,
     reports,
     run,
-    sanitizer_supported,
     unit_copy,
 )
 from quadcosim.cosim.export.binary import FMI_HEADERS
 
 SEEDS = range(1, 41) if LONG else range(1, 5)
 CALLS = 20000 if LONG else 3000
-LINE = re.compile(r"fuzz: FMI (\S+) seed (\d+): (\d+) calls \((\d+) illegal, (\d+) legal, "
-                  r"(\d+) may fail; (\d+) steps, (\d+) restores, (\d+) deserialized\), "
-                  r"(\d+) broken rules, (\d+) blocks left, digest (0x[0-9a-f]+)")
-
-
-@pytest.fixture(scope="module")
-def asan() -> None:
-    need(sanitizer_supported("address"), "the C compiler has no AddressSanitizer")
 
 
 #: the plant never returns from a step of 1e300 s (no stopTime): it integrates it in steps of
@@ -61,20 +52,7 @@ class Target:
 
 
 def fuzz(t: Target, seed: int, calls: int):
-    u, kind, version, vars_file = t.u, t.kind, t.version, t.vars
-    env = None if kind == "address" else {"PATH": "/usr/bin:/bin"}
-    p = run([fuzzer(kind), u.library, u.resources, version[0], vars_file, seed, calls, 120],
-            180, env)
-    m = LINE.search(p.stdout)
-    assert m, reports(p)
-    return p, m
-
-
-def clean(p, m) -> None:
-    assert p.returncode == 0, reports(p)
-    assert m.group(10) == "0" and m.group(11) == "0", reports(p)
-    for word in ("AddressSanitizer", "LeakSanitizer", "runtime error:"):
-        assert word not in p.stderr, reports(p)
+    return fuzz_run(t.kind, t.u.library, t.u.resources, t.version, t.vars, seed, calls)
 
 
 @pytest.mark.parametrize("version", ["2.0", "3.0"])
@@ -83,7 +61,7 @@ def test_fuzzed_call_sequences_on_a_python_unit(asan, version, tmp_path):
     target = Target("status", version, tmp_path)
     for seed in SEEDS:
         p, m = fuzz(target, seed, CALLS)
-        clean(p, m)
+        fuzz_clean(p, m)
         total += int(m.group(3))
         illegal += int(m.group(4))
         steps += int(m.group(7))
@@ -94,7 +72,7 @@ def test_fuzzed_call_sequences_on_a_python_unit(asan, version, tmp_path):
 @pytest.mark.parametrize("version", ["2.0", "3.0"])
 def test_fuzzed_python_controller(asan, version, tmp_path):
     p, m = fuzz(Target("stand_pd", version, tmp_path), 1, 1500)
-    clean(p, m)
+    fuzz_clean(p, m)
 
 
 @pytest.mark.skipif(not LONG, reason="the plant's instances are slow: QUADCOSIM_LONG_TESTS=1")
@@ -103,7 +81,7 @@ def test_fuzzed_plant(asan, version, tmp_path):
     target = Target("plant", version, tmp_path)
     for seed in (1, 2, 3):
         p, m = fuzz(target, seed, 1500)
-        clean(p, m)
+        fuzz_clean(p, m)
 
 
 @pytest.mark.parametrize("version", ["2.0", "3.0"])
@@ -111,7 +89,7 @@ def test_sanitized_run_is_bit_identical_to_the_plain_one(asan, version, tmp_path
     digests = []
     for kind in ("address", "none"):
         p, m = fuzz(Target("status", version, tmp_path, kind), 1, CALLS)
-        clean(p, m)
+        fuzz_clean(p, m)
         digests.append(m.groups())
     assert digests[0] == digests[1]
 
@@ -128,4 +106,4 @@ def test_the_fuzzer_sees_a_broken_rule(asan, tmp_path):
             180, {"PATH": "/usr/bin:/bin"})
     assert p.returncode == 1, reports(p)
     assert "an illegal call returned 0 with 0 log lines" in p.stderr
-    assert int(LINE.search(p.stdout).group(10)) > 0
+    assert int(FUZZ_LINE.search(p.stdout).group(10)) > 0

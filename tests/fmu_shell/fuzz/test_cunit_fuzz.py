@@ -22,12 +22,11 @@ three laws, seeds 1-40 x 20 000 calls each (2.4 million calls).
 from __future__ import annotations
 
 import hashlib
-import re
 import subprocess
 from pathlib import Path
 
 import pytest
-from binary_sanitize_support import BUILD, LONG, fuzzer, need, reports, run, sanitizer_supported
+from binary_sanitize_support import BUILD, LONG, fuzz_clean, fuzz_run
 from quadcosim.cosim.export import c_unit
 from quadcosim.cosim.paths import ROOT
 
@@ -36,17 +35,9 @@ CALLS = 20000 if LONG else 2000
 #: every law with QUADCOSIM_LONG_TESTS=1; in CI the largest (the others' shell is the same)
 LAWS = ("RaibertController", "StandPD", "HopperController") if LONG else ("RaibertController",)
 VERSIONS = ("2.0", "3.0")
-LINE = re.compile(r"fuzz: FMI (\S+) seed (\d+): (\d+) calls \((\d+) illegal, (\d+) legal, "
-                  r"(\d+) may fail; (\d+) steps, (\d+) restores, (\d+) deserialized\), "
-                  r"(\d+) broken rules, (\d+) blocks left, digest (0x[0-9a-f]+)")
 TYPES = {"Real": "R", "Integer": "I", "Boolean": "B", "String": "S"}
 SANITIZE = ("-O1", "-g", "-fno-omit-frame-pointer", "-fsanitize=address,undefined",
             "-fno-sanitize-recover=all")
-
-
-@pytest.fixture(scope="module")
-def asan() -> None:
-    need(sanitizer_supported("address"), "the C compiler has no AddressSanitizer")
 
 
 def vars_file(model: str, version: str, guid: str, path: Path) -> Path:
@@ -117,19 +108,7 @@ class Target:
 
 
 def fuzz(t: Target, seed: int, calls: int):
-    env = None if t.kind == "address" else {"PATH": "/usr/bin:/bin"}
-    p = run([fuzzer(t.kind), t.library, t.resources, t.version[0], t.vars, seed, calls, 120],
-            180, env)
-    m = LINE.search(p.stdout)
-    assert m, reports(p)
-    return p, m
-
-
-def clean(p, m) -> None:
-    assert p.returncode == 0, reports(p)
-    assert m.group(10) == "0" and m.group(11) == "0", reports(p)
-    for word in ("AddressSanitizer", "LeakSanitizer", "runtime error:"):
-        assert word not in p.stderr, reports(p)
+    return fuzz_run(t.kind, t.library, t.resources, t.version, t.vars, seed, calls)
 
 
 @pytest.mark.parametrize("version", VERSIONS)
@@ -139,7 +118,7 @@ def test_fuzzed_call_sequences_on_a_c_law(asan, model, version, tmp_path):
     total = illegal = steps = restores = deserialized = 0
     for seed in SEEDS:
         p, m = fuzz(target, seed, CALLS)
-        clean(p, m)
+        fuzz_clean(p, m)
         total += int(m.group(3))
         illegal += int(m.group(4))
         steps += int(m.group(7))
@@ -157,5 +136,5 @@ def test_sanitized_c_law_is_bit_identical_to_the_shipped_one(asan, version, tmp_
     digests = [fuzz(Target("RaibertController", version, kind, tmp_path), 1, CALLS)
                for kind in ("address", "none")]
     for p, m in digests:
-        clean(p, m)
+        fuzz_clean(p, m)
     assert digests[0][1].groups() == digests[1][1].groups()

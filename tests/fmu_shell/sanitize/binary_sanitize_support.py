@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import re
 import shutil
 import subprocess
 import zipfile
@@ -201,6 +202,41 @@ def run(cmd: list, timeout: float, env: dict | None = None) -> subprocess.Comple
 def reports(p: subprocess.CompletedProcess) -> str:
     """What a run said, for an assertion's message (the end of stderr, where reports go)."""
     return f"exit {p.returncode}\n{p.stdout[-2000:]}\n{p.stderr[-6000:]}"
+
+
+#: what a sanitizer writes when it found something
+SANITIZER_REPORTS = ("AddressSanitizer", "LeakSanitizer", "ThreadSanitizer", "runtime error:")
+
+
+def clean(p: subprocess.CompletedProcess) -> None:
+    """The run ended well and no sanitizer reported anything."""
+    assert p.returncode == 0, reports(p)
+    for word in SANITIZER_REPORTS:
+        assert word not in p.stderr, reports(p)
+
+
+#: fmi_fuzz's summary line (group 10: broken rules, 11: blocks left, 12: digest)
+FUZZ_LINE = re.compile(r"fuzz: FMI (\S+) seed (\d+): (\d+) calls \((\d+) illegal, (\d+) legal, "
+                       r"(\d+) may fail; (\d+) steps, (\d+) restores, (\d+) deserialized\), "
+                       r"(\d+) broken rules, (\d+) blocks left, digest (0x[0-9a-f]+)")
+
+
+def fuzz_run(kind: str, library: Path, resources: Path, version: str, vars_file: Path,
+             seed: int, calls: int) -> tuple[subprocess.CompletedProcess, re.Match]:
+    """``fmi_fuzz`` (built with the sanitizers of ``kind``) on one binary: ``calls`` calls of
+    ``seed``, under its own 120 s alarm; the run and its summary line."""
+    env = None if kind == "address" else {"PATH": "/usr/bin:/bin"}
+    p = run([fuzzer(kind), library, resources, version[0], vars_file, seed, calls, 120],
+            180, env)
+    m = FUZZ_LINE.search(p.stdout)
+    assert m, reports(p)
+    return p, m
+
+
+def fuzz_clean(p: subprocess.CompletedProcess, m: re.Match) -> None:
+    """A fuzz run without a report, a broken rule or a block left."""
+    clean(p)
+    assert m.group(10) == "0" and m.group(11) == "0", reports(p)
 
 
 # ------------------------------------------------------------------ what the hosts read

@@ -24,20 +24,13 @@ from binary_sanitize_support import (
     STUB_CONFIG,
     driver,
     driver_config,
-    need,
     reports,
     run,
     sanitizer_env,
-    sanitizer_supported,
     stub_library,
     unit_copy,
 )
 from quadcosim.cosim.paths import ROOT
-
-
-@pytest.fixture(scope="module")
-def asan() -> None:
-    need(sanitizer_supported("address"), "the C compiler has no AddressSanitizer")
 
 
 def swept(p) -> int:

@@ -27,6 +27,7 @@ from binary_sanitize_support import (
     LONG,
     STUB_CONFIG,
     c_program,
+    clean,
     driver,
     driver_config,
     need,
@@ -34,31 +35,14 @@ from binary_sanitize_support import (
     run,
     runtime_library,
     sanitizer_env,
-    sanitizer_supported,
     stub_library,
     unit_copy,
 )
-from fmpy import read_model_description
+from fmus import trot_wiring
 from quadcosim.cosim.paths import ROOT
 
 FMUS = ROOT / "tests" / "fmus"
 STEPS = 1000  # 1 s at 1 ms
-
-
-@pytest.fixture(scope="module")
-def asan() -> None:
-    need(sanitizer_supported("address"), "the C compiler has no AddressSanitizer")
-
-
-@pytest.fixture(scope="module")
-def tsan() -> None:
-    need(sanitizer_supported("thread"), "the C compiler has no ThreadSanitizer")
-
-
-def clean(p: subprocess.CompletedProcess) -> None:
-    assert p.returncode == 0, reports(p)
-    for word in ("AddressSanitizer", "LeakSanitizer", "ThreadSanitizer", "runtime error:"):
-        assert word not in p.stderr, reports(p)
 
 
 # ------------------------------------------------------------------ a trot from C hosts
@@ -81,26 +65,6 @@ def _controller(version: str) -> Path:
     return where
 
 
-def _wiring(version: str, plant: Path, ctrl: Path, path: Path) -> Path:
-    sys.path.insert(0, str(ROOT / "tests" / "fmu_shell"))
-    try:
-        from test_fmu_binary import wiring
-    finally:
-        sys.path.pop(0)
-    if version == "2.0":
-        return wiring(plant, ctrl, path)
-    mds = [read_model_description(str(d)) for d in (plant, ctrl)]
-    vrs = [{v.name: v.valueReference for v in md.modelVariables} for md in mds]
-    lines = [f"unit {role} {d} {md.coSimulation.modelIdentifier} {md.guid}"
-             for role, d, md in zip(("plant", "controller"), (plant, ctrl), mds, strict=True)]
-    lines += [f"link F plant {vrs[0][n]} controller {vrs[1][n]} 18" for n in ("q", "dq")]
-    lines += [f"link B plant {vrs[0]['contact']} controller {vrs[1]['contact']} 4",
-              f"link F controller {vrs[1]['T']} plant {vrs[0]['T']} 12",
-              f"watch plant {vrs[0]['q']} 18 2"]
-    path.write_text("\n".join(lines) + "\n")
-    return path
-
-
 @pytest.mark.parametrize("version", ["2.0", "3.0"])
 def test_trot_from_a_sanitized_c_host_is_clean_and_bit_identical(asan, version, tmp_path):
     host = FMUS / ("c_host.c" if version == "2.0" else "c_host3.c")
@@ -109,7 +73,7 @@ def test_trot_from_a_sanitized_c_host_is_clean_and_bit_identical(asan, version, 
     for kind in ("address", "none"):
         exe = c_program(host.stem, [host], kind)
         plant = unit_copy("plant", version, kind)
-        wires = _wiring(version, plant.root, ctrl, tmp_path / f"{kind}.txt")
+        wires = trot_wiring(plant.root, ctrl, tmp_path / f"{kind}.txt", version)
         csv = tmp_path / f"{kind}.csv"
         p = run([exe, wires, csv, STEPS, 0.001], 600,
                 sanitizer_env() if kind == "address" else {"PATH": "/usr/bin:/bin"})

@@ -27,11 +27,10 @@ from binary_sanitize_support import (
     FLAGS,
     HERE,
     c_program,
-    need,
+    clean,
     reports,
     run,
     sanitizer_env,
-    sanitizer_supported,
 )
 from fmpy import read_model_description
 from quadcosim.cosim.export import c_unit
@@ -44,22 +43,6 @@ FMU_DIRS = {"2.0": ROOT / "build" / "test-fmu" / "cunit2",
 MODELS = ["StandPD", "RaibertController"]
 #: rounds of two instances at once after the first (each a whole life of 40 steps)
 ROUNDS = 50
-
-
-@pytest.fixture(scope="module")
-def tsan() -> None:
-    need(sanitizer_supported("thread"), "the C compiler has no ThreadSanitizer")
-
-
-@pytest.fixture(scope="module")
-def asan() -> None:
-    need(sanitizer_supported("address"), "the C compiler has no AddressSanitizer")
-
-
-def clean(p) -> None:
-    assert p.returncode == 0, reports(p)
-    for word in ("AddressSanitizer", "LeakSanitizer", "ThreadSanitizer", "runtime error:"):
-        assert word not in p.stderr, reports(p)
 
 
 def c_unit_copy(model: str, version: str, kind: str) -> tuple[Path, Path, str]:

@@ -13,39 +13,26 @@ from __future__ import annotations
 
 import sys
 
-import pytest
 from binary_sanitize_support import (
     c_program,
+    clean,
     driver,
     driver_config,
-    need,
-    reports,
     run,
     sanitizer_env,
-    sanitizer_supported,
     unit_copy,
 )
+from fmus import trot_wiring
 from quadcosim.cosim.paths import ROOT
 
 FMUS = ROOT / "tests" / "fmus"
 STEPS = 1000  # 1 s at 1 ms
 
 
-@pytest.fixture(scope="module")
-def asan() -> None:
-    need(sanitizer_supported("address"), "the C compiler has no AddressSanitizer")
-
-
-def clean(p) -> None:
-    assert p.returncode == 0, reports(p)
-    for word in ("AddressSanitizer", "LeakSanitizer", "runtime error:"):
-        assert word not in p.stderr, reports(p)
-
-
 def test_trot_through_a_sanitized_worker(asan, tmp_path):
     sys.path.insert(0, str(ROOT / "tests" / "fmu_shell" / "sanitize"))
     try:
-        from test_binary_sanitizers import _controller, _wiring
+        from test_binary_sanitizers import _controller
     finally:
         sys.path.pop(0)
     ctrl = _controller("2.0")
@@ -53,7 +40,7 @@ def test_trot_through_a_sanitized_worker(asan, tmp_path):
     for kind, mode in (("address", "worker"), ("none", "inprocess")):
         exe = c_program("c_host", [FMUS / "c_host.c"], kind)
         plant = unit_copy("plant", "2.0", kind)
-        wires = _wiring("2.0", plant.root, ctrl, tmp_path / f"{kind}.txt")
+        wires = trot_wiring(plant.root, ctrl, tmp_path / f"{kind}.txt")
         env = sanitizer_env() if kind == "address" else {"PATH": "/usr/bin:/bin"}
         p = run([exe, wires, tmp_path / f"{kind}.csv", STEPS, 0.001], 900,
                 {**env, "QUADCOSIM_FMU_PROCESS": mode})
