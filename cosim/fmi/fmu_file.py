@@ -115,7 +115,10 @@ def extract_cached(path: Path, sha256: str | None = None) -> Path:
 
 def fmu_platforms(path: Path) -> tuple[list[str], str]:
     """The platform folders under ``binaries/`` of an FMU file, and the Python our binary
-    records in ``resources/python.cfg`` (``"3.11 (/path/bin/python)"``; ``""`` if none)."""
+    records in ``resources/python.cfg``: ``"3.11 (carried in the FMU:
+    resources/python/bin/python3.11)"`` for the runtime it carries, ``"3.11
+    (/path/bin/python)"`` for a recording build that uses the build interpreter, ``""`` if
+    none."""
     with zipfile.ZipFile(path) as z:
         names = z.namelist()
         cfg = z.read("resources/python.cfg").decode() if "resources/python.cfg" in names else ""
@@ -123,6 +126,8 @@ def fmu_platforms(path: Path) -> tuple[list[str], str]:
                         if n.startswith("binaries/") and n.count("/") >= 2 and n.split("/")[2]})
     entries = dict(line.split("=", 1) for line in cfg.splitlines()
                    if "=" in line and not line.startswith("#"))
-    python = f"{entries['version']} ({entries.get('executable', '?')})" \
-        if "version" in entries else ""
+    exe = entries.get("executable", "?")
+    if exe != "?" and not exe.startswith("/"):  # the runtime the FMU carries
+        exe = f"carried in the FMU: resources/{exe}"
+    python = f"{entries['version']} ({exe})" if "version" in entries else ""
     return platforms, python
