@@ -30,7 +30,6 @@ Only the standard library here at import time: the unit's own imports happen in 
 from __future__ import annotations
 
 import importlib
-import os
 import struct
 import sys
 import traceback
@@ -193,17 +192,12 @@ def _describe(exc: BaseException) -> str:
 def load_slave_class(resources: str, module: str, class_name: str) -> type:
     """Import ``module`` from ``resources`` (put first on ``sys.path``) and return its class.
 
-    ``module`` lives in the FMU's own package (``quadcosim_<hex>.<script>``): modules of that
-    package the process holds from a folder that is gone (an earlier extraction of the same
-    build: FMPy's ``simulate_fmu`` removes its temporary folder) are forgotten first, so that
-    they are imported again from ``resources``."""
+    ``module`` lives in the FMU's own package (``quadcosim_<hex>.<script>``); the bridge has
+    already forgotten that package if the process held it from a folder that is gone (an
+    earlier extraction of the same build: FMPy's ``simulate_fmu`` removes its temporary
+    folder, fmu_shell/binary/bridge.c), so it comes from ``resources``."""
     if resources not in sys.path:
         sys.path.insert(0, resources)
-    package = module.partition(".")[0]
-    held = getattr(sys.modules.get(package), "__path__", None)
-    if held is not None and not any(os.path.isdir(p) for p in held):
-        for key in [k for k in sys.modules if k == package or k.startswith(package + ".")]:
-            del sys.modules[key]
     mod = importlib.import_module(module)
     try:
         return getattr(mod, class_name)

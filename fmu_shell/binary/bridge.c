@@ -464,6 +464,29 @@ static PyObject *import(const char *name) {
     return PYNEW(PyImport_ImportModule(name));
 }
 
+/* The FMU's package forgotten (it and every module under it) when the process holds it from
+ * a folder that is gone: an earlier extraction of the same build, e.g. the temporary folder
+ * FMPy's simulate_fmu removes. Its modules are then imported again from this instance's
+ * resources/, first on sys.path; left alone, a module of the package not yet imported would
+ * be looked for in the removed folder. */
+static const char FORGET_STALE[] =
+    "import os, sys\n"
+    "held = getattr(sys.modules.get(package), '__path__', None)\n"
+    "if held is not None and not any(os.path.isdir(p) for p in held):\n"
+    "    for key in [k for k in sys.modules if k == package or k.startswith(package + '.')]:\n"
+    "        del sys.modules[key]\n";
+
+static int forget_stale(const char *package) {
+    PyObject *globals = PYNEW(PyDict_New()), *name = NULL, *r = NULL;
+    if (globals && (name = PYNEW(PyUnicode_FromString(package)))
+        && PYINT(PyDict_SetItemString(globals, "package", name)) == 0)
+        r = PYNEW(PyRun_String(FORGET_STALE, Py_file_input, globals, globals));
+    Py_XDECREF(r);
+    Py_XDECREF(name);
+    Py_XDECREF(globals);
+    return r ? 0 : -1;
+}
+
 /* fmu_shell.host holds the layout this bridge was compiled with against its own */
 static int check_interface(PyObject *mod) {
     PyObject *fn = PYNEW(PyObject_GetAttrString(mod, "check_interface"));
@@ -530,6 +553,8 @@ static void *create(const char *resources, const char *module, const char *cls,
     if (!(dir = PYNEW(PyUnicode_DecodeFSDefault(resources))) || put_first(dir) != 0) goto fail;
     step = "resources/slavemodule.txt";
     if (own_package(module, package, sizeof package) != 0) goto fail;
+    step = "forgetting the FMU's package held from a removed folder";
+    if (forget_stale(package) != 0) goto fail;
     snprintf(name, sizeof name, "%s.fmu_shell.host", package);
     snprintf(what, sizeof what, "import %s", name);
     step = what;

@@ -334,14 +334,18 @@ def test_a_slavemodule_without_the_package_is_refused_by_name(unzipped, tmp_path
 
 
 def test_an_extraction_after_a_removed_one_of_the_same_build_instantiates(builds, tmp_path):
-    """FMPy's simulate_fmu extracts A into a folder it removes afterwards; A extracted again
-    into this process finds its package's files in its own resources (the modules of the
-    removed folder are forgotten), and runs as the first did."""
+    """FMPy's simulate_fmu extracts A into a folder it removes afterwards, twice (the second
+    time the process holds the package from the first removed folder, and what that run
+    imported from the second); A extracted again into this process finds every module of its
+    package in its own resources (the bridge forgets a package held from a removed folder),
+    and runs as the first did."""
     import fmpy
     from fmus.fmi_slave import LoggedSlave
 
-    first = fmpy.simulate_fmu(str(builds["a"]), stop_time=0.01, output_interval=H,
-                              output=["q[3]"])
+    runs = [fmpy.simulate_fmu(str(builds["a"]), stop_time=0.01, output_interval=H,
+                              output=["q[3]"]) for _ in range(2)]
+    first = runs[0]
+    np.testing.assert_array_equal(runs[1]["q[3]"], first["q[3]"])
     where = Path(extract(str(builds["a"]), str(tmp_path / "again")))
     md = read_model_description(str(where))
     slave = LoggedSlave.__new__(LoggedSlave)
