@@ -123,13 +123,18 @@ def python_record() -> str:
     return "\n".join(lines) + "\n"
 
 
-@functools.lru_cache(maxsize=1)
-def runtime_record() -> str:
+@functools.lru_cache(maxsize=8)
+def runtime_record(carried: frozenset[str] | None = None) -> str:
     """``resources/runtime_build.cfg``: this interpreter's exact ``sys.version`` (what
     ``Py_GetVersion()`` returns) and a SHA-256 of each core extension of
     :data:`CORE_EXTENSIONS` installed here; MODEL.so shares a Python host's runtime only when
     both are the same there (``fmu_shell/binary/worker_proxy.h``), else runs the unit in its
-    worker process."""
+    worker process.
+
+    ``carried``: the FMU's member names, when it carries a runtime: only the extensions it
+    carries are recorded (one it left out, such as exudyn's module the unit never imports, is
+    absent from the FMU's own packages, and a process running the FMU's own runtime must
+    still be found to be that very build)."""
     lines = ["# the runtime this FMU was built with: a Python host shares its own with the FMU",
              "# only when it is this very build (fmu_shell/binary/worker_proxy.h)",
              f"python={sys.version}"]
@@ -140,8 +145,12 @@ def runtime_record() -> str:
         base = Path(next(iter(spec.submodule_search_locations)))
         for pattern in patterns:
             for f in sorted(base.glob(pattern)):
+                rel = f.relative_to(base).as_posix()
+                if carried is not None and not any(
+                        n.endswith(f"/site-packages/{name}/{rel}") for n in carried):
+                    continue
                 digest = hashlib.sha256(f.read_bytes()).hexdigest()
-                lines.append(f"module={name} {f.relative_to(base).as_posix()} {digest}")
+                lines.append(f"module={name} {rel} {digest}")
     return "\n".join(lines) + "\n"
 
 

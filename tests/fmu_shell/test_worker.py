@@ -347,6 +347,40 @@ def test_c_host_and_fmi3_through_the_worker(plant_dir, c_host, tmp_path):
     assert r == {"rows": 21, "equal": True, "workers_left": 0}
 
 
+def test_a_c_host_runs_two_plants_in_process(plant_dir, c_host, tmp_path):
+    """Unforced, a C host's second plant instance finds Python already started by the first:
+    it is the FMU's own runtime, the very build, so it runs in process too (no worker is
+    started: strace sees no exec of MODEL_worker), and the two plants give the same q[3]. The
+    build record names only the core extensions the FMU carries (exudyn's module the plant
+    never imports is left out of its runtime, and of the record)."""
+    import shutil
+
+    if not shutil.which("strace"):
+        pytest.skip("no strace (apt-get install strace)")
+    record = (plant_dir / "resources" / "runtime_build.cfg").read_text().splitlines()
+    site = plant_dir / "resources" / "python" / "lib" / "python3.11" / "site-packages"
+    modules = [ln.split()[0][len("module="):] for ln in record if ln.startswith("module=")]
+    assert "numpy" in modules and "exudyn" in modules, record
+    for ln in record:
+        if ln.startswith("module="):
+            name, rel, _ = ln[len("module="):].split()
+            assert (site / name / rel).is_file(), ln
+    md = read_model_description(str(plant_dir))
+    q3 = next(v.valueReference for v in md.modelVariables if v.name == "q[3]")
+    unit = f"{plant_dir} {md.coSimulation.modelIdentifier} {md.guid}"
+    wiring = tmp_path / "w.txt"
+    wiring.write_text(f"unit one {unit}\nunit two {unit}\nwatch one {q3}\nwatch two {q3}\n")
+    trace = tmp_path / "trace.txt"
+    p = subprocess.run(["env", "-i", "strace", "-f", "-e", "trace=execve", "-o", str(trace),
+                        str(c_host), str(wiring), str(tmp_path / "out.csv"), "50", str(H)],
+                       capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0, p.stderr[-3000:]
+    execs = [ln for ln in trace.read_text().splitlines() if "execve(" in ln]
+    assert len(execs) == 1 and not [ln for ln in execs if "_worker" in ln], execs
+    rows = (tmp_path / "out.csv").read_text().splitlines()[1:]
+    assert len(rows) == 51 and all(r.split(",")[1] == r.split(",")[2] for r in rows), rows[-1]
+
+
 def fmi3_pair(fmu: str) -> dict:
     """The FMI 3.0 plant simulated by FMPy in process, then through the worker."""
     from fmpy import simulate_fmu
