@@ -91,22 +91,23 @@ def test_fmus() -> dict[str, Path]:
             for name, script in PY_TEST_FMUS.items()}
 
 
+def _c_program(name: str) -> Path:
+    try:
+        return build_c_program(name, SOURCES / f"{name}.c")
+    except NoCompilerError as exc:
+        pytest.skip(str(exc))
+
+
 @pytest.fixture(scope="session")
 def c_host() -> Path:
     """The plain C FMI 2.0 host (tests/fmus/c_host.c): wiring file, steps, results CSV."""
-    try:
-        return build_c_program("c_host", SOURCES / "c_host.c")
-    except NoCompilerError as exc:
-        pytest.skip(str(exc))
+    return _c_program("c_host")
 
 
 @pytest.fixture(scope="session")
 def c_host3() -> Path:
     """The plain C FMI 3.0 host (tests/fmus/c_host3.c), the same command line."""
-    try:
-        return build_c_program("c_host3", SOURCES / "c_host3.c")
-    except NoCompilerError as exc:
-        pytest.skip(str(exc))
+    return _c_program("c_host3")
 
 
 @pytest.fixture(scope="session")

@@ -24,6 +24,7 @@ from binary_sanitize_support import (
     c_compiler,
     fuzz_clean,
     fuzz_run,
+    fuzz_seeds,
     fuzz_vars,
     reports,
     run,
@@ -57,16 +58,8 @@ def fuzz(t: Target, seed: int, calls: int):
 
 @pytest.mark.parametrize("version", ["2.0", "3.0"])
 def test_fuzzed_call_sequences_on_a_python_unit(asan, version, tmp_path):
-    total = steps = illegal = 0
     target = Target("status", version, tmp_path)
-    for seed in SEEDS:
-        p, m = fuzz(target, seed, CALLS)
-        fuzz_clean(p, m)
-        total += int(m.group(3))
-        illegal += int(m.group(4))
-        steps += int(m.group(7))
-    assert total >= len(SEEDS) * CALLS
-    assert illegal > total // 10 and steps > len(SEEDS) * 50  # both kinds, and deep ones
+    fuzz_seeds(lambda seed, calls: fuzz(target, seed, calls), SEEDS, CALLS)
 
 
 @pytest.mark.parametrize("version", ["2.0", "3.0"])

@@ -239,6 +239,23 @@ def fuzz_clean(p: subprocess.CompletedProcess, m: re.Match) -> None:
     assert m.group(10) == "0" and m.group(11) == "0", reports(p)
 
 
+def fuzz_seeds(fuzz_one, seeds, calls: int) -> dict[str, int]:
+    """``fuzz_one(seed, calls)`` (a :func:`fuzz_run`) for every seed, each checked with
+    :func:`fuzz_clean`; the summed counts of the summary lines (calls, illegal, steps,
+    restores, deserialized), checked to be deep ones: all the calls ran, both kinds of call
+    (over a tenth illegal) and more than 50 steps a seed."""
+    sums = dict.fromkeys(("calls", "illegal", "steps", "restores", "deserialized"), 0)
+    for seed in seeds:
+        p, m = fuzz_one(seed, calls)
+        fuzz_clean(p, m)
+        for key, group in zip(sums, (3, 4, 7, 8, 9), strict=True):
+            sums[key] += int(m.group(group))
+    n = len(seeds)
+    assert sums["calls"] >= n * calls, sums
+    assert sums["illegal"] > sums["calls"] // 10 and sums["steps"] > n * 50, sums
+    return sums
+
+
 # ------------------------------------------------------------------ what the hosts read
 def unit_tables(u: Unzipped) -> dict:
     """The unit's value tables as the binary gets them (``SlaveHost.tables`` in a subprocess:
