@@ -5,8 +5,8 @@ into ``build/test-fmu/`` with the same up-to-date stamps as ``quadcosim build``,
 session reuses them; the plant FMU comes from ``build/fmu/`` (built if missing or stale).
 
 Tests marked ``long`` (``@pytest.mark.long``, or ``pytest.param(..., marks=pytest.mark.long)``)
-run only with ``QUADCOSIM_LONG_TESTS=1`` (CI sets it; ``make test`` does not): the longer
-variants of a check whose short stand-in stays in the default suite.
+run only with ``QUADCOSIM_LONG_TESTS=1`` (``.ci/run`` sets it; ``make test`` alone does not):
+the longer variants of a check whose short stand-in stays in the default suite.
 """
 
 from __future__ import annotations

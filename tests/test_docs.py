@@ -44,6 +44,8 @@ def test_the_readme_is_a_front_page():
 @pytest.mark.parametrize("line", shell_lines())
 def test_every_readme_command_exists_with_its_options(line):
     words = shlex.split(line)
+    while re.fullmatch(r"[A-Z_][A-Z0-9_]*=\S*", words[0]):  # an environment assignment
+        words = words[1:]
     if words[0] == "make":
         makefile = (ROOT / "Makefile").read_text(encoding="utf-8")
         for target in words[1:]:
@@ -55,6 +57,13 @@ def test_every_readme_command_exists_with_its_options(line):
         if word.startswith("--"):
             assert re.search(rf"(^|[\s,\[]){re.escape(word.split('=')[0])}\b", text), \
                 f"quadcosim {words[1]} has no option {word}"
+
+
+def test_ci_runs_a_test_command_of_the_readme():
+    """.ci/run's last command is one the README's quick start shows."""
+    commands = [ln.strip() for ln in (ROOT / ".ci" / "run").read_text().splitlines()
+                if ln.strip() and not ln.lstrip().startswith("#")]
+    assert commands[-1] in shell_lines(), commands[-1]
 
 
 def test_every_page_the_readme_links_exists():

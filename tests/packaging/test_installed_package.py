@@ -19,8 +19,8 @@ of the fresh site-packages are the same before and after; what the commands make
 the working directory (``build/``, ``results/``); a run's ``results.csv`` equals, byte for
 byte, the editable install's run of the same system.
 
-Default suite (CI does not set QUADCOSIM_LONG_TESTS): the wheel and its contents (every data
-file the code's own lookups name), the install, and from an empty folder ``quadcosim
+Default suite (without QUADCOSIM_LONG_TESTS, as make test runs): the wheel and its contents
+(every data file the code's own lookups name), the install, and from an empty folder ``quadcosim
 build-unit`` of a C law, ``run`` on this checkout's FMUs and ``animate`` of that run.
 ``QUADCOSIM_LONG_TESTS=1`` adds the whole sequence: ``quadcosim build`` (every FMU, the Python
 ones with their bundled runtime: about 3 minutes on a loaded 2-core VM), ``run`` on those FMUs,

@@ -2,15 +2,14 @@
 every simulated second by a monitor inside the run, with results streamed to results.csv.
 
 The default suite trots 60 s and compares the RSS at the end with the RSS after 10 s. The
-issue's 10 simulated minutes (about 2 min of wall time unloaded, 6.5 min on a busy machine)
-run only when asked: ``QUADCOSIM_LONG_RUNS=1 pytest -s tests/cosim/run/test_memory.py``; it
-compares the end with the RSS after the first minute. Both print the figures (``-s``).
+10 simulated minutes (about 65 s of wall time unloaded, 6.5 min on a busy machine) are a
+``long`` test (``QUADCOSIM_LONG_TESTS=1``, as CI runs): it compares the end with the RSS after
+the first minute. Both print the figures (``-s``).
 """
 
 from __future__ import annotations
 
 import logging
-import os
 from pathlib import Path
 
 import pytest
@@ -84,8 +83,7 @@ def test_memory_flat_over_a_minute_of_trotting(plant_fmu, tmp_path):
 
 
 @pytest.mark.slow
-@pytest.mark.skipif(not os.environ.get("QUADCOSIM_LONG_RUNS"),
-                    reason="10 simulated minutes: set QUADCOSIM_LONG_RUNS=1")
+@pytest.mark.long
 def test_memory_flat_over_ten_minutes_of_trotting(plant_fmu, tmp_path):
     outcome, sampler, rows = trot_rss(tmp_path, 600.0)
     assert outcome.status == "completed" and outcome.events == []  # no fall
