@@ -316,6 +316,7 @@ def _stage(spec: FmuSpec) -> tuple[str, dict[str, bytes], str, str]:
     items["modelDescription.xml"] = fix_model_description(items["modelDescription.xml"], deps,
                                                           fmu_state)
     items.update(_runtime(spec, items, identifier))
+    items.update(runtime.package_bytecode(items, package))
     # which Python host may share the unit's runtime (fmu_shell/binary/worker_proxy.h)
     carried = frozenset(n for n in items if n.startswith("resources/python/")) or None
     items["resources/runtime_build.cfg"] = binary.runtime_record(carried).encode()

@@ -331,6 +331,30 @@ def _cached(src: Path, kind: str, rel: str, code: str) -> bytes:
     return data
 
 
+def package_bytecode(items: dict[str, bytes], package: str) -> dict[str, bytes]:
+    """Compiled modules of the FMU's own package: for every ``resources/PACKAGE/**.py`` of
+    ``items`` its ``__pycache__/NAME.cpython-3X.pyc``, checked-hash (PEP 552: valid whatever
+    the extracted files' times, recompiled by Python only if the source beside it changes),
+    with the name relative to ``resources/``. Without them every process that loads the FMU
+    compiles its 40 modules again (about 0.25 s here), the FMU's folder being no place to
+    write them."""
+    prefix = f"resources/{package}/"
+    out: dict[str, bytes] = {}
+    with tempfile.TemporaryDirectory(prefix="quadcosim_pyc_") as tmp:
+        src, pyc = Path(tmp) / "m.py", Path(tmp) / "m.pyc"
+        for name in sorted(items):
+            if not (name.startswith(prefix) and name.endswith(".py")):
+                continue
+            src.write_bytes(items[name])
+            rel = name[len("resources/"):]
+            py_compile.compile(str(src), cfile=str(pyc), dfile=rel, doraise=True,
+                               invalidation_mode=py_compile.PycInvalidationMode.CHECKED_HASH)
+            folder, _, file = name.rpartition("/")
+            tag = sys.implementation.cache_tag
+            out[f"{folder}/__pycache__/{file[:-3]}.{tag}.pyc"] = pyc.read_bytes()
+    return out
+
+
 def runtime_files(entries: set[tuple[str, str]]) -> dict[str, bytes]:
     """The runtime folder's files (path under ``resources/python/`` -> bytes) for these
     manifest entries: libpython, the entries (``.py`` as ``.pyc``; extension modules of the

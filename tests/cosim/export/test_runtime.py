@@ -89,10 +89,19 @@ def test_elf_members_have_no_absolute_runpath_and_pyc_relative_names(members):
     pycs = [n for n in members if n.endswith(".pyc")]
     assert len(pycs) > 200 and not [n for n in members if n.startswith("resources/python/")
                                     and n.endswith(".py")]
-    for n in pycs[::25]:
+    for n in [n for n in pycs if "/__pycache__/" not in n][::25]:  # the runtime's, sourceless
         code = marshal.loads(members[n][16:])
         assert not code.co_filename.startswith("/"), (n, code.co_filename)
         assert n.endswith(code.co_filename + "c"), (n, code.co_filename)
+    # the FMU's own package: its sources with checked-hash .pyc beside them (PEP 552 flags 3)
+    tag = sys.implementation.cache_tag
+    own = [n for n in members if re.match(r"resources/quadcosim_[0-9a-f]{12}/.*\.py$", n)]
+    assert len(own) > 20, own
+    for n in own:
+        folder, _, file = n.rpartition("/")
+        pyc = members[f"{folder}/__pycache__/{file[:-3]}.{tag}.pyc"]
+        assert int.from_bytes(pyc[4:8], "little") == 3, n
+        assert marshal.loads(pyc[16:]).co_filename == n[len("resources/"):]
 
 
 def test_description_licences_documentation_and_glibc(plant_fmu, members):
