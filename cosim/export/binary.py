@@ -59,11 +59,12 @@ INTERFACE_MODULE = ROOT / "fmu_shell" / "bridge_interface.py"
 PLATFORMS = {"2.0": "linux64", "3.0": "x86_64-linux"}
 #: compiled into every FMI entry-point library (the instance core, finding Python, the proxy
 #: of the worker process)
-COMMON = (SOURCES / "instance.c", SOURCES / "python_start.c", SOURCES / "qc_alloc.c",
-          SOURCES / "worker_proxy.c")
+COMMON = (SOURCES / "instance.c", SOURCES / "python_start.c", SOURCES / "fmu_location.c",
+          SOURCES / "qc_alloc.c", SOURCES / "worker_proxy.c")
 #: the worker process (``MODEL_worker``, ``worker_ipc.h``): starts the FMU's Python beside a
 #: host whose Python is not the FMU's, and serves the FMU binary's calls
-WORKER = (SOURCES / "worker.c", SOURCES / "python_start.c", SOURCES / "qc_alloc.c")
+WORKER = (SOURCES / "worker.c", SOURCES / "python_start.c", SOURCES / "fmu_location.c",
+          SOURCES / "qc_alloc.c")
 CFLAGS = ("-std=c99", "-O2", "-fPIC", "-fvisibility=hidden", "-Wall", "-Wextra",
           "-Wno-unused-parameter")
 #: the packages of the unit's runtime a Python host may share only as the very same build,

@@ -18,14 +18,13 @@
 #include <stddef.h>
 
 #include "bridge.h"
+#include "fmu_location.h" /* resources_dir, for the entry points */
 
 /* paths as absolute ones: a relative entry of python.cfg is relative to resources/ */
 typedef struct {
     char version[32], libpython[4200], home[4200], executable[4200], site[8400], path[17000];
 } PythonCfg;
 
-/* the FMU's resources folder: from a file URI (FMI 2.0), or NULL: beside binaries/linux64 */
-int resources_dir(const char *uri, char *out, size_t n);
 /* resources/python.cfg: 0, or -1 with err filled */
 int read_cfg(const char *resources, PythonCfg *cfg, char *err, size_t errlen);
 /* Python running in the process and the bridge loaded (*api): 0, or -1 with err filled */

@@ -20,7 +20,7 @@
 #include <time.h>
 #include <unistd.h>
 
-#include "python_start.h"
+#include "fmu_location.h"
 #include "qc_alloc.h"
 #include "worker_ipc.h"
 #include "worker_proxy.h"

@@ -140,7 +140,7 @@ def stub_library(fmi_version: str, kind: str) -> tuple[Path, Path]:
     (res / "python.cfg").write_text("version=3.11\nlibpython=/none\nhome=/none\nsite=\n")
     (res / "slavemodule.txt").write_text("stub\n")
     src = [SOURCES / f"fmi{v}.c", SOURCES / "instance.c", SOURCES / "python_start.c",
-           SOURCES / "qc_alloc.c", HERE / "stub_bridge.c"]
+           SOURCES / "fmu_location.c", SOURCES / "qc_alloc.c", HERE / "stub_bridge.c"]
     key = _digest(*_sources(), HERE / "stub_bridge.c", kind)
     stamp = out.with_suffix(".stamp")
     if not (out.exists() and stamp.exists() and stamp.read_text() == key):
