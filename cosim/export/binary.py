@@ -60,7 +60,7 @@ PLATFORMS = {"2.0": "linux64", "3.0": "x86_64-linux"}
 #: compiled into every FMI entry-point library (the instance core, finding Python, the proxy
 #: of the worker process)
 COMMON = (SOURCES / "instance.c", SOURCES / "python_start.c", SOURCES / "fmu_location.c",
-          SOURCES / "qc_alloc.c", SOURCES / "worker_proxy.c")
+          SOURCES / "qc_alloc.c", SOURCES / "worker_decide.c", SOURCES / "worker_proxy.c")
 #: the worker process (``MODEL_worker``, ``worker_ipc.h``): starts the FMU's Python beside a
 #: host whose Python is not the FMU's, and serves the FMU binary's calls
 WORKER = (SOURCES / "worker.c", SOURCES / "python_start.c", SOURCES / "fmu_location.c",
@@ -129,7 +129,7 @@ def runtime_record(carried: frozenset[str] | None = None) -> str:
     """``resources/runtime_build.cfg``: this interpreter's exact ``sys.version`` (what
     ``Py_GetVersion()`` returns) and a SHA-256 of each core extension of
     :data:`CORE_EXTENSIONS` installed here; MODEL.so shares a Python host's runtime only when
-    both are the same there (``fmu_shell/binary/worker_proxy.h``), else runs the unit in its
+    both are the same there (``fmu_shell/binary/worker_decide.h``), else runs the unit in its
     worker process.
 
     ``carried``: the FMU's member names, when it carries a runtime: only the extensions it
@@ -137,7 +137,7 @@ def runtime_record(carried: frozenset[str] | None = None) -> str:
     absent from the FMU's own packages, and a process running the FMU's own runtime must
     still be found to be that very build)."""
     lines = ["# the runtime this FMU was built with: a Python host shares its own with the FMU",
-             "# only when it is this very build (fmu_shell/binary/worker_proxy.h)",
+             "# only when it is this very build (fmu_shell/binary/worker_decide.h)",
              f"python={sys.version}"]
     for name, patterns in CORE_EXTENSIONS.items():
         spec = importlib.util.find_spec(name)

@@ -317,7 +317,7 @@ def _stage(spec: FmuSpec) -> tuple[str, dict[str, bytes], str, str]:
                                                           fmu_state)
     items.update(_runtime(spec, items, identifier))
     items.update(runtime.package_bytecode(items, package))
-    # which Python host may share the unit's runtime (fmu_shell/binary/worker_proxy.h)
+    # which Python host may share the unit's runtime (fmu_shell/binary/worker_decide.h)
     carried = frozenset(n for n in items if n.startswith("resources/python/")) or None
     items["resources/runtime_build.cfg"] = binary.runtime_record(carried).encode()
     return raw.name, items, identifier, description.get("guid")

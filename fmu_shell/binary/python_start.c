@@ -10,6 +10,7 @@
 #include "fmu_location.h"
 #include "python_start.h"
 #include "qc_alloc.h"
+#include "worker_decide.h"
 #include "worker_proxy.h"
 
 #ifndef MODEL_IDENTIFIER
@@ -132,7 +133,7 @@ int python_ready(const PythonCfg *cfg, const QcbApi **api, char *err, size_t err
     void *lib = NULL;
     int (*is_init)(void) = (int (*)(void))dlsym(RTLD_DEFAULT, "Py_IsInitialized");
 #ifndef QC_WORKER_PROCESS
-    /* where the unit runs (worker_proxy.h): in a worker process of its own when the process
+    /* where the unit runs (worker_decide.h): in a worker process of its own when the process
      * runs a Python that is not the very build of the FMU's, or QUADCOSIM_FMU_PROCESS says so */
     int in_worker = worker_decide(is_init && is_init(), err, errlen);
     if (in_worker != 0) {

@@ -4,7 +4,7 @@ The plant FMU (built by this checkout's interpreter, numpy 2) is simulated with
 ``fmpy.simulate_fmu`` by FMPy running on the system's ``/usr/bin/python3`` and on a Python 3.12
 or 3.13 where the machine has one, each from a venv that holds only FMPy and numpy 1.26 (the
 other major version). The FMU sees a Python that is not its own build and runs its unit in its
-worker process (``fmu_shell/binary/worker_proxy.h``): the plant's trajectory equals, bit for
+worker process (``fmu_shell/binary/worker_decide.h``): the plant's trajectory equals, bit for
 bit, the one ``simulate_fmu`` gives in this interpreter (in process), and afterwards the host's
 ``numpy.__version__`` is still its own, with no exudyn imported into it. (The reference runs
 in a fresh process of this interpreter: a plant in process runs on the Exudyn module its host
