@@ -116,7 +116,7 @@ NATIVE = _native()
 #: module name -> (its sources relative to this file, the functions it exports)
 PLAIN_LIBRARIES = {
     "quadcosim.cosim.master._qcengine": (["cosim/master/engine.c"],
-                                         ["qc_run", "qc_engine_interface",
+                                         ["qc_run", "qc_steps", "qc_engine_interface",
                                           "qc_engine_source_digest"]),
     "quadcosim.cosim.results._qccsvtext": (["cosim/results/csv_text.c"],
                                            ["qc_csv_text", "qc_csv_text_version",

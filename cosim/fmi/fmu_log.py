@@ -45,6 +45,8 @@ class FmuLog:
     #: Discard/Error/Fatal messages of all instances so far: unchanged means every instance's
     #: ``count`` and ``errors`` are too (the exchange engine takes its marks only then)
     total = 0
+    #: ``total`` where C reads it (the master's C loop of whole steps, cosim.master.blocks)
+    shared_total = ctypes.c_long(0)
 
     def __init__(self, instance: str) -> None:
         self.logger = logging.getLogger(f"cosim.fmu.{instance}")
@@ -63,6 +65,7 @@ class FmuLog:
                 self.count += 1
                 self.errors += status >= 3
                 FmuLog.total += 1
+                FmuLog.shared_total.value = FmuLog.total
             self.logger.log(level, "[%s%s] %s", STATUS_NAMES[status] if status < 6 else status,
                             f" {cat}" if cat else "", text)
         except Exception:  # never let an exception cross the C boundary

@@ -15,7 +15,8 @@
    events at t_{n+1} and the exchange (:mod:`cosim.master.exchange`).
 4. :meth:`Master.run`: the loop with recording, monitors, progress and interruption (SIGINT
    and SIGTERM set a flag that the loop checks between steps, so an FMU is never interrupted
-   inside a call); :meth:`Master.close` terminates and frees every instance (see
+   inside a call; :mod:`cosim.master.loop`), blocks of steps in C where it can
+   (:mod:`cosim.master.blocks`); :meth:`Master.close` terminates and frees every instance (see
    :meth:`cosim.fmi.unit.Unit.close`) and is called on every path by the context manager.
 5. :meth:`Master.save_state` / :meth:`Master.restore_state` / :meth:`Master.free_state`:
    snapshots of a communication point to continue from (:mod:`cosim.master.snapshot`); the
@@ -24,12 +25,11 @@
 
 from __future__ import annotations
 
+import ctypes
 import logging
 import math
 import signal
-import time as _time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -58,7 +58,7 @@ from quadcosim.cosim.master.exchange import (
     short_units,
 )
 from quadcosim.cosim.master.graph import dependencies, propagation_actions, settle
-from quadcosim.cosim.master.interrupts import install_stop_handler
+from quadcosim.cosim.master.loop import RunLoop, RunOutcome
 from quadcosim.cosim.master.schemes import make_scheme
 from quadcosim.cosim.master.snapshot import (
     MasterSnapshot,
@@ -74,47 +74,6 @@ log = logging.getLogger(__name__)
 #: default experiment when neither system, scenario nor command line says (s)
 DEFAULT_STOP_TIME = 10.0
 DEFAULT_STEP = 1e-3
-
-
-@dataclass
-class RunOutcome:
-    """How :meth:`Master.run` ended.
-
-    Attributes
-    ----------
-    status : str
-        ``"completed"``, ``"stopped"`` (a monitor stopped it), ``"terminated"`` (a unit
-        ended the simulation: fmi2DoStep returned Discard with fmi2Terminated true; the last
-        row is at the time it reached), ``"interrupted"`` or ``"failed"``.
-    end_time : float
-        Last communication point reached (s).
-    steps : int
-        Communication steps taken.
-    wall_time : float
-        Wall-clock time of the stepping loop (s).
-    events : list of dict
-        Monitor events (``{"time", "kind", "message"}``).
-    error : Exception or None
-        The failure, for ``"failed"``.
-    """
-
-    status: str
-    end_time: float
-    steps: int
-    wall_time: float
-    events: list[dict[str, Any]] = field(default_factory=list)
-    error: BaseException | None = None
-
-
-class _ReadingRecorder:
-    """A recorder that first reads the variables recorded on request."""
-
-    def __init__(self, recorder, read: Callable[[], None]) -> None:
-        self._recorder, self._read = recorder, read
-
-    def record(self, t: float) -> None:
-        self._read()
-        self._recorder.record(t)
 
 
 class Master:
@@ -196,6 +155,8 @@ class Master:
         self.state = "created"
         self.scheme = make_scheme(system.scheme, self, system.order)
         self._stop_requested: str | None = None
+        #: set with _stop_requested, where the C loop of whole steps looks (blocks.py)
+        self.stop_flag = ctypes.c_int(0)
         self._next_event = 0
         self.loop_time = 0.0
         self.record_time = 0.0
@@ -427,22 +388,28 @@ class Master:
         t = self.t0 + n * self.h if n <= n_full else self.stop_time  # grid_time(n), inlined
         try:
             (self._engine or self.scheme).advance(t, self.h if n < n_full else self.last_h)
-            n += 1
-            self.n = n
-            t_next = self.t0 + n * self.h if n <= n_full else self.stop_time
-            units = self.scheme.units
-            for u in units:
-                if u.terminated:
-                    return self._end_by_unit([v for v in units if v.terminated], t_next)
-            for u in units:
-                u.time = t_next
-            self._apply_events(t_next)
-            if self._input_groups:
-                self._apply_inputs(t_next)
-            (self._engine or self.scheme).exchange()
+            return self._advanced()
         except Exception:
             self.state = "failed"
             raise
+
+    def _advanced(self) -> float:
+        """The rest of a step after the scheme's advance: the units' time, the input events
+        and signals at t_{n+1}, the exchange; returns t_{n+1} (or where a unit ended the
+        simulation)."""
+        n = self.n + 1
+        self.n = n
+        t_next = self.t0 + n * self.h if n <= self.n_full else self.stop_time
+        units = self.scheme.units
+        for u in units:
+            if u.terminated:
+                return self._end_by_unit([v for v in units if v.terminated], t_next)
+        for u in units:
+            u.time = t_next
+        self._apply_events(t_next)
+        if self._input_groups:
+            self._apply_inputs(t_next)
+        (self._engine or self.scheme).exchange()
         return t_next
 
     def _end_by_unit(self, ended: list[Unit], t_next: float) -> float:
@@ -473,6 +440,10 @@ class Master:
             Called at t0 and every ``output_interval`` steps (see :mod:`cosim.results.run_folder`).
         monitors : sequence of objects with ``check(t) -> dict | None``
             Called after every step; a returned event dict with ``"stop": True`` ends the run.
+            A monitor that also has ``bounds()`` (a list of ``(float64 buffer, index, lower,
+            abs_upper)``: nothing to report while ``lower <= buffer[index]`` and
+            ``|buffer[index]| <= abs_upper``) is called only after steps that leave them, and
+            the steps in between may run in C (:mod:`cosim.master.blocks`).
         progress : callable, optional
             Called with the time every ``progress_every`` steps.
 
@@ -483,76 +454,19 @@ class Master:
         """
         if self.state != "ready":
             raise CosimError(f"run() in state {self.state!r}")
-        interval = self.system.output_interval
-        events: list[dict[str, Any]] = []
-        status, error = "completed", None
-        if recorder is not None and self.record_ports:
-            recorder = _ReadingRecorder(recorder, self.read_records)
-        restore = install_stop_handler(self._on_stop_signal)
-        t_start = _time.perf_counter()
-        rec_time = 0.0
-        try:
-            if recorder is not None:
-                recorder.record(self.time)
-            for mon in monitors:
-                ev = mon.check(self.time)
-                if ev:
-                    events.append(ev)
-            step = self.step
-            n_steps = self.n_steps
-            stop = False
-            while self.n < n_steps and not stop and self.state == "ready":
-                if self._stop_requested:
-                    status = "interrupted"
-                    log.warning("%s at t = %.9g s: stopping", self._stop_requested, self.time)
-                    break
-                t = step()
-                if self.state == "terminated":
-                    status, stop = "terminated", True
-                    if recorder is not None:
-                        recorder.record(t)
-                    continue
-                if recorder is not None and (self.n % interval == 0 or (
-                        self.n == n_steps and self.last_h != self.h)):
-                    r0 = _time.perf_counter()
-                    recorder.record(t)
-                    rec_time += _time.perf_counter() - r0
-                for mon in monitors:
-                    ev = mon.check(t)
-                    if ev:
-                        events.append(ev)
-                        if ev.get("stop"):
-                            status, stop = "stopped", True
-                            if recorder is not None and self.n % interval:
-                                recorder.record(t)
-                if progress is not None and self.n % progress_every == 0:
-                    progress(t)
-            if status == "completed":
-                self.state = "finished"
-        except KeyboardInterrupt:
-            status = "interrupted"
-        except CosimError as exc:
-            status, error = "failed", exc
-        finally:
-            self.loop_time = _time.perf_counter() - t_start
-            self.record_time = rec_time
-            if self._engine is not None:
-                self._engine.flush_stats()
-            restore()
-        if status != "failed" and self.state in ("ready", "terminated"):
-            self.state = "finished"
-        return RunOutcome(status=status, end_time=self.time, steps=self.n,
-                          wall_time=self.loop_time, events=events, error=error)
+        return RunLoop(self, recorder, monitors, progress, progress_every).run()
 
     def _on_stop_signal(self, signum: int, frame: Any) -> None:
         """SIGINT/SIGTERM set a stop flag (a second SIGINT raises KeyboardInterrupt)."""
         if self._stop_requested and signum == signal.SIGINT:
             raise KeyboardInterrupt
         self._stop_requested = signal.Signals(signum).name
+        self.stop_flag.value = 1
 
     def request_stop(self, reason: str = "stop requested") -> None:
         """Ask the loop to stop after the current step (thread-safe)."""
         self._stop_requested = reason
+        self.stop_flag.value = 1
 
     def record_layout(self, kinds: Sequence[str] = NUMERIC_KINDS,
                       ) -> tuple[list[str], list[tuple[int, int, np.ndarray]]]:
@@ -648,6 +562,7 @@ class Master:
         self.n = snap.n
         self._next_event = snap.next_event
         self._stop_requested = None
+        self.stop_flag.value = 0
         self.state = "ready"
 
     def free_state(self, snap: MasterSnapshot) -> None:

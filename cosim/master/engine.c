@@ -9,6 +9,14 @@
  * and status: Python then handles it exactly as its own per-call path would and resumes after
  * it. Nothing here allocates or keeps state.
  *
+ * qc_steps runs whole communication steps (a Block: cosim/master/blocks.py): per step the
+ * advance program at t_n = t0 + n h, the exchange program, the row of the results into the
+ * recorder's block and the monitors' bounds, from the point and phase it is given to a
+ * communication point n_end. It returns to Python at n_end, at an operation that did not
+ * return fmi2OK (where Python's own path takes the step over), before a program when an FMU
+ * logged a message since Python took its marks, when a bound is crossed (Python runs the
+ * monitors), when the recorder's rows are filled to row_end, or when the stop flag is set.
+ *
  * A copy converts between the buffers' C types: doubles to doubles; integers and booleans
  * (int32: fmi2Integer, fmi2Boolean; int64: fmi3Int64, Enumerations; uint64: fmi3UInt64;
  * bool: fmi3Boolean) to integers and booleans, a boolean taking (value != 0). A value the
@@ -28,7 +36,7 @@
 #include <time.h>
 
 /* the version of the interface below; engine.py's API_VERSION */
-#define QC_ENGINE_API_VERSION 1
+#define QC_ENGINE_API_VERSION 2
 #ifndef QC_SOURCE_DIGEST
 #define QC_SOURCE_DIGEST "" /* not built by setup.py or cosim/native.py: refused */
 #endif
@@ -75,6 +83,50 @@ typedef struct {
     long src_type;          /* GATHER: C type of the source */
     size_t n_values;        /* CALL3: nValues */
 } Op;
+
+/* what qc_steps does next for communication point n: step n -> n + 1, its exchange, its row */
+enum { PH_ADVANCE = 0, PH_EXCHANGE = 1, PH_RECORD = 2 };
+/* why qc_steps returned */
+enum { R_END = 0, R_STATUS = 1, R_LOGGED = 2, R_WATCH = 3, R_ROWS = 4, R_STOP = 5 };
+
+/* n values of a port buffer (C type T_F64, T_I32 or T_B8) into row[dst .. dst + n) */
+typedef struct {
+    const void *src;
+    long type;
+    long dst;
+    long n;
+} RowSource;
+
+/* a watched value: qc_steps returns R_WATCH when !(buf[i] >= lower) or !(|buf[i]| <= upper) */
+typedef struct {
+    const double *buf;
+    long i;
+    double lower;
+    double abs_upper;
+} Bound;
+
+/* the state of a run of whole steps (cosim/master/blocks.py _Block: the same layout) */
+typedef struct {
+    double t0, h;            /* communication point n is t0 + n h (n <= n_end: full steps) */
+    long n;                  /* in/out: the communication point reached */
+    long phase;              /* in/out: PH_* of what comes next */
+    long k;                  /* in/out: the next operation of that phase's program */
+    long n_end;              /* the communication point to stop at */
+    const Op *advance, *exchange;
+    long n_advance, n_exchange;
+    double *times;           /* the programs' clock slots */
+    long status;             /* out, R_STATUS: the operation's status */
+    long interval;           /* a row at every communication point n % interval == 0; 0: none */
+    double *rows;            /* the recorder's block: rows of width cells, time first */
+    long width, row, row_end; /* row: in/out, the next row; R_ROWS when it reaches row_end */
+    const RowSource *sources;
+    long n_sources;
+    const Bound *bounds;
+    long n_bounds;
+    const long *log_count;   /* messages the FMUs logged so far; log_seen: when marks were taken */
+    long log_seen;
+    const int *stop;         /* set by a signal handler or another thread: R_STOP */
+} Block;
 
 /* an integer of any of the copied types: s, or u when it is above INT64_MAX (big) */
 typedef struct {
@@ -142,6 +194,22 @@ static const long interface_table[] = {
     (long)offsetof(StepFlags, last),
     OP_STEP, OP_CALL, OP_FINITE, OP_GATHER, OP_STEP3, OP_CALL3, FLAGS_RAISED, OUT_OF_RANGE,
     T_F64, T_I32, T_I64, T_U64, T_B8,
+    (long)sizeof(RowSource), (long)offsetof(RowSource, src), (long)offsetof(RowSource, type),
+    (long)offsetof(RowSource, dst), (long)offsetof(RowSource, n),
+    (long)sizeof(Bound), (long)offsetof(Bound, buf), (long)offsetof(Bound, i),
+    (long)offsetof(Bound, lower), (long)offsetof(Bound, abs_upper),
+    (long)sizeof(Block), (long)offsetof(Block, t0), (long)offsetof(Block, h),
+    (long)offsetof(Block, n), (long)offsetof(Block, phase), (long)offsetof(Block, k),
+    (long)offsetof(Block, n_end), (long)offsetof(Block, advance),
+    (long)offsetof(Block, exchange), (long)offsetof(Block, n_advance),
+    (long)offsetof(Block, n_exchange), (long)offsetof(Block, times),
+    (long)offsetof(Block, status), (long)offsetof(Block, interval),
+    (long)offsetof(Block, rows), (long)offsetof(Block, width), (long)offsetof(Block, row),
+    (long)offsetof(Block, row_end), (long)offsetof(Block, sources),
+    (long)offsetof(Block, n_sources), (long)offsetof(Block, bounds),
+    (long)offsetof(Block, n_bounds), (long)offsetof(Block, log_count),
+    (long)offsetof(Block, log_seen), (long)offsetof(Block, stop),
+    PH_ADVANCE, PH_EXCHANGE, PH_RECORD, R_END, R_STATUS, R_LOGGED, R_WATCH, R_ROWS, R_STOP,
 };
 
 /* the interface table and its length (*n) */
@@ -211,4 +279,87 @@ QC_EXPORT int qc_run(const Op *ops, int start, int end, const double *th, double
         }
     }
     return -1;
+}
+
+/* the row of communication point n (time t) into the recorder's block */
+static void put_row(Block *b, double t) {
+    double *row = b->rows + b->row * b->width;
+    row[0] = t;
+    for (long s = 0; s < b->n_sources; s++) {
+        const RowSource *rs = &b->sources[s];
+        double *dst = row + rs->dst;
+        switch (rs->type) {
+        case T_I32:
+            for (long i = 0; i < rs->n; i++) dst[i] = (double)((const int32_t *)rs->src)[i];
+            break;
+        case T_B8:
+            for (long i = 0; i < rs->n; i++) dst[i] = ((const bool *)rs->src)[i] ? 1.0 : 0.0;
+            break;
+        default: /* T_F64, and 8-byte integers as their bits (blocks.py passes float64 views) */
+            for (long i = 0; i < rs->n; i++) dst[i] = ((const double *)rs->src)[i];
+            break;
+        }
+    }
+    b->row++;
+}
+
+/* whether a bound is crossed (NaN crosses every bound) */
+static bool crossed(const Block *b) {
+    for (long j = 0; j < b->n_bounds; j++) {
+        const Bound *w = &b->bounds[j];
+        double x = w->buf[w->i];
+        if (!(x >= w->lower) || !(fabs(x) <= w->abs_upper)) return true;
+    }
+    return false;
+}
+
+/* Whole communication steps from (n, phase, k) to n_end (see the comment at the top); returns
+ * an R_* code with n, phase and k where Python takes over (R_STATUS: k is the operation that
+ * failed, status its status). */
+QC_EXPORT int qc_steps(Block *b) {
+    int status = 0;
+    for (;;) {
+        const double t = b->t0 + (double)b->n * b->h;
+        switch (b->phase) {
+        case PH_ADVANCE: {
+            if (b->k == 0) {
+                if (b->n >= b->n_end) return R_END;
+                if (*b->stop) return R_STOP;
+                if (*b->log_count != b->log_seen) return R_LOGGED;
+            }
+            const double th[2] = {t, b->h};
+            int at = qc_run(b->advance, (int)b->k, (int)b->n_advance, th, b->times, &status);
+            if (at >= 0) {
+                b->k = at;
+                b->status = status;
+                return R_STATUS;
+            }
+            b->n++;
+            b->phase = PH_EXCHANGE;
+            b->k = 0;
+            break;
+        }
+        case PH_EXCHANGE: {
+            if (b->k == 0 && *b->log_count != b->log_seen) return R_LOGGED;
+            const double th[2] = {0.0, 0.0};
+            int at = qc_run(b->exchange, (int)b->k, (int)b->n_exchange, th, b->times, &status);
+            if (at >= 0) {
+                b->k = at;
+                b->status = status;
+                return R_STATUS;
+            }
+            b->phase = PH_RECORD;
+            b->k = 0;
+            break;
+        }
+        default: { /* PH_RECORD: the row, then the bounds */
+            if (b->interval > 0 && b->n % b->interval == 0) put_row(b, t);
+            b->phase = PH_ADVANCE;
+            b->k = 0;
+            if (crossed(b)) return R_WATCH;
+            if (b->row >= b->row_end) return R_ROWS;
+            break;
+        }
+        }
+    }
 }

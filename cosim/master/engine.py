@@ -65,7 +65,7 @@ SOURCE = Path(__file__).with_name("engine.c")
 #: the library's name beside this module, without EXT_SUFFIX (setup.py builds it)
 LIBRARY_STEM = "_qcengine"
 #: engine.c's QC_ENGINE_API_VERSION
-API_VERSION = 1
+API_VERSION = 2
 
 OP_STEP, OP_CALL, OP_FINITE, OP_GATHER, OP_STEP3, OP_CALL3 = range(6)
 #: engine.c's status of an fmi3DoStep that returned OK with a flag raised
@@ -90,16 +90,26 @@ class Op(ctypes.Structure):
                 ("n_values", ctypes.c_size_t)]
 
 
+def _layout(*structs: type[ctypes.Structure]) -> list[int]:
+    """sizeof and member offsets of each of ``structs``."""
+    out: list[int] = []
+    for struct in structs:
+        out.append(ctypes.sizeof(struct))
+        out.extend(getattr(struct, name).offset for name, _ in struct._fields_)
+    return out
+
+
 def declared_interface() -> list[int]:
     """What ``qc_engine_interface()`` must report: :data:`API_VERSION`, sizeof and member
     offsets of :class:`Op` and of fmi3DoStep's flags, the operation codes, the two statuses and
-    :data:`TYPE_CODES`, in engine.c's order."""
-    out = [API_VERSION]
-    for struct in (Op, _StepFlags):
-        out.append(ctypes.sizeof(struct))
-        out.extend(getattr(struct, name).offset for name, _ in struct._fields_)
-    return [*out, OP_STEP, OP_CALL, OP_FINITE, OP_GATHER, OP_STEP3, OP_CALL3, FLAGS_RAISED,
-            OUT_OF_RANGE, *sorted(TYPE_CODES.values())]
+    :data:`TYPE_CODES`, then the layout of qc_steps' structures and its phase and return codes
+    (:mod:`cosim.master.blocks`), in engine.c's order."""
+    from quadcosim.cosim.master import blocks
+
+    return [API_VERSION, *_layout(Op, _StepFlags), OP_STEP, OP_CALL, OP_FINITE, OP_GATHER,
+            OP_STEP3, OP_CALL3, FLAGS_RAISED, OUT_OF_RANGE, *sorted(TYPE_CODES.values()),
+            *_layout(blocks.RowSource, blocks.Bound, blocks.Block), *blocks.PHASES,
+            *blocks.REASONS]
 
 
 def load_library(path: Path) -> ctypes.CDLL:
@@ -130,6 +140,7 @@ def load_library(path: Path) -> ctypes.CDLL:
             f"for {declared} (API version, Op and StepFlags layout, codes); {native.REBUILD}")
     native.check_source_digest(dll, "qc_engine_source_digest", Path(path), [SOURCE])
     dll.qc_run.restype = ctypes.c_int
+    dll.qc_steps.restype = ctypes.c_int
     return dll
 
 
@@ -188,7 +199,7 @@ class Engine:
 
     def __init__(self, master: Any, lib: ctypes.CDLL, advance: Program, exchange: Program,
                  units: list[Unit]) -> None:
-        self.master, self._run = master, lib.qc_run
+        self.master, self.library, self._run = master, lib, lib.qc_run
         self._advance, self._exchange = advance, exchange
         self.units = units
         self.times = (ctypes.c_double * (len(CLOCKS) * len(units)))()
@@ -300,15 +311,34 @@ class Engine:
     def _execute(self, program: Program, t: float, h: float) -> None:
         th = self._th
         th[0], th[1] = t, h
-        if FmuLog.total != self._seen:  # the marks of check_status: counts before the calls
-            self._marks = [(lg.count, lg.errors) for lg in self._logs]
-            self._seen = FmuLog.total
+        if FmuLog.total != self._seen:
+            self.take_marks()
+        k = self._run(program.ops, 0, program.n, th, self.times, self._status_ref)
+        if k >= 0:
+            self._take_over(program, k, t, h)
+
+    def take_marks(self) -> None:
+        """The marks of check_status: the units' log counts before the calls that follow."""
+        self._marks = [(lg.count, lg.errors) for lg in self._logs]
+        self._seen = FmuLog.total
+
+    def resume(self, which: str, k: int, status: int, t: float, h: float) -> None:
+        """Go on with the ``which`` program (``"advance"`` or ``"exchange"``) of a step
+        (t, h) at its operation ``k``, which returned ``status`` in :mod:`cosim.master.blocks`'
+        C loop: as :meth:`advance` or :meth:`exchange` would have from there (raises or
+        returns)."""
+        th = self._th
+        th[0], th[1] = t, h
+        self._status.value = status
+        self._take_over(self._advance if which == "advance" else self._exchange, k, t, h)
+
+    def _take_over(self, program: Program, k: int, t: float, h: float) -> None:
+        """Python's handling of operation ``k``'s status, then the rest of ``program``."""
         run, ops, n, times, status = self._run, program.ops, program.n, self.times, \
             self._status_ref
-        k = run(ops, 0, n, th, times, status)
         while k >= 0:
             self._handle(program.meta[k], self._status.value, t, h, self._marks)
-            k = run(ops, k + 1, n, th, times, status)
+            k = run(ops, k + 1, n, self._th, times, status)
 
     def _handle(self, meta: tuple, status: int, t: float, h: float,
                 marks: list[tuple[int, int]]) -> None:

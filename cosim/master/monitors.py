@@ -6,6 +6,7 @@ cleanly. :class:`FallMonitor` is the robot's fall detection.
 from __future__ import annotations
 
 import logging
+import math
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
@@ -64,6 +65,16 @@ class FallMonitor:
             why = f"|{self.labels.get(worst[0], worst[0])}| = {tilt:.3f} rad > {cfg.max_tilt} rad"
         log.warning("the robot fell at t = %.4f s: %s", t, why)
         return {"time": t, "kind": "fall", "message": why, "stop": cfg.stop}
+
+    def bounds(self) -> list[tuple[np.ndarray, int, float, float]]:
+        """What :meth:`check` reports nothing within (``(buffer, index, lower, abs_upper)``:
+        :meth:`cosim.master.core.Master.run`): the height at or above ``min_height``, each
+        watched angle's magnitude at most ``max_tilt``; nothing after a fall."""
+        if self.fell_at is not None:
+            return []
+        cfg = self.cfg
+        return [(self.values, self.height[1], cfg.min_height, math.inf),
+                *((self.values, i, -math.inf, cfg.max_tilt) for _, i in self.tilts)]
 
     @classmethod
     def for_master(cls, master: Master, cfg: FallConfig) -> FallMonitor | None:

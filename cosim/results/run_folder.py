@@ -61,8 +61,9 @@ WRITER_THREAD_ENV = "QUADCOSIM_WRITER_THREAD"
 #: a recorder with ``keep`` keeps at most this many cells (8 bytes each: 128 MiB; a 10 s trot
 #: is 1.2 million); beyond, it drops them and the run's file is read back instead
 KEEP_CELLS = 1 << 24
-#: and at least this often (s of wall time)
+#: and at least this often (s of wall time), looked at every FLUSH_CHECK_ROWS rows
 FLUSH_SECONDS = 1.0
+FLUSH_CHECK_ROWS = 32
 #: significant digits of the recorded values (time is written exactly)
 DIGITS = 12
 
@@ -260,7 +261,32 @@ class BlockRecorder:
                 row[a:b] = arr
         self._k += 1
         if self._k == len(self._block) or (
-                self._k % 32 == 0
+                self._k % FLUSH_CHECK_ROWS == 0
+                and _time.perf_counter() - self._last_flush > self._flush_seconds):
+            self.flush()
+
+    def row_sources(self) -> list[tuple[int, np.ndarray]] | None:
+        """Where a row's cells come from, for a writer of rows other than :meth:`record`
+        (the master's C loop, :mod:`cosim.master.blocks`): ``(first column, array)`` in the
+        block's layout (time in column 0), 8-byte integers as their float64
+        bits; None when rows need :meth:`record` (String or Binary variables)."""
+        if self._strings is not None:
+            return None
+        return [(a, arr) for a, _, arr in self._copied]
+
+    def block_rows(self) -> tuple[np.ndarray, int]:
+        """The block rows are filled into now, and its next row (see :meth:`row_sources`)."""
+        return self._block, self._k
+
+    def rows_filled(self, k: int) -> None:
+        """Rows of :meth:`block_rows`' block up to ``k`` were filled: written as
+        :meth:`record` would have after the last of them (a full block, or the wall-time
+        flush at a multiple of :data:`FLUSH_CHECK_ROWS`)."""
+        if k == self._k:
+            return
+        self._k = k
+        if k == len(self._block) or (
+                k % FLUSH_CHECK_ROWS == 0
                 and _time.perf_counter() - self._last_flush > self._flush_seconds):
             self.flush()
 

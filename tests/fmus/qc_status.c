@@ -1,8 +1,9 @@
 /* QcStatus: a plain-C FMI 2.0 co-simulation FMU whose fmi2DoStep returns a chosen status.
  *
  * Variables (value references): 0 y (Real output, = time), 1 status (Integer parameter, the
- * status fmi2DoStep returns once t >= fail_time), 2 fail_time (Real parameter, s), 3 u (Real
- * input). pythonfmu FMUs can only return Discard (do_step -> False) or Fatal (exception), so
+ * status fmi2DoStep returns once t >= fail_time; a negative one: from fail_time it logs a
+ * message of status -status at every step and returns OK, from 2 fail_time it returns
+ * -status), 2 fail_time (Real parameter, s), 3 u (Real input). pythonfmu FMUs can only return Discard (do_step -> False) or Fatal (exception), so
  * this one covers Warning and Error as any C FMU would return them. Built by tests/conftest.py.
  */
 #include <stdio.h>
@@ -101,6 +102,16 @@ fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind k, fmi2Stri
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSetPrior) {
     Instance *x = (Instance *)c;
     char msg[128];
+    if (x->status < 0 && t >= x->fail_time - 1e-12) { /* logs -status, returns it later */
+        const int level = -(int)x->status;
+        const int fail = t >= 2 * x->fail_time - 1e-12;
+        snprintf(msg, sizeof msg, "QcStatus logs status %d at t = %.6f s%s", level, t,
+                 fail ? " and returns it" : "");
+        say(x, (fmi2Status)level, "logStatusError", msg);
+        if (fail) return (fmi2Status)level;
+        x->time = x->y = t + h;
+        return fmi2OK;
+    }
     if (t >= x->fail_time - 1e-12 && x->status != fmi2OK) {
         snprintf(msg, sizeof msg, "QcStatus returns status %d at t = %.6f s as asked", (int)x->status, t);
         say(x, (fmi2Status)x->status, x->status == fmi2Warning ? "logStatusWarning" : "logStatusError", msg);

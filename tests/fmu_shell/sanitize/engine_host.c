@@ -5,12 +5,17 @@
  * and contacts set (fmi2Set* / fmi3Set*), the step (fmi2DoStep / fmi3DoStep with its flags),
  * the torques read, checked finite, and gathered into a second buffer in reverse order, and
  * the contacts gathered from int32 into int64 (FMI 2.0) or from bool into int32 (FMI 3.0).
+ * The inputs change every BLOCK steps. A job runs the program either step by step (qc_run)
+ * or in blocks of BLOCK steps (qc_steps: the program as the advance, none as the exchange,
+ * a row per step of the torques, their reversal and the contacts, a bound never crossed),
+ * and digests the same values either way.
  *
  *   engine_host LIB 2|3 GUID VR_Q VR_DQ VR_CONTACT VR_T STEPS
  *
- * One instance alone first, then two instances made and stepped from two threads at once (each
- * its own program, buffers and clock slots): each must give the digest of the run alone.
- * Prints "engine: STEPS steps, two threads at once each as alone, digest HEX".
+ * One instance step by step, one in blocks, then two instances made and stepped from two
+ * threads at once (one step by step, one in blocks; each its own program, buffers and clock
+ * slots): each must give the digest of the first run. Prints "engine: STEPS steps, in blocks
+ * as by step, two threads at once each as alone, digest HEX".
  */
 #include "engine.c" /* first: it sets the feature macros */
 
@@ -23,7 +28,7 @@
 #include "fmi2Functions.h"
 #include "fmi3Functions.h"
 
-enum { NQ = 18, NT = 12, NC = 4, NOPS = 9 };
+enum { NQ = 18, NT = 12, NC = 4, NOPS = 9, BLOCK = 10, WIDTH = 1 + NT + NT + NC };
 
 typedef struct {
     void *lib;
@@ -32,6 +37,9 @@ typedef struct {
     unsigned vr_q, vr_dq, vr_c, vr_t;
     int steps;
 } Setup;
+
+static const long no_messages = 0; /* the FMU log counter a Block watches: nothing logged */
+static const int no_stop = 0;
 
 typedef struct {
     const Setup *s;
@@ -46,6 +54,10 @@ typedef struct {
     StepFlags flags;
     double times[3];
     Op ops[NOPS];
+    double rows[BLOCK * WIDTH]; /* qc_steps' rows: time, torques, reversed, contacts */
+    RowSource sources[3];
+    Bound bound;
+    int blocks;                 /* 1: qc_steps in blocks of BLOCK steps; 0: qc_run per step */
     unsigned long long digest;
     int rc;
     char failure[256];
@@ -189,6 +201,94 @@ static void finish(Job *j) {
     j->inst = NULL;
 }
 
+/* the inputs of steps k .. k + BLOCK - 1 */
+static void inputs(Job *j, int k) {
+    for (int i = 0; i < NQ; i++) {
+        j->q[i] = 0.01 * (i + 1) + 1e-4 * k;
+        j->dq[i] = 0.02 - 1e-4 * ((k / BLOCK) % 7);
+    }
+    for (int i = 0; i < NC; i++) {
+        j->c2[i] = (k / 50 + i) % 2;
+        j->c3[i] = j->c2[i] != 0;
+    }
+}
+
+/* the digest of one step's torques, their reversal and contacts */
+static void digest(Job *j, const double *t, const double *reversed, const long long *c) {
+    fnv(&j->digest, t, NT * sizeof(double));
+    fnv(&j->digest, reversed, NT * sizeof(double));
+    fnv(&j->digest, c, NC * sizeof(long long));
+}
+
+static int by_step(Job *j, int k) {
+    const double h = 1e-3;
+    const double th[2] = {k * h, h};
+    int status = 0;
+    int at = qc_run(j->ops, 0, NOPS, th, j->times, &status);
+    if (at >= 0) {
+        snprintf(j->failure, sizeof j->failure, "step %d: operation %d gave %d", k, at, status);
+        return 1;
+    }
+    for (int i = 0; i < NT; i++)
+        if (memcmp(&j->reversed[i], &j->t[NT - 1 - i], sizeof(double)) != 0) {
+            snprintf(j->failure, sizeof j->failure, "step %d: gather of the torques", k);
+            return 1;
+        }
+    long long c[NC];
+    for (int i = 0; i < NC; i++) {
+        c[i] = j->s->v3 ? j->c_narrow[i] : j->c_wide[i];
+        if (c[i] != (j->s->v3 ? (long long)j->c3[i] : (long long)j->c2[i])) {
+            snprintf(j->failure, sizeof j->failure, "step %d: gather of the contacts", k);
+            return 1;
+        }
+    }
+    digest(j, j->t, j->reversed, c);
+    return 0;
+}
+
+/* steps k .. k + BLOCK - 1 by qc_steps, digested from its rows */
+static int in_block(Job *j, int k) {
+    Block b;
+    memset(&b, 0, sizeof b);
+    b.t0 = 0.0;
+    b.h = 1e-3;
+    b.n = k;
+    b.phase = PH_ADVANCE;
+    b.n_end = k + BLOCK;
+    b.advance = j->ops;
+    b.n_advance = NOPS;
+    b.exchange = NULL; /* an exchange of no operations */
+    b.times = j->times;
+    b.interval = 1;
+    b.rows = j->rows;
+    b.width = WIDTH;
+    b.row_end = BLOCK;
+    b.sources = j->sources;
+    b.n_sources = 3;
+    b.bounds = &j->bound;
+    b.n_bounds = 1;
+    b.log_count = &no_messages;
+    b.stop = &no_stop;
+    int reason = qc_steps(&b); /* the rows are full at the block's end: R_ROWS before R_END */
+    if (reason != R_ROWS || b.n != k + BLOCK || b.row != BLOCK || qc_steps(&b) != R_END) {
+        snprintf(j->failure, sizeof j->failure, "steps from %d: qc_steps returned %d at %ld "
+                 "(phase %ld, operation %ld, status %ld), %ld rows", k, reason, b.n, b.phase,
+                 b.k, b.status, b.row);
+        return 1;
+    }
+    for (int r = 0; r < BLOCK; r++) {
+        const double *row = j->rows + r * WIDTH;
+        long long c[NC];
+        if (memcmp(&row[0], &(double){(k + r + 1) * 1e-3}, sizeof(double)) != 0) {
+            snprintf(j->failure, sizeof j->failure, "step %d: the row's time", k + r);
+            return 1;
+        }
+        for (int i = 0; i < NC; i++) c[i] = (long long)row[1 + 2 * NT + i];
+        digest(j, row + 1, row + 1 + NT, c);
+    }
+    return 0;
+}
+
 static void *run(void *arg) {
     Job *j = arg;
     j->digest = 14695981039346656037ULL;
@@ -200,41 +300,19 @@ static void *run(void *arg) {
         return NULL;
     }
     program(j);
-    const double h = 1e-3;
-    for (int k = 0; k < j->s->steps; k++) {
-        for (int i = 0; i < NQ; i++) {
-            j->q[i] = 0.01 * (i + 1) + 1e-4 * k;
-            j->dq[i] = 0.02 - 1e-4 * (k % 7);
+    j->sources[0] = (RowSource){j->t, T_F64, 1, NT};
+    j->sources[1] = (RowSource){j->reversed, T_F64, 1 + NT, NT};
+    j->sources[2] = j->s->v3 ? (RowSource){j->c3, T_B8, 1 + 2 * NT, NC}
+                             : (RowSource){j->c2, T_I32, 1 + 2 * NT, NC};
+    j->bound = (Bound){j->t, 0, -1e300, 1e300};
+    for (int k = 0; k < j->s->steps && !j->rc; k += BLOCK) {
+        inputs(j, k);
+        if (j->blocks) {
+            j->rc = in_block(j, k);
+        } else {
+            for (int i = 0; i < BLOCK && k + i < j->s->steps && !j->rc; i++)
+                j->rc = by_step(j, k + i);
         }
-        for (int i = 0; i < NC; i++) {
-            j->c2[i] = (k / 50 + i) % 2;
-            j->c3[i] = j->c2[i] != 0;
-        }
-        const double th[2] = {k * h, h};
-        int status = 0;
-        int at = qc_run(j->ops, 0, NOPS, th, j->times, &status);
-        if (at >= 0) {
-            snprintf(j->failure, sizeof j->failure, "step %d: operation %d gave %d", k, at,
-                     status);
-            j->rc = 1;
-            break;
-        }
-        fnv(&j->digest, j->t, sizeof j->t);
-        fnv(&j->digest, j->reversed, sizeof j->reversed);
-        for (int i = 0; i < NT; i++)
-            if (memcmp(&j->reversed[i], &j->t[NT - 1 - i], sizeof(double)) != 0) {
-                snprintf(j->failure, sizeof j->failure, "step %d: gather of the torques", k);
-                j->rc = 1;
-            }
-        for (int i = 0; i < NC; i++) {
-            long long v = j->s->v3 ? j->c_narrow[i] : j->c_wide[i];
-            if (v != (j->s->v3 ? (long long)j->c3[i] : (long long)j->c2[i])) {
-                snprintf(j->failure, sizeof j->failure, "step %d: gather of the contacts", k);
-                j->rc = 1;
-            }
-            fnv(&j->digest, &v, sizeof v);
-        }
-        if (j->rc) break;
     }
     finish(j);
     return NULL;
@@ -252,20 +330,28 @@ int main(int argc, char **argv) {
     s.vr_c = (unsigned)atol(argv[6]);
     s.vr_t = (unsigned)atol(argv[7]);
     s.steps = atoi(argv[8]);
-    Job *jobs = calloc(3, sizeof *jobs);
+    if (s.steps % BLOCK != 0) die("STEPS must be a multiple of 10");
+    Job *jobs = calloc(4, sizeof *jobs);
     if (!jobs) die("out of memory");
-    for (int i = 0; i < 3; i++) jobs[i].s = &s;
-    run(&jobs[0]);
-    if (jobs[0].rc) die(jobs[0].failure);
+    for (int i = 0; i < 4; i++) {
+        jobs[i].s = &s;
+        jobs[i].blocks = i % 2;
+    }
+    for (int i = 0; i < 2; i++) {
+        run(&jobs[i]);
+        if (jobs[i].rc) die(jobs[i].failure);
+    }
+    if (jobs[1].digest != jobs[0].digest) die("the run in blocks differs from the run by step");
     pthread_t th[2];
     for (int i = 0; i < 2; i++)
-        if (pthread_create(&th[i], NULL, run, &jobs[1 + i]) != 0) die("pthread_create");
+        if (pthread_create(&th[i], NULL, run, &jobs[2 + i]) != 0) die("pthread_create");
     for (int i = 0; i < 2; i++) pthread_join(th[i], NULL);
-    for (int i = 1; i < 3; i++) {
+    for (int i = 2; i < 4; i++) {
         if (jobs[i].rc) die(jobs[i].failure);
         if (jobs[i].digest != jobs[0].digest) die("a thread's run differs from the run alone");
     }
-    printf("engine: %d steps, two threads at once each as alone, digest %016llx\n", s.steps,
+    printf("engine: %d steps, in blocks as by step, two threads at once each as alone, "
+           "digest %016llx\n", s.steps,
            jobs[0].digest);
     free(jobs);
     return 0;

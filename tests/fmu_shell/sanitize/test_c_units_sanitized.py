@@ -164,8 +164,8 @@ def engine_run(model: str, version: str, kind: str, env: dict | None = None):
     p = run([engine_host(kind), lib, version[0], guid, first("q"), first("dq"),
              first("contact"), first("T"), ENGINE_STEPS], 300, env)
     clean(p)
-    assert p.stdout.startswith(f"engine: {ENGINE_STEPS} steps, two threads at once each as "
-                               "alone, digest "), p.stdout
+    assert p.stdout.startswith(f"engine: {ENGINE_STEPS} steps, in blocks as by step, two "
+                               "threads at once each as alone, digest "), p.stdout
     return p.stdout
 
 

@@ -8,7 +8,8 @@ Python with the ASan runtime preloaded: no report.
 * the plants' kernels ``_kernels`` and the laws' library together: 1 s of the trot
   (``trot_python.py``), bit for bit as the package's own builds;
 * the exchange engine ``engine.c``: the engine's tests ``tests/cosim/master/test_engine.py``
-  (trots through the real FMUs, FMI 2.0 and 3.0, bit for bit as the Python path; warnings;
+  and ``test_blocks.py`` (trots through the real FMUs, FMI 2.0 and 3.0, bit for bit as the
+  Python path; warnings; blocks of steps in C with events, a status and messages mid-block;
   with ``QUADCOSIM_LONG_TESTS=1`` all of them: failures, non-finite outputs, ...);
 * a probe: an overflow in a library loaded the same way is reported (the sanitizers are
   awake in such a process).
@@ -88,13 +89,18 @@ def test_one_second_of_trot_on_sanitized_kernels_and_laws_is_bit_identical(asan)
     assert sanitized["digest"] == package["digest"]
 
 
-ENGINE_TESTS = ROOT / "tests" / "cosim" / "master" / "test_engine.py"
+ENGINE_TESTS = [ROOT / "tests" / "cosim" / "master" / f"test_{name}.py"
+                for name in ("engine", "blocks")]
 #: of the engine's tests, the default suite runs these (FMI 2.0 and FMI 3.0 operations, a
-#: unit's warnings); QUADCOSIM_LONG_TESTS=1 runs them all
-ENGINE_SHORT = ["test_engine_is_built_and_used_for_the_trot",
-                "test_trot_is_bit_identical_with_and_without_engine[jacobi-]",
-                "test_trot_is_bit_identical_with_and_without_engine[jacobi-both]",
-                "test_warnings_are_counted_alike"]
+#: unit's warnings; blocks of steps in C with events and progress, a status and messages
+#: mid-block); QUADCOSIM_LONG_TESTS=1 runs them all
+ENGINE_SHORT = ["test_engine.py::test_engine_is_built_and_used_for_the_trot",
+                "test_engine.py::test_trot_is_bit_identical_with_and_without_engine[jacobi-]",
+                "test_engine.py::test_trot_is_bit_identical_with_and_without_engine[jacobi-both]",
+                "test_engine.py::test_warnings_are_counted_alike",
+                "test_blocks.py::test_trot_with_events_and_progress",
+                "test_blocks.py::test_statuses_mid_block_are_handled_as_per_step[3]",
+                "test_blocks.py::test_messages_logged_mid_block_leave_the_error_its_own"]
 
 
 def test_engine_tests_on_the_sanitized_engine(asan, plant_fmu, status_fmu, request):
@@ -110,9 +116,10 @@ def test_engine_tests_on_the_sanitized_engine(asan, plant_fmu, status_fmu, reque
         request.getfixturevalue("test_fmus")
         request.getfixturevalue("strict_fmus")
         build_fmu(FmuSpec(SOURCES / "qc_fault_controller_fmu.py", ()), BUILD_DIR)
-    tests = [str(ENGINE_TESTS)] if LONG else [f"{ENGINE_TESTS}::{t}" for t in ENGINE_SHORT]
+    tests = [str(t) for t in ENGINE_TESTS] if LONG else [
+        str(ENGINE_TESTS[0].parent / t) for t in ENGINE_SHORT]
     p = _pytest({"engine": python_libs.engine()}, tests, 1800)
-    assert _passed(p) >= (10 if LONG else len(ENGINE_SHORT)), p.stdout[-1000:]
+    assert _passed(p) >= (20 if LONG else len(ENGINE_SHORT)), p.stdout[-1000:]
 
 
 PROBE = r"""
