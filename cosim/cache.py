@@ -13,6 +13,14 @@ extraction holds a shared lock on that file (:class:`Extraction`, from :func:`ex
 :meth:`Extraction.release`: a :class:`cosim.fmi.unit.Unit` holds it from instantiation until the
 instance is freed; a sweep worker likewise).
 
+Digests: the SHA-256 of an archive names its extraction and goes into a run's summary; hashing
+the 23 MB plant FMU costs about 18 ms of every run, so :func:`archive_digest` remembers it in
+``<cache>/.digests/`` by the archive's resolved path and its file status (size, modification
+and status-change times in ns, inode, device). Any write to the file changes its status-change
+time, which no user can set, and an archive changed less than :data:`SETTLE_SECONDS` ago is
+hashed every time and not remembered (a second write within the file system's timestamp
+granularity could otherwise leave the status unchanged).
+
 Size: after each new extraction the least recently used extractions are removed until the cache
 holds at most ``$QUADCOSIM_FMU_CACHE_MB`` megabytes (default :data:`DEFAULT_CACHE_MB`); one
 whose lock another process holds is never removed (it is skipped, and the cache may then stay
@@ -22,6 +30,7 @@ removed.
 
 from __future__ import annotations
 
+import hashlib
 import os
 import shutil
 import sys
@@ -44,6 +53,10 @@ DEFAULT_CACHE_MB = 4096
 COMPLETE = ".complete"
 #: touched at every use: the order of eviction
 USED = ".used"
+#: the folder of remembered archive digests (never evicted: it holds no COMPLETE file)
+DIGESTS = ".digests"
+#: an archive whose status changed less than this long ago is not remembered (s)
+SETTLE_SECONDS = 2.0
 
 
 class CacheError(OSError):
@@ -77,6 +90,40 @@ def size_bound() -> int:
     if not mb >= 0:
         raise CacheError(f"${CACHE_MB_ENV} = {raw!r}: expected a number of megabytes >= 0")
     return int(mb * (1 << 20))
+
+
+def _status_key(st: os.stat_result) -> str:
+    return f"{st.st_size} {st.st_mtime_ns} {st.st_ctime_ns} {st.st_ino} {st.st_dev}"
+
+
+def archive_digest(archive: Path, root: Path | None = None) -> str:
+    """The hex SHA-256 of ``archive``, remembered by its path and file status (see the module
+    docstring); a cache folder that cannot be written only means hashing every time."""
+    from quadcosim.cosim.paths import file_sha256
+
+    archive = Path(archive).resolve()
+    st = archive.stat()
+    key = _status_key(st)
+    root = Path(root) if root is not None else cache_root()
+    memo = root / DIGESTS / hashlib.sha256(str(archive).encode()).hexdigest()[:32]
+    try:
+        saved = memo.read_text(encoding="utf-8").split("\n")
+        if len(saved) >= 3 and saved[0] == str(archive) and saved[1] == key \
+                and len(saved[2]) == 64:
+            return saved[2]
+    except (OSError, UnicodeDecodeError):
+        pass
+    digest = file_sha256(archive)
+    settled = time.time_ns() - st.st_ctime_ns > SETTLE_SECONDS * 1e9
+    if settled and _status_key(archive.stat()) == key:  # unchanged while it was read
+        try:
+            memo.parent.mkdir(parents=True, exist_ok=True)
+            tmp = memo.with_name(f".{memo.name}-{os.getpid()}-{time.monotonic_ns()}")
+            tmp.write_text(f"{archive}\n{key}\n{digest}\n", encoding="utf-8")
+            os.replace(tmp, memo)
+        except OSError:
+            pass
+    return digest
 
 
 class Extraction:

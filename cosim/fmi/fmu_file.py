@@ -16,10 +16,9 @@ from typing import TYPE_CHECKING
 
 from fmpy import extract as unzip_fmu
 from fmpy import read_model_description
-from quadcosim.cosim.cache import Extraction, extract
+from quadcosim.cosim.cache import Extraction, archive_digest, extract
 from quadcosim.cosim.errors import ConfigError
 from quadcosim.cosim.fmi.fmi3_view import element_view
-from quadcosim.cosim.paths import file_sha256
 
 if TYPE_CHECKING:
     from fmpy.model_description import ModelDescription, ScalarVariable
@@ -99,7 +98,7 @@ def open_extraction(path: Path, sha256: str | None = None) -> Extraction:
     """The FMU unpacked in the extraction cache (:mod:`cosim.cache`), held until released:
     never beside the FMU file."""
     path = Path(path)
-    sha256 = sha256 or file_sha256(path)
+    sha256 = sha256 or archive_digest(path)
     extraction = extract(path, sha256, "", lambda folder: unzip_fmu(str(path),
                                                                    unzipdir=str(folder)))
     log.debug("%s is unpacked in %s", path, extraction.path)

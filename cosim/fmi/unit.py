@@ -28,7 +28,7 @@ from typing import TYPE_CHECKING
 
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave, fmi2Boolean, fmi2Real
-from quadcosim.cosim.cache import Extraction
+from quadcosim.cosim.cache import Extraction, archive_digest
 from quadcosim.cosim.errors import ConfigError, FmuCallError
 from quadcosim.cosim.fmi.binary_check import binary_path, check_binary
 from quadcosim.cosim.fmi.binding import C_TYPES, Binding
@@ -39,7 +39,6 @@ from quadcosim.cosim.fmi.fmu_file import (
     open_extraction,
 )
 from quadcosim.cosim.fmi.fmu_log import FmuLog, make_callbacks
-from quadcosim.cosim.paths import file_sha256
 
 if TYPE_CHECKING:
     from fmpy.model_description import ScalarVariable
@@ -86,7 +85,7 @@ class Unit:
         self.path = Path(path).resolve()
         self.role = role
         self.md = md if md is not None else load_description(self.path, name)
-        self.sha256 = file_sha256(self.path)
+        self.sha256 = archive_digest(self.path)
         self.variables = {v.name: v for v in self.md.modelVariables}
         self.model_identifier = self.md.coSimulation.modelIdentifier
         self.fmu: FMU2Slave | None = None

@@ -394,17 +394,22 @@ class CsvRecorder(BlockRecorder):
         names = ["time", *self.columns]
         if any("," in nm or '"' in nm for nm in names):
             return None
-        cells = (np.concatenate(self._kept) if self._kept
-                 else np.zeros((0, len(names))))
-        out = np.empty(len(cells), dtype=[(nm, dt) for nm, dt in zip(names, self.dtypes,
-                                                                        strict=True)])
+        rows = sum(len(k) for k in self._kept)
+        out = np.empty(rows, dtype=[(nm, dt) for nm, dt in zip(names, self.dtypes,
+                                                                strict=True)])
+        # every field is 8 bytes: the kept cells go in as they are (the bits of 64-bit
+        # integers are those integers), then the other integer and Boolean columns, held as
+        # float64 values, are converted
+        cells = out.view(np.float64).reshape(rows, len(names))
+        r = 0
+        for block in self._kept:
+            cells[r:r + len(block)] = block
+            r += len(block)
+        bits = (csv_text.K_INT64_BITS, csv_text.K_UINT64_BITS)
         for j, (nm, kind) in enumerate(zip(names, self._kinds, strict=True)):
-            col = cells[:, j]
-            if kind == csv_text.K_INT64_BITS:
-                col = col.view(np.int64)
-            elif kind == csv_text.K_UINT64_BITS:
-                col = col.view(np.uint64)
-            out[nm] = col
+            if self.dtypes[j] != "float64" and kind not in bits:
+                out[nm] = np.concatenate([block[:, j] for block in self._kept]) \
+                    if self._kept else []
         return out
 
     def _handoff(self, block: np.ndarray) -> tuple[bytes, np.ndarray | None]:

@@ -134,3 +134,39 @@ def test_a_bad_size_bound_is_named(monkeypatch):
     monkeypatch.setenv(CACHE_MB_ENV, "lots")
     with pytest.raises(CacheError, match=r"\$QUADCOSIM_FMU_CACHE_MB = 'lots': expected a number"):
         size_bound()
+
+
+def test_archive_digests_are_remembered_by_file_status(cache, tmp_path, monkeypatch):
+    """A settled archive is hashed once; any change to it (same size, mtime set back) makes it
+    hashed again; a fresh one is never remembered; an unwritable cache only costs the hash."""
+    from quadcosim.cosim import cache as cache_mod
+    from quadcosim.cosim import paths
+
+    fmu = tmp_path / "a.fmu"
+    fmu.write_bytes(b"x" * 1000)
+    old = fmu.stat().st_mtime_ns - 10**10
+    os.utime(fmu, ns=(old, old))
+    hashed = []
+    real = paths.file_sha256
+    monkeypatch.setattr(paths, "file_sha256", lambda p: hashed.append(p) or real(p))
+    # the status-change time is now: not settled yet, not remembered
+    assert cache_mod.archive_digest(fmu) == real(fmu) and len(hashed) == 1
+    assert not (cache / cache_mod.DIGESTS).exists()
+    monkeypatch.setattr(cache_mod, "SETTLE_SECONDS", 0.0)
+    assert cache_mod.archive_digest(fmu) == real(fmu) and len(hashed) == 2
+    assert len(list((cache / cache_mod.DIGESTS).iterdir())) == 1
+    assert cache_mod.archive_digest(fmu) == real(fmu) and len(hashed) == 2  # remembered
+    # the same size, the modification time set back: the change time moved, hashed again
+    fmu.write_bytes(b"y" * 1000)
+    os.utime(fmu, ns=(old, old))
+    assert cache_mod.archive_digest(fmu) == real(fmu) != file_sha256_of(b"x" * 1000)
+    assert len(hashed) == 3
+    # a cache folder that cannot be written: the digest all the same
+    monkeypatch.setenv(CACHE_ENV, str(fmu))  # a file where the folder would be
+    assert cache_mod.archive_digest(tmp_path / "a.fmu") == real(fmu)
+
+
+def file_sha256_of(data: bytes) -> str:
+    import hashlib
+
+    return hashlib.sha256(data).hexdigest()
