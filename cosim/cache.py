@@ -92,6 +92,15 @@ def size_bound() -> int:
     return int(mb * (1 << 20))
 
 
+def file_sha256(path: Path) -> str:
+    """Hex SHA-256 of a file."""
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
 def _status_key(st: os.stat_result) -> str:
     return f"{st.st_size} {st.st_mtime_ns} {st.st_ctime_ns} {st.st_ino} {st.st_dev}"
 
@@ -99,8 +108,6 @@ def _status_key(st: os.stat_result) -> str:
 def archive_digest(archive: Path, root: Path | None = None) -> str:
     """The hex SHA-256 of ``archive``, remembered by its path and file status (see the module
     docstring); a cache folder that cannot be written only means hashing every time."""
-    from quadcosim.cosim.paths import file_sha256
-
     archive = Path(archive).resolve()
     st = archive.stat()
     key = _status_key(st)

@@ -16,7 +16,6 @@ folder and never writes into itself:
 
 from __future__ import annotations
 
-import hashlib
 import os
 from pathlib import Path
 
@@ -78,10 +77,3 @@ def __getattr__(name: str) -> Path:
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
-def file_sha256(path: Path) -> str:
-    """Hex SHA-256 of a file."""
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()

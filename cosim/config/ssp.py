@@ -30,10 +30,9 @@ from xml.etree import ElementTree as ET
 
 import fmpy
 from lxml import etree
-from quadcosim.cosim.cache import extract
+from quadcosim.cosim.cache import extract, file_sha256
 from quadcosim.cosim.config.system import SystemConfig, system_from_dict
 from quadcosim.cosim.errors import ConfigError
-from quadcosim.cosim.paths import file_sha256
 
 log = logging.getLogger(__name__)
 

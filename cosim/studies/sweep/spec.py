@@ -14,6 +14,7 @@ from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
+from quadcosim.cosim.cache import file_sha256
 from quadcosim.cosim.config.files import split_target
 from quadcosim.cosim.config.load import load_system
 from quadcosim.cosim.config.scenario import find_scenario
@@ -21,7 +22,6 @@ from quadcosim.cosim.config.sweep import SweepSpec, read_sweep
 from quadcosim.cosim.config.system import SystemConfig
 from quadcosim.cosim.errors import ConfigError
 from quadcosim.cosim.fmi.fmu_file import load_description
-from quadcosim.cosim.paths import file_sha256
 from quadcosim.cosim.studies.returnmap import ReturnMapOptions, controller_gain_sets
 from quadcosim.cosim.studies.returnmap.gains import GAINS_PREFIX
 

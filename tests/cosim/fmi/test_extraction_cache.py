@@ -18,12 +18,13 @@ from quadcosim.cosim.cache import (
     COMPLETE,
     CacheError,
     extract,
+    file_sha256,
     prune,
     size_bound,
 )
 from quadcosim.cosim.config.load import load_system
 from quadcosim.cosim.fmi.fmu_file import open_extraction
-from quadcosim.cosim.paths import ROOT, file_sha256
+from quadcosim.cosim.paths import ROOT
 from quadcosim.cosim.run.runner import RunRequest, run
 
 
@@ -81,7 +82,7 @@ def _unzip(archive: Path):
 
 def _hold_in_another_process(cache: Path, archive: Path) -> subprocess.Popen:
     code = ("import sys; from pathlib import Path; from cosim.cache import extract; "
-            "from cosim.paths import file_sha256; import zipfile\n"
+            "from cosim.cache import file_sha256; import zipfile\n"
             f"a = Path({str(archive)!r})\n"
             "e = extract(a, file_sha256(a), '', lambda f: zipfile.ZipFile(a).extractall(f))\n"
             "print('held', flush=True); sys.stdin.read()\n")
@@ -140,15 +141,14 @@ def test_archive_digests_are_remembered_by_file_status(cache, tmp_path, monkeypa
     """A settled archive is hashed once; any change to it (same size, mtime set back) makes it
     hashed again; a fresh one is never remembered; an unwritable cache only costs the hash."""
     from quadcosim.cosim import cache as cache_mod
-    from quadcosim.cosim import paths
 
     fmu = tmp_path / "a.fmu"
     fmu.write_bytes(b"x" * 1000)
     old = fmu.stat().st_mtime_ns - 10**10
     os.utime(fmu, ns=(old, old))
     hashed = []
-    real = paths.file_sha256
-    monkeypatch.setattr(paths, "file_sha256", lambda p: hashed.append(p) or real(p))
+    real = cache_mod.file_sha256
+    monkeypatch.setattr(cache_mod, "file_sha256", lambda p: hashed.append(p) or real(p))
     # the status-change time is now: not settled yet, not remembered
     assert cache_mod.archive_digest(fmu) == real(fmu) and len(hashed) == 1
     assert not (cache / cache_mod.DIGESTS).exists()

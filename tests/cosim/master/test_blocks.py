@@ -91,6 +91,19 @@ def test_trot_with_events_and_progress(plant_fmu, tmp_path, monkeypatch):
     assert counts["blocks"].reasons.count(R_END) >= 4  # at each progress report at least
 
 
+def test_results_npy_in_blocks(plant_fmu, tmp_path, monkeypatch):
+    """The rows the C loop puts into the recorder's block are the cells ``record`` copies:
+    results.npy (every bit of every cell) the same bytes."""
+    def npy(mode):
+        system = load_system("trot")
+        system.output_format = "npy"
+        run(RunRequest(system=system, stop_time=0.3, out_dir=tmp_path / mode, plots=False))
+        return (tmp_path / mode / "results.npy").read_bytes()
+
+    out = in_modes(monkeypatch, npy)
+    assert out["blocks"] == out["steps"] == out["python"] and len(out["blocks"]) > 300 * 8
+
+
 def test_a_fall_stops_the_run_at_the_same_step(plant_fmu, test_fmus, tmp_path, monkeypatch):
     limp = {f"K[{i + 1}]": 0.0 for i in range(12)} | {f"D[{i + 1}]": 0.0 for i in range(12)}
 
