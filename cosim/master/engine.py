@@ -50,6 +50,7 @@ from quadcosim.cosim import native
 from quadcosim.cosim.errors import CosimError
 from quadcosim.cosim.fmi.fmu_log import FmuLog
 from quadcosim.cosim.fmi.unit3 import _StepFlags
+from quadcosim.cosim.master import blocks
 from quadcosim.cosim.master.exchange import non_finite_outputs
 
 if TYPE_CHECKING:
@@ -104,8 +105,6 @@ def declared_interface() -> list[int]:
     offsets of :class:`Op` and of fmi3DoStep's flags, the operation codes, the two statuses and
     :data:`TYPE_CODES`, then the layout of qc_steps' structures and its phase and return codes
     (:mod:`cosim.master.blocks`), in engine.c's order."""
-    from quadcosim.cosim.master import blocks
-
     return [API_VERSION, *_layout(Op, _StepFlags), OP_STEP, OP_CALL, OP_FINITE, OP_GATHER,
             OP_STEP3, OP_CALL3, FLAGS_RAISED, OUT_OF_RANGE, *sorted(TYPE_CODES.values()),
             *_layout(blocks.RowSource, blocks.Bound, blocks.Block), *blocks.PHASES,
