@@ -21,7 +21,9 @@ bounds. It returns to Python wherever Python has something to do:
   and no monitor would report anything on a step within them;
 * every :data:`~cosim.results.run_folder.FLUSH_CHECK_ROWS` rows, where the recorder flushes as
   it would after :meth:`~BlockRecorder.record` (a full block, or the wall-time flush);
-* when the stop flag is set (SIGINT, SIGTERM, :meth:`Master.request_stop`);
+* when the stop flag is set (SIGINT, SIGTERM, :meth:`Master.request_stop`), and at least
+  every :data:`YIELD_SECONDS` of wall time, so that Python's signal handlers run (they set
+  that flag) even when every unit is plain C;
 * at the communication point it was given: the loop ends a block before the step that applies
   the next input event, at the next progress report and before a shorter last step, which
   Python takes.
@@ -56,7 +58,10 @@ BLOCKS_ENV = "QUADCOSIM_BLOCKS"
 #: engine.c's PH_*: what comes next of communication point n's step
 PH_ADVANCE, PH_EXCHANGE, PH_RECORD = PHASES = (0, 1, 2)
 #: engine.c's R_*: why qc_steps returned
-R_END, R_STATUS, R_LOGGED, R_WATCH, R_ROWS, R_STOP = REASONS = (0, 1, 2, 3, 4, 5)
+R_END, R_STATUS, R_LOGGED, R_WATCH, R_ROWS, R_STOP, R_YIELD = REASONS = (0, 1, 2, 3, 4, 5, 6)
+#: the C loop hands back to Python at least this often (s of wall time): Python's signal
+#: handlers (SIGINT, SIGTERM) run only when Python does, and units of plain C run none of it
+YIELD_SECONDS = 0.05
 #: engine.c's C types of recorded buffers
 _ROW_TYPES = {np.dtype(np.float64): 0, np.dtype(np.int32): 1, np.dtype(np.bool_): 4}
 #: no recorder: a row end never reached
@@ -90,7 +95,7 @@ class Block(ctypes.Structure):
                 ("sources", ctypes.c_void_p), ("n_sources", ctypes.c_long),
                 ("bounds", ctypes.c_void_p), ("n_bounds", ctypes.c_long),
                 ("log_count", ctypes.c_void_p), ("log_seen", ctypes.c_long),
-                ("stop", ctypes.c_void_p)]
+                ("stop", ctypes.c_void_p), ("yield_after", ctypes.c_double)]
 
 
 class BlockRunner:
@@ -110,6 +115,7 @@ class BlockRunner:
         b.times = ctypes.addressof(engine.times)
         b.log_count = ctypes.addressof(FmuLog.shared_total)
         b.stop = ctypes.addressof(master.stop_flag)
+        b.yield_after = YIELD_SECONDS
         self._keep: list = [sources]
         if recorder is not None:
             table = (RowSource * max(1, len(sources)))(*[
@@ -184,7 +190,7 @@ class BlockRunner:
                 f0 = _time.perf_counter()
                 recorder.rows_filled(b.row)
                 self.flush_time += _time.perf_counter() - f0
-            if reason not in (R_LOGGED, R_ROWS):
+            if reason not in (R_LOGGED, R_ROWS, R_YIELD):  # (a signal's handler ran by now)
                 break
         m.n = n = b.n
         t = m.grid_time(n)

@@ -15,7 +15,10 @@
  * communication point n_end. It returns to Python at n_end, at an operation that did not
  * return fmi2OK (where Python's own path takes the step over), before a program when an FMU
  * logged a message since Python took its marks, when a bound is crossed (Python runs the
- * monitors), when the recorder's rows are filled to row_end, or when the stop flag is set.
+ * monitors), when the recorder's rows are filled to row_end, when the stop flag is set, and
+ * before a step once it has stepped for yield_after seconds of wall time (R_YIELD; never before
+ * its first step, so that every call advances): Python's signal handlers run only when Python
+ * does, and units of plain C run none of it.
  *
  * A copy converts between the buffers' C types: doubles to doubles; integers and booleans
  * (int32: fmi2Integer, fmi2Boolean; int64: fmi3Int64, Enumerations; uint64: fmi3UInt64;
@@ -87,7 +90,7 @@ typedef struct {
 /* what qc_steps does next for communication point n: step n -> n + 1, its exchange, its row */
 enum { PH_ADVANCE = 0, PH_EXCHANGE = 1, PH_RECORD = 2 };
 /* why qc_steps returned */
-enum { R_END = 0, R_STATUS = 1, R_LOGGED = 2, R_WATCH = 3, R_ROWS = 4, R_STOP = 5 };
+enum { R_END = 0, R_STATUS = 1, R_LOGGED = 2, R_WATCH = 3, R_ROWS = 4, R_STOP = 5, R_YIELD = 6 };
 
 /* n values of a port buffer (C type T_F64, T_I32 or T_B8) into row[dst .. dst + n) */
 typedef struct {
@@ -126,6 +129,7 @@ typedef struct {
     const long *log_count;   /* messages the FMUs logged so far; log_seen: when marks were taken */
     long log_seen;
     const int *stop;         /* set by a signal handler or another thread: R_STOP */
+    double yield_after;      /* s of wall time after which qc_steps returns R_YIELD; 0: never */
 } Block;
 
 /* an integer of any of the copied types: s, or u when it is above INT64_MAX (big) */
@@ -209,7 +213,9 @@ static const long interface_table[] = {
     (long)offsetof(Block, n_sources), (long)offsetof(Block, bounds),
     (long)offsetof(Block, n_bounds), (long)offsetof(Block, log_count),
     (long)offsetof(Block, log_seen), (long)offsetof(Block, stop),
+    (long)offsetof(Block, yield_after),
     PH_ADVANCE, PH_EXCHANGE, PH_RECORD, R_END, R_STATUS, R_LOGGED, R_WATCH, R_ROWS, R_STOP,
+    R_YIELD,
 };
 
 /* the interface table and its length (*n) */
@@ -318,6 +324,8 @@ static bool crossed(const Block *b) {
  * failed, status its status). */
 QC_EXPORT int qc_steps(Block *b) {
     int status = 0;
+    const double started = b->yield_after > 0 ? now() : 0.0;
+    const long first = b->n; /* R_YIELD only after a step of this call: it always advances */
     for (;;) {
         const double t = b->t0 + (double)b->n * b->h;
         switch (b->phase) {
@@ -326,6 +334,8 @@ QC_EXPORT int qc_steps(Block *b) {
                 if (b->n >= b->n_end) return R_END;
                 if (*b->stop) return R_STOP;
                 if (*b->log_count != b->log_seen) return R_LOGGED;
+                if (b->yield_after > 0 && b->n > first && now() - started > b->yield_after)
+                    return R_YIELD;
             }
             const double th[2] = {t, b->h};
             int at = qc_run(b->advance, (int)b->k, (int)b->n_advance, th, b->times, &status);

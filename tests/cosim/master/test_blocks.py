@@ -6,6 +6,8 @@ Python taking over exactly where a step needs it."""
 from __future__ import annotations
 
 import json
+import os
+import signal
 import threading
 
 import pytest
@@ -277,4 +279,34 @@ def test_when_python_steps_instead(plant_fmu, strict_fmus, tmp_path, monkeypatch
 
 
 def test_the_interface_names_every_phase_and_reason():
-    assert blocks.PHASES == (0, 1, 2) and blocks.REASONS == (0, 1, 2, 3, 4, 5)
+    assert blocks.PHASES == (0, 1, 2) and blocks.REASONS == (0, 1, 2, 3, 4, 5, 6)
+
+
+def test_the_c_loop_yields_to_python(plant_fmu, monkeypatch):
+    """Every YIELD_SECONDS of wall time the C loop hands back (and goes on), never before a
+    step of its own: with 1 ns, after every step."""
+    monkeypatch.setattr(blocks, "YIELD_SECONDS", 1e-9)
+    with Master(load_system("trot"), stop_time=0.1) as m:
+        m.initialize()
+        runner = BlockRunner.for_run(m, None, [])
+        calls = []
+        steps = runner._steps
+        runner._steps = lambda ref: calls.append(1) or steps(ref)
+        assert runner.run_to(100) == R_END and m.n == 100
+    assert len(calls) == 100  # a step a call; the last one ends at n_end
+
+
+def test_sigint_stops_a_run_of_plain_c_units(tmp_path):
+    """Units of plain C run no Python: SIGINT's handler runs when the C loop yields, and the run
+    ends as interrupted, long before its stop time."""
+    from quadcosim.cosim.export.builder import FMU_SPECS
+
+    ctrl = build_fmu(FMU_SPECS["standpd"])
+    system = system_from_dict({"stop_time": 2000.0, "step": 1e-3,
+                               "units": {"c": {"fmu": str(ctrl)}}})
+    with Master(system) as m:
+        m.initialize()
+        assert BlockRunner.for_run(m, None, []) is not None
+        threading.Timer(0.2, os.kill, (os.getpid(), signal.SIGINT)).start()
+        out = m.run()
+    assert out.status == "interrupted" and 0 < out.steps < m.n_steps

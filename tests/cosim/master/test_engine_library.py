@@ -38,11 +38,11 @@ def test_the_packaged_library_is_beside_engine_py_and_reports_its_interface():
     table = fn(ctypes.byref(n))
     assert [table[i] for i in range(n.value)] == engine.declared_interface()
     # API version, Op (13 members, 104 bytes), StepFlags (4), 6 operations, 2 statuses, 5 types;
-    # qc_steps: RowSource (4 members, 32 bytes), Bound (4, 32), Block (24, 192), 3 phases,
-    # 6 reasons
-    assert n.value == 1 + 14 + 5 + 6 + 2 + 5 + 5 + 5 + 25 + 3 + 6
+    # qc_steps: RowSource (4 members, 32 bytes), Bound (4, 32), Block (25, 200), 3 phases,
+    # 7 reasons
+    assert n.value == 1 + 14 + 5 + 6 + 2 + 5 + 5 + 5 + 26 + 3 + 7
     assert engine.declared_interface()[:2] == [engine.API_VERSION, 104]
-    assert engine.declared_interface()[33:44:5] == [32, 32, 192]
+    assert engine.declared_interface()[33:44:5] == [32, 32, 200]
 
 
 def test_setup_py_builds_it_with_the_flags_of_native_py():
