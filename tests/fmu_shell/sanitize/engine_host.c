@@ -7,7 +7,8 @@
  * the contacts gathered from int32 into int64 (FMI 2.0) or from bool into int32 (FMI 3.0).
  * The inputs change every BLOCK steps. A job runs the program either step by step (qc_run)
  * or in blocks of BLOCK steps (qc_steps: the program as the advance, none as the exchange,
- * a row per step of the torques, their reversal and the contacts, a bound never crossed),
+ * a row per step of the torques, their reversal and the contacts, a bound never crossed,
+ * handing back after every step and called again),
  * and digests the same values either way.
  *
  *   engine_host LIB 2|3 GUID VR_Q VR_DQ VR_CONTACT VR_T STEPS
@@ -269,8 +270,15 @@ static int in_block(Job *j, int k) {
     b.n_bounds = 1;
     b.log_count = &no_messages;
     b.stop = &no_stop;
-    int reason = qc_steps(&b); /* the rows are full at the block's end: R_ROWS before R_END */
-    if (reason != R_ROWS || b.n != k + BLOCK || b.row != BLOCK || qc_steps(&b) != R_END) {
+    b.yield_after = 1e-9; /* hands back after every step: called again until the rows fill */
+    int reason, calls = 0;
+    do {
+        reason = qc_steps(&b);
+        calls++;
+    } while (reason == R_YIELD);
+    /* the rows are full at the block's end: R_ROWS before R_END */
+    if (reason != R_ROWS || b.n != k + BLOCK || b.row != BLOCK || calls < 2 ||
+        qc_steps(&b) != R_END) {
         snprintf(j->failure, sizeof j->failure, "steps from %d: qc_steps returned %d at %ld "
                  "(phase %ld, operation %ld, status %ld), %ld rows", k, reason, b.n, b.phase,
                  b.k, b.status, b.row);
