@@ -30,7 +30,7 @@ from quadcosim.cosim.analysis.scenario_metrics import signal
 from quadcosim.cosim.config.load import load_system
 from quadcosim.cosim.config.scenario import load_scenario
 from quadcosim.cosim.export.builder import FMU_SPECS, ROOT, build_fmu
-from quadcosim.cosim.results.run_folder import RunData, read_run
+from quadcosim.cosim.results.reading import RunData, read_run
 from quadcosim.cosim.run.runner import RunRequest, run
 from quadcosim.cosim.viz.plots import plot_runs
 from quadcosim.params.contract import BASE_Q_NAMES

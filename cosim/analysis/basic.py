@@ -14,7 +14,7 @@ from quadcosim.cosim.analysis.settle import BASIC_SETTLE_TIME, settle_time_optio
 from quadcosim.params.contract import vector_names
 
 if TYPE_CHECKING:
-    from quadcosim.cosim.results.run_folder import RunData
+    from quadcosim.cosim.results.reading import RunData
 
 
 @register_metric("basic")

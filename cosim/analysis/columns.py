@@ -18,7 +18,7 @@ from quadcosim.params.contract import Contract, vector_names
 from quadcosim.params.contracts import contracts
 
 if TYPE_CHECKING:
-    from quadcosim.cosim.results.run_folder import RunData
+    from quadcosim.cosim.results.reading import RunData
 
 #: recorded columns by FMI name: a structured array (``RunData.results``) or a dict of arrays
 Columns = Mapping[str, Any]

@@ -25,7 +25,7 @@ from quadcosim.cosim.analysis.settle import HOP_SETTLE_TIME, settle_time_option
 from quadcosim.params.contract_leg2d import CONTACT_NAMES, LEG2D, Q_NAMES, X, Z
 
 if TYPE_CHECKING:
-    from quadcosim.cosim.results.run_folder import RunData
+    from quadcosim.cosim.results.reading import RunData
 
 #: columns of the 2D contract the metrics read
 X_COLUMN, Z_COLUMN, CONTACT_COLUMN = Q_NAMES[X], Q_NAMES[Z], CONTACT_NAMES[0]

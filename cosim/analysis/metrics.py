@@ -17,7 +17,7 @@ from quadcosim.cosim.analysis import basic, hop_metrics, scenario_metrics
 from quadcosim.cosim.analysis.registry import METRICS
 
 if TYPE_CHECKING:
-    from quadcosim.cosim.results.run_folder import RunData
+    from quadcosim.cosim.results.reading import RunData
 
 log = logging.getLogger(__name__)
 

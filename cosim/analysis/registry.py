@@ -1,7 +1,7 @@
 """The metric registry: metric functions by name, and the decorator that fills a registry.
 
 A metric is ``fn(run, options) -> {name: value}`` on a finished run's results
-(:class:`cosim.results.run_folder.RunData`); :mod:`cosim.analysis.metrics` imports every
+(:class:`cosim.results.reading.RunData`); :mod:`cosim.analysis.metrics` imports every
 module that registers one.
 """
 
@@ -11,7 +11,7 @@ from collections.abc import Callable, Mapping
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
-    from quadcosim.cosim.results.run_folder import RunData
+    from quadcosim.cosim.results.reading import RunData
 
 MetricFn = Callable[["RunData", Mapping[str, Any]], dict[str, Any]]
 #: name -> function(run, options) -> {metric: value}

@@ -30,7 +30,7 @@ from quadcosim.cosim.master.core import DEFAULT_STOP_TIME
 from quadcosim.cosim.master.inputs import InputTable
 from quadcosim.cosim.master.schemes import SCHEMES
 from quadcosim.cosim.paths import default_fmu_dir, results_dir
-from quadcosim.cosim.results.run_folder import read_run
+from quadcosim.cosim.results.reading import read_run
 from quadcosim.cosim.run.runner import RunFailedError, RunRequest, default_run_dir, run
 from quadcosim.cosim.studies import returnmap as rm
 from quadcosim.cosim.tools import bench

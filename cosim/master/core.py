@@ -489,7 +489,7 @@ class Master:
         FMI 3.0 variable's FMI 3.0 type) and unit of measure; Enumerations with their items
         (``{value: name}``); a results column that is not float64 with its NumPy ``dtype``
         (:func:`cosim.results.run_folder.column_dtype`: integers, Booleans ``int64``, UInt64
-        ``uint64``), by which :func:`~cosim.results.run_folder.read_run` reads it exactly."""
+        ``uint64``), by which :func:`~cosim.results.reading.read_run` reads it exactly."""
         out = []
         for kinds, file in ((NUMERIC_KINDS, "results"), (("String",), "strings")):
             blocks = self._recorded_blocks(kinds)

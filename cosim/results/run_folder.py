@@ -19,18 +19,18 @@ computes its metrics and figures from them instead of reading results.csv again)
 ``[output] format = "npy"`` in a system file writes ``results.npy`` instead: the same columns as
 fields of a NumPy structured array (NumPy's ``.npy`` format, version 1.0; float64 for Reals,
 int64 for Integers, Enumerations and Booleans, uint64 for FMI 3.0 UInt64: every bit of every
-value), read with one call, ``numpy.load("results.npy")`` (or :func:`read_run`, which reads
-either). Its rows are appended block by block like the CSV's and the header's row count is
-rewritten after each block, so a run that stops keeps every flushed row there too. Writing a
-block costs a copy of its bytes instead of formatting every value as text (the CSV's ``%.12g``
-costs ~170 ns a value).
+value), read with one call, ``numpy.load("results.npy")`` (or
+:func:`cosim.results.reading.read_run`, which reads either). Its rows are appended block by
+block like the CSV's and the header's row count is rewritten after each block, so a run that
+stops keeps every flushed row there too. Writing a block costs a copy of its bytes instead of
+formatting every value as text (the CSV's ``%.12g`` costs ~170 ns a value).
 
 String variables go to ``strings.csv`` beside it, on the same rows (``time`` first as a
 number, every string quoted the CSV way, RFC 4180: ``"a ""b"", c"``), and so do FMI 3.0
 Binary variables, as hex text (two lowercase hex digits a byte, ``""`` for no bytes:
 ``bytes.fromhex`` reads it back): ``fmpy.util.read_csv`` parses every field of a file as a
 number, so strings in ``results.csv`` would make it unreadable there. Read them with
-:func:`read_strings` (or Python's ``csv`` module).
+:func:`cosim.results.reading.read_strings` (or Python's ``csv`` module).
 """
 
 from __future__ import annotations
@@ -43,7 +43,6 @@ import queue
 import threading
 import time as _time
 from collections.abc import Sequence
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -345,9 +344,9 @@ class BlockRecorder:
             raise self._error
 
     def results(self) -> np.ndarray | None:
-        """The rows written, as :func:`read_run` reads the file back (after :meth:`close`;
-        ``keep=True``), or None when this recorder cannot give them without reading the
-        file."""
+        """The rows written, as :func:`~cosim.results.reading.read_run` reads the file back
+        (after :meth:`close`; ``keep=True``), or None when this recorder cannot give them
+        without reading the file."""
         return None
 
 
@@ -385,10 +384,11 @@ class CsvRecorder(BlockRecorder):
         return self._text is not None and os.environ.get(WRITER_THREAD_ENV, "1") != "0"
 
     def results(self) -> np.ndarray | None:
-        """The rows as :func:`read_run` reads ``results.csv`` back: ``time`` and Reals as
-        their text reads (float64), integer and Boolean columns exactly (int64, uint64:
-        :attr:`dtypes`); None without the C formatter or ``keep``, or for column names
-        ``fmpy.util.read_csv`` would not read back as they are (a comma, a quote)."""
+        """The rows as :func:`~cosim.results.reading.read_run` reads ``results.csv`` back:
+        ``time`` and Reals as their text reads (float64), integer and Boolean columns exactly
+        (int64, uint64: :attr:`dtypes`); None without the C formatter or ``keep``, or for
+        column names ``fmpy.util.read_csv`` would not read back as they are (a comma, a
+        quote)."""
         if self._text is None or not self.keep or not self._file.closed:
             return None
         names = ["time", *self.columns]
@@ -539,137 +539,3 @@ def _jsonable(x: Any) -> Any:
     if isinstance(x, Path):
         return str(x)
     raise TypeError(f"not JSON serializable: {x!r}")
-
-
-@dataclass
-class RunData:
-    """A finished (or partial) run read back from its folder.
-
-    Attributes
-    ----------
-    path : Path
-        The run folder.
-    results : numpy structured array
-        The results (field ``time`` first): ``results.npy`` as ``numpy.load`` reads it, or
-        ``results.csv`` as ``fmpy.util.read_csv`` reads it (float64 fields), its integer
-        columns (those the summary's ``columns`` table gives a ``dtype``) read exactly into
-        int64 and uint64 fields, as in results.npy.
-    summary : dict
-        ``summary.json`` (empty if missing).
-    """
-
-    path: Path
-    results: np.ndarray
-    summary: dict[str, Any]
-
-    @property
-    def results_path(self) -> Path:
-        """The run's results file (``results.csv`` or ``results.npy``)."""
-        return results_file(self.path)
-
-    @property
-    def label(self) -> str:
-        s = self.summary
-        return s.get("label") or s.get("scenario") or self.path.name
-
-    def has(self, name: str) -> bool:
-        return name in (self.results.dtype.names or ())
-
-    def column(self, name: str) -> np.ndarray:
-        """A column by FMI variable name (also ``unit.name``)."""
-        return self.results[name]
-
-
-def read_strings(path: str | Path) -> dict[str, list]:
-    """``strings.csv`` of a run folder as columns: ``{"time": [floats], name: [str]}``
-    (empty if the run recorded no String or Binary variable; a Binary column holds hex
-    text, ``bytes.fromhex`` gives its bytes)."""
-    path = Path(path)
-    file = path if path.is_file() else path / STRINGS_FILE
-    if not file.is_file():
-        return {}
-    with open(file, encoding="utf-8", newline="") as f:
-        rows = list(csv.reader(f))
-    header, body = rows[0], rows[1:]
-    out: dict[str, list] = {name: [r[k] for r in body] for k, name in enumerate(header)}
-    out["time"] = [float(x) for x in out["time"]]
-    return out
-
-
-def results_file(folder: str | Path) -> Path:
-    """The results file of a run folder: ``results.csv``, else ``results.npy`` (the csv
-    path when there is neither)."""
-    folder = Path(folder)
-    for name in (RESULTS_FILE, NPY_FILE):
-        if (folder / name).is_file():
-            return folder / name
-    return folder / RESULTS_FILE
-
-
-def read_run(path: str | Path) -> RunData:
-    """Read a run folder (or its ``results.csv`` / ``results.npy``).
-
-    Raises
-    ------
-    FileNotFoundError
-        No results file.
-    ValueError
-        An empty or unreadable results file.
-    """
-    path = Path(path)
-    folder = path.parent if path.is_file() else path
-    file = path if path.is_file() else results_file(folder)
-    if not file.is_file():
-        raise FileNotFoundError(f"{folder}: no {RESULTS_FILE} or {NPY_FILE} (is it a run "
-                                f"folder?)")
-    if file.suffix == ".npy":
-        try:
-            results = np.load(file)
-        except Exception as exc:
-            raise ValueError(f"{file}: not a readable results file: {exc}") from None
-        if results.dtype.names is None or results.shape[0] < 1:
-            raise ValueError(f"{file}: no data rows")
-    else:
-        from fmpy.util import read_csv
-
-        with open(file, encoding="utf-8") as f:
-            lines = sum(1 for _ in f)
-        if lines < 2:
-            raise ValueError(f"{file}: no data rows")
-        try:
-            results = read_csv(str(file))
-        except Exception as exc:
-            raise ValueError(f"{file}: not a readable results file: {exc}") from None
-    summary_path = folder / SUMMARY_FILE
-    summary = json.loads(summary_path.read_text()) if summary_path.is_file() else {}
-    if file.suffix != ".npy":
-        exact = {c["column"]: c["dtype"] for c in summary.get("columns") or ()
-                 if c.get("file") == "results" and c.get("dtype") in ("int64", "uint64")}
-        if exact:
-            results = _exact_integers(file, results, exact)
-    return RunData(folder, results, summary)
-
-
-def _exact_integers(file: Path, results: np.ndarray, exact: dict[str, str]) -> np.ndarray:
-    """``results`` (as ``fmpy.util.read_csv`` read ``file``) with the columns ``exact``
-    (name -> ``int64``/``uint64``) read again from the text, every digit (a field that is
-    no integer leaves its column as read)."""
-    with open(file, encoding="utf-8") as f:
-        header = [h.strip() for h in next(csv.reader([f.readline()]))]
-        picked = [(k, nm) for k, nm in enumerate(header) if nm in exact]
-        if not picked:
-            return results
-        columns: dict[str, list[int]] = {nm: [] for _, nm in picked}
-        try:
-            for line in f:
-                fields = line.rstrip("\n").split(",")
-                for k, nm in picked:
-                    columns[nm].append(int(fields[k]))
-        except (ValueError, IndexError):
-            return results
-    names = results.dtype.names or ()
-    dtype = [(nm, exact[nm] if nm in columns else results.dtype[nm]) for nm in names]
-    out = np.empty(results.shape, dtype=dtype)
-    for nm in names:
-        out[nm] = np.array(columns[nm], dtype=exact[nm]) if nm in columns else results[nm]
-    return out

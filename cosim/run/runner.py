@@ -36,13 +36,12 @@ from quadcosim.cosim.master.core import Master, RunOutcome
 from quadcosim.cosim.master.interrupts import install_stop_handler
 from quadcosim.cosim.master.monitors import FallMonitor
 from quadcosim.cosim.paths import results_dir
+from quadcosim.cosim.results.reading import RunData, read_run
 from quadcosim.cosim.results.run_folder import (
     SUMMARY_FILE,
     SYSTEM_FILE,
     BlockRecorder,
-    RunData,
     make_recorder,
-    read_run,
     write_json,
 )
 

@@ -3,7 +3,7 @@
 The pipeline, each stage plain and testable on its own:
 
 1. :func:`load_tracks` reads each run folder's ``results.csv``
-   (:func:`cosim.results.run_folder.read_run`) into a :class:`~cosim.viz.scene.Track` (time, q,
+   (:func:`cosim.results.reading.read_run`) into a :class:`~cosim.viz.scene.Track` (time, q,
    contact, grf, the geometry it ran with);
 2. :func:`cosim.viz.scene.sample` resamples every run at the frame times (frame ``k`` shows
    simulation time ``start + k speed / fps``) and runs the drawing kinematics;
@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 from PIL import Image
-from quadcosim.cosim.results.run_folder import read_run
+from quadcosim.cosim.results.reading import read_run
 from quadcosim.cosim.viz.exudyn_viewer import replay
 from quadcosim.cosim.viz.mpl_frames import KEY_COLORS, LAYOUTS, Camera, FrameRenderer, RenderConfig
 from quadcosim.cosim.viz.progress import ProgressBar

@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 from quadcosim.cosim.analysis.columns import run_contract
 from quadcosim.cosim.analysis.frames import body_heading_velocity
-from quadcosim.cosim.results.run_folder import RunData
+from quadcosim.cosim.results.reading import RunData
 from quadcosim.params.contract import (
     ATTITUDE,
     BASE_NAMES,

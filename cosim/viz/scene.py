@@ -26,7 +26,8 @@ from functools import cached_property
 from pathlib import Path
 
 import numpy as np
-from quadcosim.cosim.results.run_folder import SYSTEM_FILE, RunData
+from quadcosim.cosim.results.reading import RunData
+from quadcosim.cosim.results.run_folder import SYSTEM_FILE
 from quadcosim.params.contract import (
     ATTITUDE,
     CONTACT_NAMES,

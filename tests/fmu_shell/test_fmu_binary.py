@@ -44,7 +44,7 @@ from fmus.fmi_slave import LoggedSlave, status
 from quadcosim.cosim.config.load import load_system
 from quadcosim.cosim.export.builder import FMU_SPECS, FmuSpec, build_fmu
 from quadcosim.cosim.paths import DEFAULT_FMU3_DIR
-from quadcosim.cosim.results.run_folder import read_run
+from quadcosim.cosim.results.reading import read_run
 from quadcosim.cosim.run.runner import RunRequest, run
 
 TROT_TIME = 3.0

@@ -64,7 +64,7 @@ def _short(name: str):
 
     from quadcosim.cosim.config.load import load_system
     from quadcosim.cosim.config.scenario import load_scenario
-    from quadcosim.cosim.results.run_folder import read_run
+    from quadcosim.cosim.results.reading import read_run
     from quadcosim.cosim.run.runner import RunRequest, run
     from scenario_runs import ensure_fmus
 

@@ -15,7 +15,7 @@ from quadcosim.cosim.config.load import load_system
 from quadcosim.cosim.errors import FmuCallError
 from quadcosim.cosim.export.builder import FMU_SPECS, build_fmu
 from quadcosim.cosim.fmi.unit import Unit
-from quadcosim.cosim.results.run_folder import read_run
+from quadcosim.cosim.results.reading import read_run
 from quadcosim.cosim.run.runner import RunRequest, run
 from quadcosim.params.contract import CONTACT_NAMES, DQ_NAMES, Q_NAMES, T_NAMES
 from quadcosim.plant.quadruped.params import load_mech

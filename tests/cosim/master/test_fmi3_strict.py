@@ -17,7 +17,7 @@ from fmus.qc_strict3 import PAIRS, build_strict3
 from quadcosim.cosim.config.system import system_from_dict
 from quadcosim.cosim.errors import ConfigError
 from quadcosim.cosim.master.core import Master
-from quadcosim.cosim.results.run_folder import read_run, read_strings
+from quadcosim.cosim.results.reading import read_run, read_strings
 from quadcosim.cosim.run.runner import RunRequest, run
 
 H, STOP = 0.01, 0.1

@@ -31,7 +31,7 @@ from quadcosim.cosim.errors import ConfigError, CosimError
 from quadcosim.cosim.master.core import Master
 from quadcosim.cosim.master.engine import OP_GATHER, OUT_OF_RANGE, TYPE_CODES, Op, library
 from quadcosim.cosim.master.inputs import InputTable
-from quadcosim.cosim.results.run_folder import read_run, read_strings
+from quadcosim.cosim.results.reading import read_run, read_strings
 from quadcosim.cosim.run.runner import RunRequest, run
 
 H = 0.01

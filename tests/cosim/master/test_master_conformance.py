@@ -29,7 +29,7 @@ from quadcosim.cosim.errors import ConfigError, CosimError
 from quadcosim.cosim.master.core import Master
 from quadcosim.cosim.master.graph import LOOP_RTOL
 from quadcosim.cosim.master.inputs import InputTable
-from quadcosim.cosim.results.run_folder import read_strings
+from quadcosim.cosim.results.reading import read_strings
 from quadcosim.cosim.run.runner import RunFailedError, RunRequest, run
 from quadcosim.cosim.studies.returnmap import ReturnMapOptions, analyze
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from quadcosim.cosim.config.system import system_from_dict
-from quadcosim.cosim.results.run_folder import read_run
+from quadcosim.cosim.results.reading import read_run
 from quadcosim.cosim.run.runner import RunRequest, run
 from quadcosim.params.contract import DQ_NAMES, Q_NAMES, T_NAMES
 

@@ -18,12 +18,12 @@ import time
 import numpy as np
 import pytest
 from quadcosim.cosim.results import csv_text
+from quadcosim.cosim.results.reading import read_run
 from quadcosim.cosim.results.run_folder import (
     WRITER_THREAD_ENV,
     CsvRecorder,
     NpyRecorder,
     column_dtype,
-    read_run,
 )
 
 #: sha256 of results.csv of `quadcosim run --stop-time 0.5` at ef0b8d6 (501 rows), by the

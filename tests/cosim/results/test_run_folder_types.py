@@ -9,14 +9,8 @@ import json
 
 import numpy as np
 import pytest
-from quadcosim.cosim.results.run_folder import (
-    DIGITS,
-    CsvRecorder,
-    NpyRecorder,
-    column_dtype,
-    read_run,
-    read_strings,
-)
+from quadcosim.cosim.results.reading import read_run, read_strings
+from quadcosim.cosim.results.run_folder import DIGITS, CsvRecorder, NpyRecorder, column_dtype
 
 INT64_MIN, UINT64_MAX = -2**63, 2**64 - 1
 

@@ -22,7 +22,8 @@ import pytest
 from matplotlib.colors import rgb_to_hsv, to_rgb
 from PIL import Image, ImageSequence
 from quadcosim.cosim.export.builder import ROOT
-from quadcosim.cosim.results.run_folder import CsvRecorder, read_run
+from quadcosim.cosim.results.reading import read_run
+from quadcosim.cosim.results.run_folder import CsvRecorder
 from quadcosim.cosim.viz.animate import (
     AnimationConfig,
     animate,

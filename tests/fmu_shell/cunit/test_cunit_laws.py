@@ -77,7 +77,7 @@ def test_c_raibert_trots_in_our_master(tmp_path):
     (both pairs alternate, no fall) and runs the same twice, byte for byte."""
     from quadcosim.cosim.config.load import load_system
     from quadcosim.cosim.export.builder import FMU_SPECS, build_fmu
-    from quadcosim.cosim.results.run_folder import read_run
+    from quadcosim.cosim.results.reading import read_run
     from quadcosim.cosim.run.runner import RunRequest, run
 
     build_fmu(FMU_SPECS["raibert"])
