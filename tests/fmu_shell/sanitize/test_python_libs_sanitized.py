@@ -116,7 +116,11 @@ def test_engine_tests_on_the_sanitized_engine(asan, plant_fmu, status_fmu, reque
         request.getfixturevalue("test_fmus")
         request.getfixturevalue("strict_fmus")
         build_fmu(FmuSpec(SOURCES / "qc_fault_controller_fmu.py", ()), BUILD_DIR)
-    tests = [str(t) for t in ENGINE_TESTS] if LONG else [
+    # a unit that returned Fatal may not be called again, fmi2FreeInstance included (FMI 2.0
+    # 4.2.4): its instance is left, and LeakSanitizer would rightly report it
+    abandoned = (f"{ENGINE_TESTS[1].relative_to(ROOT).as_posix()}"
+                 "::test_statuses_mid_block_are_handled_as_per_step[4]")
+    tests = [*map(str, ENGINE_TESTS), "--deselect", abandoned] if LONG else [
         str(ENGINE_TESTS[0].parent / t) for t in ENGINE_SHORT]
     p = _pytest({"engine": python_libs.engine()}, tests, 1800)
     assert _passed(p) >= (20 if LONG else len(ENGINE_SHORT)), p.stdout[-1000:]
