@@ -1,5 +1,7 @@
-"""The ``quadcosim`` sub-commands, one ``cmd_NAME(args) -> exit status`` each with the function
-adding its arguments, registered with ``@command`` in the order ``quadcosim --help`` lists them.
+"""The ``quadcosim`` sub-commands that build, bench, run and plot: one ``cmd_NAME(args) -> exit
+status`` each with the function adding its arguments, registered with ``@command`` in the order
+``quadcosim --help`` lists them (then those of :mod:`cosim.cli.fmu_commands` and
+:mod:`cosim.cli.system_commands`, in the order :mod:`cosim.cli.main` imports them).
 
 The commands only read their arguments, call the library and print; the work is done in the
 layers below (``cosim.run``, ``cosim.fmi``, ``cosim.studies``, ...).
@@ -8,52 +10,33 @@ layers below (``cosim.run``, ``cosim.fmi``, ``cosim.studies``, ...).
 from __future__ import annotations
 
 import argparse
-import json
 import logging
 import sys
 from datetime import datetime
 from pathlib import Path
 
-from fmpy.validation import validate_fmu
 from quadcosim.cosim.analysis.scenario_metrics import format_targets
+from quadcosim.cosim.cli.common import show_progress
 from quadcosim.cosim.cli.registry import UserError, command
 from quadcosim.cosim.config.files import parse_set
 from quadcosim.cosim.config.load import load_system
 from quadcosim.cosim.config.scenario import load_scenario
-from quadcosim.cosim.config.system import DEFAULT_SYSTEM, OUTPUT_FORMATS, SystemConfig
+from quadcosim.cosim.config.system import DEFAULT_SYSTEM, OUTPUT_FORMATS
 from quadcosim.cosim.export.builder import FMU_SPECS, CUnitSpec, build_fmu, skipped_platforms
-from quadcosim.cosim.fmi.contract_check import CONTRACTS, check_contract, compact
-from quadcosim.cosim.fmi.fmu_file import feedthrough_outputs, fmu_platforms, load_description
-from quadcosim.cosim.interop.libcosim import run_libcosim, write_results
-from quadcosim.cosim.interop.ssp import export_ssp
+from quadcosim.cosim.fmi.fmu_file import fmu_platforms
 from quadcosim.cosim.master.core import DEFAULT_STOP_TIME
 from quadcosim.cosim.master.inputs import InputTable
 from quadcosim.cosim.master.schemes import SCHEMES
 from quadcosim.cosim.paths import default_fmu_dir, results_dir
 from quadcosim.cosim.results.reading import read_run
-from quadcosim.cosim.run.runner import RunFailedError, RunRequest, default_run_dir, run
-from quadcosim.cosim.studies import returnmap as rm
-from quadcosim.cosim.tools import bench
-from quadcosim.cosim.viz import animate
+from quadcosim.cosim.run.runner import RunFailedError, RunRequest, run
+from quadcosim.cosim.tools import accuracy_guard, bench
 from quadcosim.cosim.viz.plots import plot_runs
 from quadcosim.cosim.viz.progress import ProgressBar
 
 log = logging.getLogger("quadcosim")
 
 
-def apply_sets(system: SystemConfig, items: list[str]) -> SystemConfig:
-    """Apply ``--set UNIT.NAME=VALUE`` arguments (start values or parameters) to ``system``."""
-    for item in items:
-        system.set_start(*parse_set(item, "--set"), "--set")
-    return system
-
-
-def _show_progress(choice: str) -> bool:
-    """``--progress auto|always|never``: auto draws only when stderr is a terminal."""
-    return choice == "always" or (choice == "auto" and sys.stderr.isatty())
-
-
-# ------------------------------------------------------------------------------ build
 def _setup_build(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", type=Path, default=None,
                    help="folder for the FMI 2.0 FMUs (default: build/fmu of the working "
@@ -159,7 +142,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
     extra: dict = {"plant step breakdown (us)": bench.plant_breakdown(args.step)}
     guards: dict = {}
     if not args.no_guard:
-        guards, entries = bench.guard_report(args.step, jobs)
+        guards, entries = accuracy_guard.guard_report(args.step, jobs)
         extra.update(entries)
     if args.scaling:
         extra.update(bench.scaling(args.step))
@@ -266,7 +249,7 @@ def cmd_run(args: argparse.Namespace) -> int:
                          inputs=InputTable.from_csv(args.input) if args.input else None,
                          overrides=overrides)
     bar = None
-    if _show_progress(args.progress):
+    if show_progress(args.progress):
         stop = next((x for x in (args.stop_time, scenario.stop_time if scenario else None,
                                  system.stop_time) if x is not None), DEFAULT_STOP_TIME)
         bar = RunProgress(system.start_time, stop)  # the run sets the span it uses
@@ -316,335 +299,3 @@ def cmd_plot(args: argparse.Namespace) -> int:
     for f in files:
         print(f)
     return 0
-
-
-# ------------------------------------------------------------------------------ validate / info
-def _setup_fmu_arg(p: argparse.ArgumentParser) -> None:
-    p.add_argument("fmu", type=Path, metavar="FMU", help="an FMI 2.0 co-simulation FMU")
-    p.add_argument("--role", choices=("plant", "controller"),
-                   help="also check the robot unit contract of this role (validate: fails "
-                        "when it is not met; without --role only FMPy's validation counts)")
-
-
-def feedthrough_text(md) -> str:
-    """Which outputs depend directly on inputs, as the master reads them."""
-    listed, unlisted = feedthrough_outputs(md)
-    parts = []
-    if listed:
-        parts.append(compact(listed))
-    if unlisted:
-        parts.append(f"{compact(unlisted)} (no dependency list: taken to depend on every "
-                     "input)")
-    return "; ".join(parts) if parts else "none"
-
-
-def _contract_lines(md, role: str | None) -> tuple[list[str], bool]:
-    """Lines saying which contract the FMU meets (or why none); whether one is met."""
-    reports = {r: check_contract(md, r) for r in ([role] if role else CONTRACTS)}
-    met = [r for r, rep in reports.items() if rep.ok]
-    lines = [f"meets the {r} contract ({reports[r].contract}, docs/contract.md)" for r in met]
-    if not met:
-        fmu = md.coSimulation.modelIdentifier + ".fmu"
-        lines += [rep.message(md.modelName, fmu) for rep in reports.values()]
-    return lines, bool(met)
-
-
-def _setup_validate(p: argparse.ArgumentParser) -> None:
-    _setup_fmu_arg(p)
-    p.add_argument("--fix", action="store_true",
-                   help="repair the tolerated departures in place first (as fix-description "
-                        "does), then validate")
-
-
-@command("validate", "check an FMU: FMPy's validation (and with --role the unit contract)",
-         _setup_validate)
-def cmd_validate(args: argparse.Namespace) -> int:
-    from quadcosim.cosim.fmi.repair import classify, repair_fmu
-
-    if args.fix:
-        repair_fmu(args.fmu, args.fmu)
-        print(f"{args.fmu}: model description repaired")
-    md = load_description(args.fmu, args.fmu.stem)
-    tolerated, problems = classify(validate_fmu(str(args.fmu)))
-    for p, meaning in tolerated:
-        print(f"warning: FMPy: {p}\n  tolerated: {meaning}; fix: quadcosim fix-description "
-              f"{args.fmu}")
-    for p in problems:
-        print(f"FMPy: {p}")
-    print(f"{args.fmu}: FMPy validation: "
-          + ("no problems" if not problems else f"{len(problems)} problem(s)")
-          + (f", {len(tolerated)} tolerated departure(s) from the standard (warnings above)"
-             if tolerated else ""))
-    lines, contract_ok = _contract_lines(md, args.role)
-    for line in lines:
-        print(line)
-    if args.role is None:
-        print("robot contract not checked (no --role): a valid FMU passes whatever its "
-              "variables; use --role plant|controller for a robot unit")
-    return 0 if not problems and (contract_ok or args.role is None) else 1
-
-
-def _setup_fix(p: argparse.ArgumentParser) -> None:
-    p.add_argument("fmu", type=Path, metavar="FMU", help="an FMI 2.0 co-simulation FMU")
-    p.add_argument("--out", type=Path, metavar="FILE.fmu",
-                   help="write the repaired FMU here (default: repair the FMU in place)")
-
-
-@command("fix-description", "repair the departures from FMI 2.0 that validate tolerates "
-         "(e.g. pythonfmu's missing InitialUnknowns)", _setup_fix)
-def cmd_fix_description(args: argparse.Namespace) -> int:
-    from quadcosim.cosim.fmi.repair import repair_fmu
-
-    out = repair_fmu(args.fmu, args.out or args.fmu)
-    print(f"{out}: model description repaired")
-    return 0
-
-
-def _setup_info_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("fmu", type=Path, metavar="FMU|RUN",
-                   help="an FMI 2.0 or 3.0 co-simulation FMU, or a run folder (its columns)")
-    p.add_argument("--role", choices=("plant", "controller"),
-                   help="also check the robot unit contract of this role")
-
-
-def run_columns_text(run_dir: Path) -> list[str]:
-    """The lines of ``quadcosim info RUN``: each recorded column with its unit, variable,
-    type and unit of measure (from the run's summary.json)."""
-    summary_file = run_dir / "summary.json"
-    if not summary_file.is_file():
-        raise UserError(f"{run_dir}: no summary.json (is it a run folder?)")
-    summary = json.loads(summary_file.read_text(encoding="utf-8"))
-    table = summary.get("columns")
-    if not table:
-        raise UserError(f"{summary_file}: no column table (a run of an older version; run it "
-                        "again)")
-    lines = [f"{run_dir}: {summary.get('status', '?')} run of {summary.get('name', '?')}, "
-             f"t = {summary.get('start_time')} .. {summary.get('end_time')} s"]
-    for file in ("results", "strings"):
-        rows = [c for c in table if c["file"] == file]
-        if not rows:
-            continue
-        name = "results.npy" if (run_dir / "results.npy").is_file() and file == "results" \
-            else f"{file}.csv"
-        lines.append(f"  {name}: time, then {len(rows)} column(s)")
-        width = max(len(c["column"]) for c in rows)
-        for c in rows:
-            measure = f" [{c['measure']}]" if c.get("measure") else ""
-            items = (" {" + ", ".join(f"{k}: {v}" for k, v in c["items"].items()) + "}"
-                     if c.get("items") else "")
-            lines.append(f"    {c['column']:<{width}}  {c['unit']}.{c['variable']} "
-                         f"({c['type']}, {c['causality']}){measure}{items}")
-    return lines
-
-
-@command("info", "an FMU's variables and whether it meets the plant or controller contract; "
-         "a run folder's columns", _setup_info_args)
-def cmd_info(args: argparse.Namespace) -> int:
-    if args.fmu.is_dir():
-        for line in run_columns_text(args.fmu):
-            print(line)
-        return 0
-    md = load_description(args.fmu, args.fmu.stem)
-    cs = md.coSimulation
-    de = md.defaultExperiment
-    print(f"{args.fmu}")
-    print(f"  model {md.modelName!r}, FMI {md.fmiVersion} co-simulation, identifier "
-          f"{cs.modelIdentifier}, generated by {md.generationTool or '?'}")
-    if md.description:
-        print(f"  {md.description}")
-    if de is not None:
-        print(f"  default experiment: start {de.startTime}, stop {de.stopTime}, "
-              f"step {de.stepSize}")
-    print(f"  variable step size: {bool(cs.canHandleVariableCommunicationStepSize)}, "
-          f"get/set state: {bool(cs.canGetAndSetFMUstate)}, "
-          f"serialize state: {bool(cs.canSerializeFMUstate)}")
-    platforms, python = fmu_platforms(args.fmu)
-    print(f"  binaries: {', '.join(platforms) or 'none'}")
-    if python:
-        print(f"  Python it starts in a host without one: {python}")
-    by_causality: dict[str, list] = {}
-    for v in md.modelVariables:
-        by_causality.setdefault(v.causality, []).append(v)
-    for caus in ("input", "output", "parameter", "calculatedParameter", "local",
-                 "independent"):
-        vs = by_causality.get(caus, [])
-        if not vs:
-            continue
-        print(f"  {caus}s ({len(vs)}):")
-        for kind in ("Real", "Integer", "Boolean", "String", "Enumeration"):
-            names = [v.name for v in vs if v.type == kind]
-            if names:
-                print(f"    {kind}: {compact(names)}")
-    print(f"  direct feedthrough: {feedthrough_text(md)}")
-    lines, _ = _contract_lines(md, args.role)
-    for line in lines:
-        print(f"  {line}")
-    return 0
-
-
-# ------------------------------------------------------------------------------ SSP / libcosim
-def _setup_system_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--system", metavar="NAME|FILE", default=DEFAULT_SYSTEM,
-                   help=f"system description: TOML, .ssp or a name in params/systems/ "
-                        f"(default: {DEFAULT_SYSTEM!r})")
-    p.add_argument("--stop-time", type=float, metavar="S", help="stop time (s)")
-    p.add_argument("--step", type=float, metavar="H", help="communication step h (s)")
-    p.add_argument("--set", action="append", default=[], metavar="UNIT.NAME=VALUE",
-                   help="start value or parameter, e.g. plant.initial.q[4]=0.1 (repeatable)")
-
-
-def _load_with_sets(args: argparse.Namespace) -> SystemConfig:
-    """``--system`` with the ``--set`` arguments applied."""
-    return apply_sets(load_system(args.system), args.set)
-
-
-def _setup_export_ssp(p: argparse.ArgumentParser) -> None:
-    _setup_system_args(p)
-    p.add_argument("--out", type=Path, required=True, metavar="FILE.ssp",
-                   help="the SSP archive to write")
-
-
-@command("export-ssp", "write a system as an SSP 1.0 archive (SystemStructure.ssd, FMUs, "
-         ".ssv parameter sets)", _setup_export_ssp)
-def cmd_export_ssp(args: argparse.Namespace) -> int:
-    out = export_ssp(_load_with_sets(args), args.out, args.stop_time, args.step)
-    print(out)
-    return 0
-
-
-def _setup_run_libcosim(p: argparse.ArgumentParser) -> None:
-    _setup_system_args(p)
-    p.add_argument("--out", type=Path, metavar="DIR",
-                   help="folder for results.csv and summary.json (default: "
-                        "results/<date>-<time>-libcosim-<name>)")
-    p.add_argument("--last-value-observer", action="store_true",
-                   help="also attach libcosim's last-value observer, as its users do: it "
-                        "reads every variable of every unit, in initialization mode too "
-                        "(summary.json: last_values)")
-
-
-@command("run-libcosim", "run a system under libcosim (a second, independent master) for "
-         "comparison", _setup_run_libcosim)
-def cmd_run_libcosim(args: argparse.Namespace) -> int:
-    system = _load_with_sets(args)
-    result = run_libcosim(system, args.stop_time, args.step,
-                          last_value_observer=args.last_value_observer)
-    out = args.out or default_run_dir(f"libcosim-{system.name}")
-    write_results(result, out)
-    if result.status == "failed":
-        print(f"quadcosim run-libcosim: failed: libcosim stopped at t = {result.end_time:.9g} s: "
-              f"{result.error}", file=sys.stderr)
-        print(f"run folder: {out}")
-        return 1
-    print(f"completed under libcosim: t = {result.end_time:.6g} s, step {result.step_ns} ns, "
-          f"{result.wall_time:.2f} s wall")
-    print(f"results: {out}")
-    return 0
-
-
-# ------------------------------------------------------------------------------ animate
-@command("animate", "a 3D animation of runs (MP4 or GIF, headless), or a replay in Exudyn's "
-         "viewer", animate.add_arguments)
-def cmd_animate(args: argparse.Namespace) -> int:
-    return animate.run_command(args)
-
-
-# ------------------------------------------------------------------------------ eig / sweep
-#: the thesis's spectral radii (§4.2, table of the eigenvalue optimization)
-THESIS_SPECTRAL_RADIUS = {"empirical": 2.576, "optimized": 0.9349}
-
-
-def _setup_eig(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--system", metavar="NAME|FILE", default="trot",
-                   help="system description (default: trot)")
-    p.add_argument("--gains", action="append", default=[], metavar="NAME",
-                   help="controller gain set (repeatable: one analysis each, one figure); "
-                        "default: the parameter file's control.gain_set")
-    p.add_argument("--set", action="append", default=[], metavar="UNIT.NAME=VALUE",
-                   help="start value or parameter, e.g. controller.gains.tuned.k_pitch=200")
-    p.add_argument("--settle-time", type=float, default=rm.DEFAULT_SETTLE_TIME, metavar="S",
-                   help="trot this long before the first apex is taken (s)")
-    p.add_argument("--eps", type=float, nargs="+", metavar="EPS",
-                   help="relative finite-difference steps (several: the step-size study; "
-                        "default 1e-1 .. 1e-5)")
-    p.add_argument("--markov-strides", type=int, default=rm.DEFAULT_MARKOV_STRIDES, metavar="N",
-                   help="strides of the Markov-parameter runs for the full-state modes (0: off)")
-    p.add_argument("--check-strides", type=int, default=rm.DEFAULT_CHECK_STRIDES, metavar="N",
-                   help="strides of the linearization check (0: off)")
-    p.add_argument("--check-amplitude", type=float, nargs="+", metavar="A",
-                   help="sizes of the check perturbations, in units of the state scales")
-    p.add_argument("--out", type=Path, metavar="DIR",
-                   help="folder for eig.json and eigenvalues.png (default: results/eig-<time>)")
-    p.add_argument("--json", action="store_true", help="machine-readable output on stdout")
-
-
-@command("eig", "return-map eigenvalues of the trot (thesis §4.2): apex k -> k + 2, Jacobian, "
-         "step-size study, linearization check", _setup_eig)
-def cmd_eig(args: argparse.Namespace) -> int:
-    kw = {"settle_time": args.settle_time, "markov_strides": args.markov_strides,
-          "check_strides": args.check_strides}
-    if args.eps:
-        kw["eps"] = tuple(args.eps)
-    if args.check_amplitude:
-        kw["check_amplitudes"] = tuple(args.check_amplitude)
-    options = rm.ReturnMapOptions(**kw)
-    results = []
-    for gain_set in args.gains or [None]:
-        system = load_system(args.system)
-        if gain_set:
-            rm.select_gain_set(system, gain_set)
-        apply_sets(system, args.set)
-        label = gain_set or "default gains"
-        log.info("return map of %s", label)
-        results.append((label, rm.analyze(system, options)))
-    out = args.out or results_dir() / f"eig-{datetime.now():%Y%m%d-%H%M%S}"
-    out.mkdir(parents=True, exist_ok=True)
-    thesis = [(f"thesis {k}", v) for k, v in THESIS_SPECTRAL_RADIUS.items()
-              if not args.gains or k in args.gains]
-    fig = rm.plot_eigenvalues(results, out / "eigenvalues.png", thesis)
-    data = {"results": {label: r.to_dict() for label, r in results},
-            "thesis_spectral_radius": THESIS_SPECTRAL_RADIUS, "figure": str(fig)}
-    (out / "eig.json").write_text(json.dumps(data, indent=1), encoding="utf-8")
-    if args.json:
-        print(json.dumps(data, indent=1))
-    else:
-        for label, r in results:
-            print(rm.format_result(r, label))
-            if label in THESIS_SPECTRAL_RADIUS:
-                print(f"thesis ({label} gains): spectral radius "
-                      f"{THESIS_SPECTRAL_RADIUS[label]}")
-            print()
-        print(f"figure: {fig}\ndata: {out / 'eig.json'}")
-    return 0 if all(r.status == "ok" for _, r in results) else 2
-
-
-def _setup_sweep(p: argparse.ArgumentParser) -> None:
-    p.add_argument("file", metavar="FILE", help="sweep description: a TOML file or a name in "
-                   "params/sweeps/")
-    p.add_argument("--out", type=Path, metavar="DIR",
-                   help="results folder (default: results/sweeps/<name>; an existing one "
-                        "resumes)")
-    p.add_argument("--scheduler", metavar="ADDRESS",
-                   help="an existing Dask scheduler, e.g. tcp://10.0.0.5:8786 (default: a "
-                        "local cluster)")
-    p.add_argument("--workers", type=int, metavar="N",
-                   help="worker processes of the local cluster (default: the cores)")
-    p.add_argument("--progress", choices=("auto", "always", "never"), default="auto",
-                   help="progress line on stderr (auto: only on a terminal)")
-    p.add_argument("--json", action="store_true", help="machine-readable summary")
-
-
-@command("sweep", "grid / random / refinement search over controller gains on Dask",
-         _setup_sweep)
-def cmd_sweep(args: argparse.Namespace) -> int:
-    # lazy: cosim.studies.sweep imports dask.distributed (~0.3 s), which only this command uses
-    from quadcosim.cosim.studies.sweep import format_summary, load_sweep, run_sweep
-
-    if args.workers is not None and args.workers < 1:
-        raise UserError(f"--workers {args.workers}: expected >= 1")
-    spec = load_sweep(args.file)
-    summary = run_sweep(spec, args.out, args.scheduler, args.workers,
-                        _show_progress(args.progress))
-    print(json.dumps(summary.to_dict(), indent=1) if args.json
-          else format_summary(spec, summary))
-    return 0 if summary.errors == 0 else 1

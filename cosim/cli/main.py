@@ -1,7 +1,8 @@
 """The ``quadcosim`` command line (also ``python -m quadcosim``).
 
 Each sub-command is a function ``cmd_NAME(args) -> int`` registered with ``@command``
-(:mod:`cosim.cli.registry`) in :mod:`cosim.cli.commands`; ``main`` parses the arguments, runs
+(:mod:`cosim.cli.registry`) in :mod:`cosim.cli.commands`, :mod:`cosim.cli.fmu_commands` and
+:mod:`cosim.cli.system_commands`; ``main`` parses the arguments, runs
 the command and turns known errors into one clear line on stderr and a non-zero exit status.
 """
 
@@ -11,7 +12,8 @@ import argparse
 import logging
 import sys
 
-from quadcosim.cosim.cli import commands  # noqa: F401  (importing it registers the sub-commands)
+# importing them registers the sub-commands, in this order
+from quadcosim.cosim.cli import commands, fmu_commands, system_commands  # noqa: F401
 from quadcosim.cosim.cli.registry import COMMANDS, UserError
 
 

@@ -31,8 +31,9 @@ The report ends with what the FMI and the master cost: per job, FMI get/set per 
 ``fmi2Get*``/``fmi2Set*`` call of a step, summed) and the co-simulation overhead, the full
 variant's us/step minus the core variant's, as a share of the core's.
 
-In the same run: the accuracy guard (body height of a 2 s drop-and-stand at the default inner
-step against a reference with a 20x finer inner step), the cost of one step of the plant's
+In the same run: the accuracy guard (:mod:`cosim.tools.accuracy_guard`: body height of a 2 s
+drop-and-stand and of a trot at the default inner step against a reference with a 20x finer
+inner step), the cost of one step of the plant's
 parts (Exudyn's tree RK4 step with a null force function, the contact kernel) beside that of
 the Raibert law in C (in one C loop, ``qc_law_run``, and through the binding), and how the cost
 grows (RTF against the stop time and against the number of parallel runs). Numbers depend on the
@@ -49,7 +50,6 @@ workers' start-up light).
 
 from __future__ import annotations
 
-import copy
 import json
 import math
 import multiprocessing as mp
@@ -73,12 +73,6 @@ from quadcosim.params.contract import CONTACT_NAMES, DQ_NAMES, Q_NAMES, T_NAMES
 
 from quadcosim import params
 
-#: the accuracy guard: max body-height deviation allowed over GUARD_TIME against the reference
-GUARD_TOLERANCE = 1e-4  # m
-GUARD_TIME = 2.0  # s
-GUARD_REFINEMENT = 20  # reference inner step = default inner step / GUARD_REFINEMENT
-#: drop height of the guard's drop-and-stand above the nominal stand (m)
-GUARD_DROP = 0.02
 #: command of the trot job: in place (vx, vy in the heading frame, m/s; yaw, rad)
 TROT_COMMAND = (0.0, 0.0, 0.0)
 #: the tree step (us) RTFs are normalized to: the machine the speed goals were set on
@@ -147,7 +141,7 @@ def machine() -> dict[str, str]:
 
 
 # ----------------------------------------------------------------------------- cores
-def _load_mech(overrides: dict | None = None):
+def load_mech(overrides: dict | None = None):
     """The plant's mechanical parameters (with ``overrides``, e.g. ``{"integrator.inner_step":
     1e-4}``)."""
     from quadcosim.plant.quadruped.params import load_mech  # lazy: see "Imports" above
@@ -156,19 +150,19 @@ def _load_mech(overrides: dict | None = None):
     return params.replace(mech, overrides) if overrides else mech
 
 
-def _plant(mech=None):
+def make_plant(mech=None):
     """A plant core (default parameters unless ``mech``)."""
     from quadcosim.plant.quadruped.model import QuadrupedPlant  # lazy: see "Imports" above
 
-    return QuadrupedPlant(mech if mech is not None else _load_mech())
+    return QuadrupedPlant(mech if mech is not None else load_mech())
 
 
-def _controller(job: str):
+def make_controller(job: str):
     """The job's controller law in C (through the binding), reset at the nominal state."""
     from quadcosim.controller import params as cp  # lazy: see "Imports" above
     from quadcosim.controller.c import binding
 
-    q0 = np.array(_load_mech().initial.q)
+    q0 = np.array(load_mech().initial.q)
     if job == "stand":
         ctrl = binding.StandPD(cp.load_standpd())
     else:
@@ -180,8 +174,8 @@ def _controller(job: str):
 # ----------------------------------------------------------------------------- variants
 def bench_core(job: str, sim_time: float, h: float) -> tuple[float, dict[str, float]]:
     """Plant core + controller core; returns (loop wall time s, us/step breakdown)."""
-    plant = _plant()
-    ctrl = _controller(job)
+    plant = make_plant()
+    ctrl = make_controller(job)
     n = round(sim_time / h)
     torque = np.zeros(12)
     t_ctrl = t_plant = 0.0
@@ -206,7 +200,7 @@ def bench_contact_kernel() -> float:
     the 4 RK4 stages of a step, at the nominal standing state."""
     from quadcosim.plant.quadruped import contact as kc  # lazy: see "Imports" above
 
-    plant = _plant()
+    plant = make_plant()
     args = (np.asarray(plant._qt), np.asarray(plant._qt_t), plant._par, plant._inp,
             plant._anchors, plant._anchored, plant._out)
     kc.packed_forces(*args)
@@ -220,7 +214,7 @@ def bench_contact_kernel() -> float:
 def bench_tree_only(h: float, steps: int = 2000) -> float:
     """Cost of an RK4 step of the kinematic tree with a force function that returns zeros
     (us): the part of a plant step that is Exudyn's dynamics and its user-function calls."""
-    plant = _plant()
+    plant = make_plant()
     zeros = np.zeros(18)
     plant._mbs.SetObjectParameter(plant._tree, "forceUserFunction",
                                   lambda mbs, t, i, q, q_t: zeros)
@@ -241,7 +235,7 @@ def bench_fmu(job: str, sim_time: float, h: float) -> tuple[float, dict[str, flo
     out = Port(unit, "Real", Q_NAMES + DQ_NAMES, "out")
     cont = Port(unit, "Boolean", CONTACT_NAMES, "out")
     tin = Port(unit, "Real", T_NAMES, "in")
-    ctrl = _controller(job)
+    ctrl = make_controller(job)
     n = round(sim_time / h)
     t_io = t_ctrl = 0.0
     clock = time.perf_counter
@@ -434,8 +428,8 @@ def bench_c_raibert_step(h: float = 1e-3, seconds: float = 1.0,
     ``core`` variant's controller); best of ``repeats`` each."""
     from quadcosim.controller.c import binding
 
-    plant = _plant()
-    ctrl = _controller("trot")
+    plant = make_plant()
+    ctrl = make_controller("trot")
     n = round(seconds / h)
     t = h * np.arange(n)
     qs, dqs, cs = np.zeros((n, 18)), np.zeros((n, 18)), np.zeros((n, 4), dtype=bool)
@@ -448,11 +442,11 @@ def bench_c_raibert_step(h: float = 1e-3, seconds: float = 1.0,
         torque = ctrl.step(t[k], qs[k], dqs[k], cs[k], TROT_COMMAND)
     loop, calls = math.inf, math.inf
     for _ in range(repeats):
-        law = _controller("trot")
+        law = make_controller("trot")
         t0 = time.perf_counter()
         binding.run(law, t, qs, dqs, cs, command)
         loop = min(loop, time.perf_counter() - t0)
-        law = _controller("trot")
+        law = make_controller("trot")
         t0 = time.perf_counter()
         for k in range(n):
             law.step(t[k], qs[k], dqs[k], cs[k], TROT_COMMAND)
@@ -468,96 +462,6 @@ def plant_breakdown(h: float = 1e-3) -> dict[str, float]:
     kernel = bench_contact_kernel()
     return {"tree RK4 step with null force function": bench_tree_only(h),
             "contact kernel, 4 calls": 4 * kernel, **bench_c_raibert_step(h)}
-
-
-def _guard_start(job: str, inner: float, overrides: dict | None = None):
-    """Plant and controller cores at the start of a guard run with inner step ``inner`` (and
-    plant parameter ``overrides``): ``stand`` drops the robot from GUARD_DROP above its
-    standing height, ``trot`` trots in place from the nominal state."""
-    mech = _load_mech({**(overrides or {}), "integrator.inner_step": inner})
-    q0 = np.array(mech.initial.q)
-    if job == "stand":
-        q0[2] += GUARD_DROP
-    plant = _plant(mech)
-    plant.reset(q0)
-    ctrl = _controller(job)
-    ctrl.reset(0.0, q0, np.zeros(18))
-    return plant, ctrl
-
-
-def accuracy_guard(h: float = 1e-3, jobs: tuple[str, ...] | list[str] = JOBS,
-                   overrides: dict | None = None) -> dict:
-    """Body height over GUARD_TIME against a GUARD_REFINEMENT x finer inner step (m).
-
-    The two closed loops (plant and controller cores) run side by side. The sampled state
-    machine of the trot switches phase at a sample instant, when a knee angle or foot height
-    has crossed its threshold; when one is within the integration error (1e-5 m) of it at a
-    sample, the two runs switch one sample (1 ms) apart, and left alone they would go on as
-    two different trots whose difference (mm) measures the controller's event timing, not the
-    integrator. So at every sample where the controllers' phases differ, the reference is put
-    back onto the nominal run (plant state, controller state, held torque) and the comparison
-    goes on: ``max_height_deviation_m`` covers the whole GUARD_TIME and decides ``passed``;
-    ``resyncs`` says how often that happened, ``first_resync_s`` when first (``None``: never,
-    as standing) and ``first_window_max_deviation_m`` the deviation before it. ``overrides``
-    (plant parameters, e.g. ``{"integrator.split_touchdown": True}``) apply to both runs.
-    """
-    h_in = _load_mech().integrator.inner_step
-    out: dict[str, dict] = {}
-    for job in jobs:
-        (plant, ctrl), (ref, ref_ctrl) = (_guard_start(job, h_in, overrides),
-                                           _guard_start(job, h_in / GUARD_REFINEMENT, overrides))
-        torque, ref_torque = np.zeros(12), np.zeros(12)
-        dev, resyncs, first = 0.0, [], None
-        for k in range(round(GUARD_TIME / h)):
-            t = k * h
-            q, dq, c = plant.q, plant.dq, plant.contact
-            plant.set_torques(torque)
-            plant.step(h)
-            torque = ctrl.step(t, q, dq, c, TROT_COMMAND)
-            q, dq, c = ref.q, ref.dq, ref.contact
-            ref.set_torques(ref_torque)
-            ref.step(h)
-            ref_torque = ref_ctrl.step(t, q, dq, c, TROT_COMMAND)
-            dev = max(dev, abs(plant.q[2] - ref.q[2]))
-            if getattr(ctrl, "phase", 0) != getattr(ref_ctrl, "phase", 0):
-                if not resyncs:
-                    first = dev
-                resyncs.append(t)
-                ref.set_state(plant.get_state())
-                ref_ctrl = copy.deepcopy(ctrl)
-                ref_torque = torque.copy()
-        out[job] = {"inner_step": h_in, "reference_inner_step": h_in / GUARD_REFINEMENT,
-                    "compared_s": GUARD_TIME, "max_height_deviation_m": float(dev),
-                    "resyncs": len(resyncs),
-                    "first_resync_s": resyncs[0] if resyncs else None,
-                    "first_window_max_deviation_m": float(dev if first is None else first),
-                    "tolerance_m": GUARD_TOLERANCE, "passed": bool(dev < GUARD_TOLERANCE)}
-    return out
-
-
-def guard_report(h: float = 1e-3, jobs: tuple[str, ...] | list[str] = JOBS
-                 ) -> tuple[dict[str, dict], dict[str, dict]]:
-    """The accuracy guard of each job with the default plant, again with
-    ``integrator.split_touchdown`` the other way round (what the touchdown split buys), and
-    with the nonlinear contact law 2.1 (``ground.law``) split and not split.
-
-    Returns the default plant's guards by job (they decide the exit status of ``quadcosim
-    bench``) and every set as report entries, e.g. ``"accuracy guard (trot)"`` and
-    ``"accuracy guard (trot, integrator.split_touchdown = false)"``.
-    """
-    guards = accuracy_guard(h, jobs)
-    entries = {f"accuracy guard ({job})": g for job, g in guards.items()}
-    other = not _load_mech().integrator.split_touchdown
-    variants = [{"integrator.split_touchdown": other}]
-    if _load_mech().ground.law != "nonlinear":
-        variants += [{"ground.law": "nonlinear", "integrator.split_touchdown": split}
-                     for split in (True, False)]
-    for overrides in variants:
-        words = ", ".join(f"{k} = {str(v).lower() if isinstance(v, bool) else v}"
-                          for k, v in overrides.items())
-        entries.update({f"accuracy guard ({job}, {words})": g
-                        for job, g in accuracy_guard(h, jobs, overrides).items()})
-    return guards, entries
 
 
 def _stop_time_worker(job: str, h: float) -> dict[str, float]:

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from fmpy.util import read_csv
+from quadcosim.cosim.cli import main  # noqa: F401  (registers every sub-command)
 from quadcosim.cosim.cli.commands import RunProgress
 from quadcosim.cosim.cli.registry import COMMANDS
 from quadcosim.cosim.export.builder import ROOT

@@ -15,7 +15,7 @@ import sys
 import pytest
 from quadcosim.controller.c import binding
 from quadcosim.cosim.paths import DEFAULT_FMU_DIR
-from quadcosim.cosim.tools import bench
+from quadcosim.cosim.tools import accuracy_guard
 
 
 def _bench(*args: str) -> dict:
@@ -103,10 +103,10 @@ def test_trot_guard_numbers(report):
     stand, trot = report.get("accuracy guard (stand)"), report["accuracy guard (trot)"]
     assert stand is None  # only the requested job is guarded
     assert trot["reference_inner_step"] == pytest.approx(trot["inner_step"] / 20)
-    assert trot["compared_s"] == pytest.approx(bench.GUARD_TIME)
+    assert trot["compared_s"] == pytest.approx(accuracy_guard.GUARD_TIME)
     assert trot["passed"] == (trot["max_height_deviation_m"] < trot["tolerance_m"] == 1e-4)
     # the two trots take a decision one sample apart at least once in 2 s (re-synchronized)
-    assert trot["resyncs"] >= 1 and 0.0 < trot["first_resync_s"] < bench.GUARD_TIME
+    assert trot["resyncs"] >= 1 and 0.0 < trot["first_resync_s"] < accuracy_guard.GUARD_TIME
     # before that the two integrations agree to 1e-5 m, and over the whole 2 s the deviation
     # stays within the bound (5.6e-5 m at the default 1 ms inner step, README "Performance")
     assert 0.0 < trot["first_window_max_deviation_m"] < 1e-4
@@ -115,11 +115,12 @@ def test_trot_guard_numbers(report):
     # the default plant splits inner steps at touchdowns; without, RK4 steps across the contact
     # damper's force jump and the trot leaves the bound (3.6e-4 m)
     unsplit = report["accuracy guard (trot, integrator.split_touchdown = false)"]
-    assert not unsplit["passed"] and unsplit["compared_s"] == pytest.approx(bench.GUARD_TIME)
+    assert not unsplit["passed"]
+    assert unsplit["compared_s"] == pytest.approx(accuracy_guard.GUARD_TIME)
     assert trot["max_height_deviation_m"] < 0.5 * unsplit["max_height_deviation_m"]
 
 
 def test_standing_guard_passes_over_the_whole_window():
-    g = bench.accuracy_guard(1e-3, ["stand"])["stand"]
-    assert g["compared_s"] == pytest.approx(bench.GUARD_TIME) and g["resyncs"] == 0
+    g = accuracy_guard.accuracy_guard(1e-3, ["stand"])["stand"]
+    assert g["compared_s"] == pytest.approx(accuracy_guard.GUARD_TIME) and g["resyncs"] == 0
     assert g["passed"] and 1e-7 < g["max_height_deviation_m"] < 1e-4
