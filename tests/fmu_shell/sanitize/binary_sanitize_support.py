@@ -22,6 +22,7 @@ import re
 import shutil
 import subprocess
 import zipfile
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -194,9 +195,29 @@ def sanitizer_env(leaks: bool = True) -> dict[str, str]:
 
 
 def run(cmd: list, timeout: float, env: dict | None = None) -> subprocess.CompletedProcess:
-    """A test host's run; its output names what a sanitizer found."""
-    return subprocess.run([str(c) for c in cmd], capture_output=True, text=True,
-                          timeout=timeout, env=env if env is not None else sanitizer_env())
+    """A test host's run; its output names what a sanitizer found (made once more when
+    :func:`lsan_crashed`)."""
+    return once_more_if_lsan_crashed(lambda: subprocess.run(
+        [str(c) for c in cmd], capture_output=True, text=True, timeout=timeout,
+        env=env if env is not None else sanitizer_env()))
+
+
+def lsan_crashed(p: subprocess.CompletedProcess) -> bool:
+    """Whether LeakSanitizer's own tracer crashed at the process's exit: its fatal error after
+    "Tracer caught signal", with no leak and no other report (an intermittent failure of the
+    sanitizer runtime itself, seen on this project's CI after every test of a run passed)."""
+    err = p.stderr
+    return ("Tracer caught signal" in err and "LeakSanitizer has encountered a fatal error" in err
+            and "detected memory leaks" not in err and "ERROR: AddressSanitizer" not in err
+            and "runtime error:" not in err and "ThreadSanitizer" not in err)
+
+
+def once_more_if_lsan_crashed(call: Callable[[], subprocess.CompletedProcess]
+                              ) -> subprocess.CompletedProcess:
+    """``call()``, and once more when :func:`lsan_crashed` (the second run must be clean by
+    itself: a second crash, like any report, fails the test)."""
+    p = call()
+    return call() if lsan_crashed(p) else p
 
 
 def reports(p: subprocess.CompletedProcess) -> str:

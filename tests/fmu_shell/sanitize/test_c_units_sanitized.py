@@ -28,6 +28,8 @@ from binary_sanitize_support import (
     HERE,
     c_program,
     clean,
+    lsan_crashed,
+    once_more_if_lsan_crashed,
     reports,
     run,
     sanitizer_env,
@@ -216,10 +218,31 @@ def test_c_law_fmu_tests_on_sanitized_binaries(asan, monkeypatch):
     import subprocess
 
     env = python_libs.preload_env({})
-    p = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
-                        "--capture=sys", *[str(CUNIT / t) for t in CUNIT_TESTS]],
-                       capture_output=True, text=True, timeout=1200, env=env, cwd=str(ROOT))
+    p = once_more_if_lsan_crashed(lambda: subprocess.run(
+        [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "--capture=sys",
+         *[str(CUNIT / t) for t in CUNIT_TESTS]],
+        capture_output=True, text=True, timeout=1200, env=env, cwd=str(ROOT)))
     clean(p)
     last = p.stdout.strip().splitlines()[-1]
     assert "failed" not in last and "error" not in last, p.stdout[-3000:]
     assert int(last.split(" passed")[0].split()[-1]) >= 100, last
+
+
+def test_only_leak_sanitizers_own_crash_is_run_again():
+    """A run is made once more only for LeakSanitizer's tracer crashing at exit; a leak, an
+    ASan report, a second crash still fail."""
+    import subprocess
+
+    crash = ("Tracer caught signal 11: addr=0x1848 pc=0x7f1265ae80f0 sp=0x7f125a97ed10\n"
+             "==10857==LeakSanitizer has encountered a fatal error.\n")
+    leak = "==1==ERROR: LeakSanitizer: detected memory leaks\n"
+    runs = [subprocess.CompletedProcess([], 23, "", crash),
+            subprocess.CompletedProcess([], 0, "101 passed", "")]
+    assert lsan_crashed(runs[0]) and not lsan_crashed(runs[1])
+    assert not lsan_crashed(subprocess.CompletedProcess([], 23, "", crash + leak))
+    assert not lsan_crashed(subprocess.CompletedProcess(
+        [], 1, "", crash + "==1==ERROR: AddressSanitizer: heap-buffer-overflow\n"))
+    made = iter(runs)
+    assert once_more_if_lsan_crashed(lambda: next(made)).returncode == 0
+    twice = iter([runs[0], runs[0]])
+    assert once_more_if_lsan_crashed(lambda: next(twice)).returncode == 23

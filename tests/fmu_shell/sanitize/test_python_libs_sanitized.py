@@ -25,7 +25,7 @@ import sys
 
 import pytest
 import python_libs
-from binary_sanitize_support import LONG, need, sanitizer_supported
+from binary_sanitize_support import LONG, need, once_more_if_lsan_crashed, sanitizer_supported
 from fmus import BUILD_DIR, SOURCES
 from quadcosim.cosim.paths import ROOT
 
@@ -49,10 +49,11 @@ def _pytest(libs: dict, args: list[str], timeout: float) -> subprocess.Completed
     """pytest in a Python with the ASan runtime and the sanitized ``libs``; the run must pass
     and have loaded those copies. Output is captured at the level of Python only: a report
     reaches the real stderr even from inside a test."""
-    p = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
-                        "--capture=sys", "-p", "sanitized_libs_plugin", *args],
-                       capture_output=True, text=True, timeout=timeout,
-                       env=python_libs.preload_env(libs), cwd=str(ROOT))
+    p = once_more_if_lsan_crashed(lambda: subprocess.run(
+        [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "--capture=sys", "-p",
+         "sanitized_libs_plugin", *args],
+        capture_output=True, text=True, timeout=timeout, env=python_libs.preload_env(libs),
+        cwd=str(ROOT)))
     _clean(p)
     assert "failed" not in p.stdout.splitlines()[-1], p.stdout[-3000:]
     loaded = json.loads(p.stdout.split("loaded: ")[-1].splitlines()[0])
