@@ -62,8 +62,9 @@ R_END, R_STATUS, R_LOGGED, R_WATCH, R_ROWS, R_STOP, R_YIELD = REASONS = (0, 1, 2
 #: the C loop hands back to Python at least this often (s of wall time): Python's signal
 #: handlers (SIGINT, SIGTERM) run only when Python does, and units of plain C run none of it
 YIELD_SECONDS = 0.05
-#: engine.c's C types of recorded buffers
-_ROW_TYPES = {np.dtype(np.float64): 0, np.dtype(np.int32): 1, np.dtype(np.bool_): 4}
+#: the buffer types qc_steps copies into a row (engine.c's put_row; their codes are the
+#: engine's, :attr:`Engine.type_codes`)
+_ROW_DTYPES = (np.dtype(np.float64), np.dtype(np.int32), np.dtype(np.bool_))
 #: no recorder: a row end never reached
 _NO_ROW_END = 1 << 62
 
@@ -119,7 +120,7 @@ class BlockRunner:
         self._keep: list = [sources]
         if recorder is not None:
             table = (RowSource * max(1, len(sources)))(*[
-                RowSource(arr.ctypes.data, _ROW_TYPES[arr.dtype], a, arr.size)
+                RowSource(arr.ctypes.data, engine.type_codes[arr.dtype], a, arr.size)
                 for a, arr in sources])
             self._keep.append(table)
             b.sources, b.n_sources = ctypes.addressof(table), len(sources)
@@ -144,7 +145,7 @@ class BlockRunner:
             if found is None:
                 return None
             for _, arr in found:
-                if not (isinstance(arr, np.ndarray) and arr.dtype in _ROW_TYPES
+                if not (isinstance(arr, np.ndarray) and arr.dtype in _ROW_DTYPES
                         and arr.flags.c_contiguous):
                     return None
             sources = list(found)
@@ -182,9 +183,7 @@ class BlockRunner:
                 b.row_end = min(len(rows), (k // FLUSH_CHECK_ROWS + 1) * FLUSH_CHECK_ROWS)
             else:
                 b.row, b.row_end = 0, _NO_ROW_END
-            if FmuLog.total != engine._seen:
-                engine.take_marks()
-            b.log_seen = FmuLog.total
+            b.log_seen = engine.take_marks()
             reason = self._steps(ref)
             if recorder is not None:
                 f0 = _time.perf_counter()

@@ -319,17 +319,30 @@ static bool crossed(const Block *b) {
     return false;
 }
 
+/* The program ops[0 .. n) of a phase from operation b->k, at th: 0 when every operation
+ * returned OK (then b->k is 0 for the next phase), else R_STATUS with b->k the failed
+ * operation and b->status its status. */
+static int run_phase(Block *b, const Op *ops, long n, const double *th) {
+    int status = 0;
+    int at = qc_run(ops, (int)b->k, (int)n, th, b->times, &status);
+    if (at >= 0) {
+        b->k = at;
+        b->status = status;
+        return R_STATUS;
+    }
+    b->k = 0;
+    return 0;
+}
+
 /* Whole communication steps from (n, phase, k) to n_end (see the comment at the top); returns
  * an R_* code with n, phase and k where Python takes over (R_STATUS: k is the operation that
  * failed, status its status). */
 QC_EXPORT int qc_steps(Block *b) {
-    int status = 0;
     const double started = b->yield_after > 0 ? now() : 0.0;
     const long first = b->n; /* R_YIELD only after a step of this call: it always advances */
     for (;;) {
         const double t = b->t0 + (double)b->n * b->h;
-        switch (b->phase) {
-        case PH_ADVANCE: {
+        if (b->phase == PH_ADVANCE) {
             if (b->k == 0) {
                 if (b->n >= b->n_end) return R_END;
                 if (*b->stop) return R_STOP;
@@ -338,38 +351,20 @@ QC_EXPORT int qc_steps(Block *b) {
                     return R_YIELD;
             }
             const double th[2] = {t, b->h};
-            int at = qc_run(b->advance, (int)b->k, (int)b->n_advance, th, b->times, &status);
-            if (at >= 0) {
-                b->k = at;
-                b->status = status;
-                return R_STATUS;
-            }
+            if (run_phase(b, b->advance, b->n_advance, th)) return R_STATUS;
             b->n++;
             b->phase = PH_EXCHANGE;
-            b->k = 0;
-            break;
-        }
-        case PH_EXCHANGE: {
+        } else if (b->phase == PH_EXCHANGE) {
             if (b->k == 0 && *b->log_count != b->log_seen) return R_LOGGED;
             const double th[2] = {0.0, 0.0};
-            int at = qc_run(b->exchange, (int)b->k, (int)b->n_exchange, th, b->times, &status);
-            if (at >= 0) {
-                b->k = at;
-                b->status = status;
-                return R_STATUS;
-            }
+            if (run_phase(b, b->exchange, b->n_exchange, th)) return R_STATUS;
             b->phase = PH_RECORD;
-            b->k = 0;
-            break;
-        }
-        default: { /* PH_RECORD: the row, then the bounds */
+        } else { /* PH_RECORD: the row, then the bounds */
             if (b->interval > 0 && b->n % b->interval == 0) put_row(b, t);
             b->phase = PH_ADVANCE;
             b->k = 0;
             if (crossed(b)) return R_WATCH;
             if (b->row >= b->row_end) return R_ROWS;
-            break;
-        }
         }
     }
 }

@@ -196,6 +196,9 @@ class Engine:
 
     Build it with :meth:`for_master` (None when the engine cannot run that master)."""
 
+    #: buffer dtype -> engine.c's code of its C type (:data:`TYPE_CODES`)
+    type_codes = TYPE_CODES
+
     def __init__(self, master: Any, lib: ctypes.CDLL, advance: Program, exchange: Program,
                  units: list[Unit]) -> None:
         self.master, self.library, self._run = master, lib, lib.qc_run
@@ -310,16 +313,18 @@ class Engine:
     def _execute(self, program: Program, t: float, h: float) -> None:
         th = self._th
         th[0], th[1] = t, h
-        if FmuLog.total != self._seen:
-            self.take_marks()
+        self.take_marks()
         k = self._run(program.ops, 0, program.n, th, self.times, self._status_ref)
         if k >= 0:
             self._take_over(program, k, t, h)
 
-    def take_marks(self) -> None:
-        """The marks of check_status: the units' log counts before the calls that follow."""
-        self._marks = [(lg.count, lg.errors) for lg in self._logs]
-        self._seen = FmuLog.total
+    def take_marks(self) -> int:
+        """The marks of check_status: the units' log counts before the calls that follow
+        (taken again only when an FMU logged since); returns the messages logged so far."""
+        if FmuLog.total != self._seen:
+            self._marks = [(lg.count, lg.errors) for lg in self._logs]
+            self._seen = FmuLog.total
+        return self._seen
 
     def resume(self, which: str, k: int, status: int, t: float, h: float) -> None:
         """Go on with the ``which`` program (``"advance"`` or ``"exchange"``) of a step

@@ -128,16 +128,15 @@ class RunLoop:
                           wall_time=m.loop_time, events=self.events, error=error)
 
     # ------------------------------------------------------------------ one step's end
-    def after_step(self, t: float, recorded: bool = False) -> None:
-        """The row, monitors and progress after the step that reached ``t`` (``recorded``:
-        its row is written already)."""
+    def after_step(self, t: float) -> None:
+        """The row, monitors and progress after the step that reached ``t``."""
         m, recorder = self.m, self.recorder
         if m.state == "terminated":
             self.status, self.stop = "terminated", True
             if recorder is not None:
                 recorder.record(t)
             return
-        if not recorded and recorder is not None and (m.n % self.interval == 0 or (
+        if recorder is not None and (m.n % self.interval == 0 or (
                 m.n == m.n_steps and m.last_h != m.h)):
             r0 = _time.perf_counter()
             recorder.record(t)

@@ -259,8 +259,13 @@ class BlockRecorder:
             for a, b, arr in self._copied:
                 row[a:b] = arr
         self._k += 1
-        if self._k == len(self._block) or (
-                self._k % FLUSH_CHECK_ROWS == 0
+        self._flush_if_due()
+
+    def _flush_if_due(self) -> None:
+        """Flush a full block, and at every FLUSH_CHECK_ROWS rows once FLUSH_SECONDS passed."""
+        k = self._k
+        if k == len(self._block) or (
+                k % FLUSH_CHECK_ROWS == 0
                 and _time.perf_counter() - self._last_flush > self._flush_seconds):
             self.flush()
 
@@ -281,13 +286,9 @@ class BlockRecorder:
         """Rows of :meth:`block_rows`' block up to ``k`` were filled: written as
         :meth:`record` would have after the last of them (a full block, or the wall-time
         flush at a multiple of :data:`FLUSH_CHECK_ROWS`)."""
-        if k == self._k:
-            return
-        self._k = k
-        if k == len(self._block) or (
-                k % FLUSH_CHECK_ROWS == 0
-                and _time.perf_counter() - self._last_flush > self._flush_seconds):
-            self.flush()
+        if k != self._k:
+            self._k = k
+            self._flush_if_due()
 
     def put_integers(self, rows: list[list], block: np.ndarray, kept: np.ndarray) -> None:
         """Put the 64-bit integers of ``block`` (rows of the block's ``kept`` columns, a
